@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# One-step set-up on a fresh machine: a virtual environment in .venv with refdem, the doe
+# package and every backend whose system dependencies are present, plus the test tools.
+# Usage: bash scripts/setup.sh        (library + CLI)
+#        bash scripts/setup.sh --test (also pytest, pytest-benchmark, hypothesis)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+[ -x .venv/bin/python ] || "$PY" -m venv .venv
+extras=""
+[ "${1:-}" = "--test" ] && extras="[test]"
+.venv/bin/python -m pip install --quiet --upgrade pip
+pkgs=(-e ./doe -e ".${extras}")
+for b in backends/*/; do
+  [ -f "$b/pyproject.toml" ] && pkgs+=(-e "./$b")
+done
+.venv/bin/python -m pip install --quiet "${pkgs[@]}"
+echo "refdem installed in $(pwd)/.venv"
