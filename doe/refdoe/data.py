@@ -63,8 +63,12 @@ def list_tables() -> list[str]:
                   for p in root.rglob("*.csv"))
 
 
-def load_table(name: str) -> Table:
-    """Load ``validation_data/<name>.csv`` and its metadata; raise if metadata is missing."""
+def load_table(name: str, dtype=None) -> Table:
+    """Load ``validation_data/<name>.csv`` and its metadata; raise if metadata is missing.
+
+    ``dtype=str`` keeps every cell as printed (trailing zeros, "<0.0001"), which is what
+    a comparison against a published rounding needs.
+    """
     root = data_dir()
     csv = root / f"{name}.csv"
     meta_path = root / f"{name}.meta.json"
@@ -76,4 +80,6 @@ def load_table(name: str) -> Table:
     missing = [k for k in _REQUIRED_META if k not in meta]
     if missing:
         raise ValueError(f"metadata of {name!r} lacks {missing}")
-    return Table(name=name, data=pd.read_csv(csv, comment="#"), meta=meta)
+    return Table(name=name, data=pd.read_csv(csv, comment="#", dtype=dtype,
+                                                  keep_default_na=dtype is None),
+                 meta=meta)

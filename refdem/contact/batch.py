@@ -1,0 +1,96 @@
+"""The arrays a contact law needs, for a batch of M contacts, and what it produces.
+
+A backend's neighbour search and wall geometry fill a :class:`ContactBatch`; the sub-models
+(``refdem.contact.submodels``) read it and fill a :class:`ContactForces`.  Particle–particle
+and particle–wall contacts travel in the same batch: a wall is a body with R_j = ∞,
+m_j = ∞ and no spin, so the same formulas apply (DESIGN.md).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+
+@dataclass
+class ContactBatch:
+    """Geometry, kinematics and constants of M contacts; arrays of length M (or (M, 3))."""
+
+    n: np.ndarray            # unit normal from j (or wall) towards i
+    delta: np.ndarray        # normal overlap δ > 0, m
+    dist: np.ndarray         # centre distance |x_i − x_j| (wall: R_i − δ), m
+    R_i: np.ndarray          # radius of i, m
+    R_j: np.ndarray          # radius of j (∞ for a wall), m
+    m_i: np.ndarray          # mass of i, kg
+    m_j: np.ndarray          # mass of j (∞ for a wall), kg
+    I_i: np.ndarray          # moment of inertia of i, kg m²
+    I_j: np.ndarray          # moment of inertia of j (∞ for a wall), kg m²
+    v_rel: np.ndarray        # velocity of i's contact point relative to j's, m/s
+    omega_i: np.ndarray      # angular velocity of i, rad/s
+    omega_j: np.ndarray      # angular velocity of j (0 for a wall), rad/s
+    E_star: np.ndarray       # Eq. (3), Pa
+    G_star: np.ndarray       # effective shear modulus, Pa
+    coef: dict               # PairProperties field name -> (M,) array
+    history: dict            # history name -> (M, width) array, updated in place
+    dt: float                # time step, s (0 on the force evaluation before the first step)
+    is_wall: np.ndarray      # (M,) bool
+
+    @property
+    def size(self) -> int:
+        return self.delta.shape[0]
+
+    @cached_property
+    def R_star(self) -> np.ndarray:
+        """Eq. (4): 1/R* = 1/R_i + 1/R_j (wall: R_i)."""
+        return 1.0 / (1.0 / self.R_i + 1.0 / self.R_j)
+
+    @cached_property
+    def m_star(self) -> np.ndarray:
+        """Eq. (8): m* = m_i m_j /(m_i + m_j) (wall: m_i)."""
+        return 1.0 / (1.0 / self.m_i + 1.0 / self.m_j)
+
+    @cached_property
+    def arm_i(self) -> np.ndarray:
+        """Lever arm from i's centre to the contact point, R_i − δ/2 (LIGGGHTS convention).
+
+        With arm_i + arm_j = |x_i − x_j| the contact torques conserve angular momentum.
+        """
+        return self.R_i - 0.5 * self.delta
+
+    @cached_property
+    def arm_j(self) -> np.ndarray:
+        """Lever arm of j (0 for a wall, which takes no torque)."""
+        return np.where(self.is_wall, 0.0, self.R_j - 0.5 * self.delta)
+
+
+@dataclass
+class ContactForces:
+    """What the sub-models produce for a batch (all acting on i; j gets the reaction)."""
+
+    size: int
+    F_n_elastic: np.ndarray = None   # elastic normal force magnitude, N (positive = repulsive)
+    S_n: np.ndarray = None           # normal contact stiffness dF/dδ, N/m
+    F_n: np.ndarray = None           # total normal force along n (elastic + damping), N
+    F_cohesion: np.ndarray = None    # cohesive (attractive) force magnitude, N
+    F_t: np.ndarray = None           # tangential force on i, N, (M, 3)
+    T_i: np.ndarray = None           # extra torque on i (rolling), N m, (M, 3)
+    T_j: np.ndarray = None           # extra torque on j (rolling), N m, (M, 3)
+    sliding: np.ndarray = None       # (M,) bool, tangential Coulomb limit reached
+    extras: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        M = self.size
+        z = np.zeros(M)
+        for name in ("F_n_elastic", "S_n", "F_n", "F_cohesion"):
+            if getattr(self, name) is None:
+                setattr(self, name, z.copy())
+        for name in ("F_t", "T_i", "T_j"):
+            if getattr(self, name) is None:
+                setattr(self, name, np.zeros((M, 3)))
+        if self.sliding is None:
+            self.sliding = np.zeros(M, dtype=bool)
+
+    def force_on_i(self, n: np.ndarray) -> np.ndarray:
+        """Total contact force on i: (F_n − F_cohesion) n + F_t."""
+        return (self.F_n - self.F_cohesion)[:, None] * n + self.F_t

@@ -1,0 +1,86 @@
+"""A contact law assembled from one sub-model per slot (PyBaMM-style named choices)."""
+from __future__ import annotations
+
+from refdem.contact import submodels as S
+from refdem.contact.batch import ContactBatch, ContactForces
+from refdem.errors import InvalidParameterError
+
+
+class ContactModel:
+    """The contact law: one choice per slot, evaluated in the fixed order of ``SLOTS``.
+
+    >>> ContactModel(normal="hertz", tangential="mindlin", rolling="cdt")
+    >>> ContactModel(rolling=("cdt", {"omega": "own"}))   # the paper's Eq. 12 convention
+    >>> ContactModel(rolling="epsd", limit_force=True)
+
+    Each slot takes a name, ``(name, {option: value})`` or a sub-model instance; ``"none"``
+    switches a slot off.  An unknown name raises an error listing the valid ones.
+    ``limit_force`` is a shortcut for the damping option of that name.
+
+    Defaults: Hertz normal, restitution dashpot (limit_force off), Mindlin tangential,
+    no rolling resistance, no cohesion.
+    """
+
+    def __init__(self, normal="hertz", damping="restitution", tangential="mindlin",
+                 rolling="none", cohesion="none", limit_force: bool | None = None) -> None:
+        if limit_force is not None and not isinstance(damping, S.SubModel):
+            name, opts = damping if isinstance(damping, tuple) else (damping, {})
+            if name == "restitution":
+                damping = (name, {**opts, "limit_force": bool(limit_force)})
+            elif limit_force:
+                raise InvalidParameterError("limit_force=True needs damping='restitution'")
+        chosen = dict(normal=normal, damping=damping, tangential=tangential,
+                      rolling=rolling, cohesion=cohesion)
+        self.submodels: dict[str, S.SubModel] = {s: S.build(s, chosen[s]) for s in S.SLOTS}
+        for sm in self.submodels.values():
+            for slot, allowed in sm.requires.items():
+                have = self.submodels[slot].name
+                if have not in allowed:
+                    raise InvalidParameterError(
+                        f"{sm.slot} model {sm.name!r} needs {slot} model in {list(allowed)}, "
+                        f"got {have!r}")
+
+    def __getitem__(self, slot: str) -> S.SubModel:
+        return self.submodels[slot]
+
+    @property
+    def history(self) -> dict[str, int]:
+        """Per-contact history the whole law keeps: name -> width."""
+        out: dict[str, int] = {}
+        for sm in self.submodels.values():
+            out.update(sm.history)
+        return out
+
+    @property
+    def coefficients(self) -> tuple[str, ...]:
+        """PairProperties fields the law reads."""
+        seen: list[str] = []
+        for sm in self.submodels.values():
+            seen += [c for c in sm.coefficients if c not in seen]
+        return tuple(seen)
+
+    @property
+    def choices(self) -> dict[str, str]:
+        return {s: sm.name for s, sm in self.submodels.items()}
+
+    def compute(self, batch: ContactBatch) -> ContactForces:
+        """Evaluate every sub-model on a batch, in slot order."""
+        f = ContactForces(batch.size)
+        for slot in S.SLOTS:
+            self.submodels[slot].compute(batch, f)
+        return f
+
+    def describe(self) -> dict:
+        return {s: sm.describe() for s, sm in self.submodels.items()}
+
+    def __repr__(self) -> str:
+        inner = ", ".join(f"{s}={sm.describe()!r}" for s, sm in self.submodels.items())
+        return f"ContactModel({inner})"
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, ContactModel) and self.submodels == other.submodels
+
+
+def available_choices() -> dict[str, list[str]]:
+    """Every slot's valid choices."""
+    return {s: sorted(S.REGISTRY[s]) for s in S.SLOTS}

@@ -1,0 +1,316 @@
+"""Contact sub-models: one class per choice, one slot per physical effect.
+
+Slots, evaluated in this fixed order for every contact (as LAMMPS ``pair granular``):
+
+    normal → damping → tangential → rolling → cohesion
+
+Each sub-model declares
+  * ``slot`` and ``name`` (the choice a user writes, e.g. ``rolling="epsd"``),
+  * ``coefficients``: the :class:`~refdem.materials.PairProperties` fields it reads,
+  * ``history``: per-contact state it keeps across steps, name → width,
+  * ``requires``: choices it needs in other slots,
+  * ``options``: its conventions, name → allowed values (the first is the default).
+
+Every slot has a ``none`` choice.  The arithmetic lives in :mod:`refdem.contact.kernels`;
+a sub-model only wires batch arrays to kernels.
+
+Conventions where LIGGGHTS-PUBLIC 3.8.0 and EDEM (and the paper) differ are options; the
+defaults are LIGGGHTS's, because that backend is the reference's outside yardstick.
+"""
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from refdem.contact import kernels as K
+from refdem.contact.batch import ContactBatch, ContactForces
+from refdem.errors import UnknownChoiceError
+
+SLOTS = ("normal", "damping", "tangential", "rolling", "cohesion")
+
+#: slot -> name -> class
+REGISTRY: dict[str, dict[str, type["SubModel"]]] = {s: {} for s in SLOTS}
+
+
+def register(cls):
+    REGISTRY[cls.slot][cls.name] = cls
+    return cls
+
+
+class SubModel:
+    """Base class; subclasses set the class attributes and implement :meth:`compute`."""
+
+    slot: ClassVar[str]
+    name: ClassVar[str]
+    coefficients: ClassVar[tuple[str, ...]] = ()
+    history: ClassVar[dict[str, int]] = {}
+    requires: ClassVar[dict[str, tuple[str, ...]]] = {}
+    options: ClassVar[dict[str, tuple]] = {}
+
+    def __init__(self, **opts) -> None:
+        unknown = set(opts) - set(self.options)
+        if unknown:
+            raise UnknownChoiceError(
+                f"{self.slot} model {self.name!r} has no option {sorted(unknown)}; "
+                f"valid options: {sorted(self.options) or 'none'}")
+        self.opts = {}
+        for key, allowed in self.options.items():
+            val = opts.get(key, allowed[0])
+            if val not in allowed:
+                raise UnknownChoiceError(
+                    f"{self.slot} model {self.name!r}: option {key}={val!r} is not one of {list(allowed)}")
+            self.opts[key] = val
+
+    def compute(self, c: ContactBatch, f: ContactForces) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        o = ", ".join(f"{k}={v!r}" for k, v in self.opts.items())
+        return f"{self.name}({o})" if o else self.name
+
+    def __eq__(self, other) -> bool:
+        return type(self) is type(other) and self.opts == other.opts
+
+    def __hash__(self) -> int:
+        return hash((type(self), tuple(sorted(self.opts.items()))))
+
+    def __repr__(self) -> str:
+        return f"<{self.slot} {self.describe()}>"
+
+
+def _none(slot_name: str):
+    cls = type(f"No{slot_name.capitalize()}", (SubModel,), {
+        "slot": slot_name, "name": "none",
+        "__doc__": f"No {slot_name} contribution.",
+        "compute": lambda self, c, f: None,
+    })
+    return register(cls)
+
+
+for _s in SLOTS:
+    _none(_s)
+
+
+# --------------------------------------------------------------------------- normal
+@register
+class HertzNormal(SubModel):
+    """Hertz elastic normal force, paper Eqs. (2)–(4): F_n = 4/3 E* √R* δ^{3/2}."""
+
+    slot, name = "normal", "hertz"
+
+    def compute(self, c, f):
+        F, S = K.hertz_normal(c.E_star, c.R_star, c.delta)
+        f.F_n_elastic = F
+        f.S_n = S
+        f.F_n = F.copy()
+
+
+# --------------------------------------------------------------------------- damping
+@register
+class RestitutionDamping(SubModel):
+    """Normal dashpot from the restitution coefficient, paper Eqs. (5)–(8).
+
+    F_n^d = −2√(5/6) β √(S_n m*) v_n, β = ln e/√(ln²e + π²), S_n = 2E*√(R*δ).
+
+    Option ``limit_force``:
+      * ``False`` (LIGGGHTS default ``limitForce off``): the dashpot may make the total
+        normal force attractive at the end of a collision.  This is what makes the achieved
+        restitution equal the input e at every impact speed (Antypov & Elliott 2011).
+      * ``True``: the total normal force is clipped to ≥ 0 (no attraction); the achieved
+        restitution then exceeds e, most for small e (Schwager & Pöschel 2007).
+    """
+
+    slot, name = "damping", "restitution"
+    coefficients = ("restitution",)
+    requires = {"normal": ("hertz",)}
+    options = {"limit_force": (False, True)}
+
+    def compute(self, c, f):
+        beta = K.beta_from_restitution(c.coef["restitution"])
+        gamma_n = K.dashpot_coefficient(beta, f.S_n, c.m_star)
+        v_n = K.dot(c.v_rel, c.n)  # < 0 while approaching
+        f.F_n = f.F_n - gamma_n * v_n
+        if self.opts["limit_force"]:
+            f.F_n = np.maximum(f.F_n, 0.0)
+
+
+# --------------------------------------------------------------------------- tangential
+@register
+class MindlinTangential(SubModel):
+    """Mindlin no-slip tangential spring with history, its dashpot and Coulomb's limit.
+
+    Paper Eqs. (9)–(11): F_t = −S_t ξ − c_t v_t with S_t = 8G*√(R*δ) and
+    c_t = −2√(5/6) β √(S_t m*); |F_t| ≤ μ_s |F_n|.
+
+    ξ, the tangential displacement accumulated since the contact began, is the history
+    (3 numbers per contact).  Each step it is projected into the current tangent plane and
+    grown by v_t Δt (incremental, "no-slip" Mindlin: the current stiffness multiplies the
+    whole ξ, as in LIGGGHTS and EDEM).
+
+    Options (LIGGGHTS defaults first):
+      * ``coulomb_force``: ``"total"`` — the cap is μ |F_n| with F_n including the normal
+        dashpot (LIGGGHTS); ``"elastic"`` — elastic normal force only.
+      * ``damping_when_sliding``: ``False`` — no tangential dashpot while sliding, the
+        dashpot is added after the Coulomb test while sticking (LIGGGHTS); ``True`` — the
+        dashpot is included in the force that the Coulomb test caps.
+      * ``restore_length``: ``False`` — ξ is projected without restoring its length
+        (LIGGGHTS); ``True`` — rescaled to its old length.
+    """
+
+    slot, name = "tangential", "mindlin"
+    coefficients = ("friction", "restitution")
+    history = {"shear": 3}
+    requires = {"normal": ("hertz",)}
+    options = {
+        "coulomb_force": ("total", "elastic"),
+        "damping_when_sliding": (False, True),
+        "restore_length": (False, True),
+    }
+
+    def compute(self, c, f):
+        n = c.n
+        v_rel = c.v_rel
+        v_t = v_rel - K.dot(v_rel, n)[:, None] * n
+        xi = K.project_shear(c.history["shear"], n, self.opts["restore_length"])
+        xi = xi + v_t * c.dt
+        S_t = K.mindlin_stiffness(c.G_star, c.R_star, c.delta)
+        beta = K.beta_from_restitution(c.coef["restitution"])
+        gamma_t = K.dashpot_coefficient(beta, S_t, c.m_star)
+        F_spring = -S_t[:, None] * xi
+        F_damp = -gamma_t[:, None] * v_t
+        F_n_lim = f.F_n if self.opts["coulomb_force"] == "total" else f.F_n_elastic
+        mu = c.coef["friction"]
+        if self.opts["damping_when_sliding"]:
+            F_try = F_spring + F_damp
+            F_cap, _, sliding = K.coulomb_limit(F_try, xi, S_t, mu, F_n_lim)
+            # keep the spring consistent with the capped force (dashpot part removed)
+            xi = np.where(sliding[:, None], -(F_cap - F_damp) / np.where(S_t > 0, S_t, 1.0)[:, None], xi)
+            f.F_t = F_cap
+        else:
+            F_cap, xi, sliding = K.coulomb_limit(F_spring, xi, S_t, mu, F_n_lim)
+            f.F_t = np.where(sliding[:, None], F_cap, F_cap + F_damp)
+        f.sliding = sliding
+        c.history["shear"][...] = xi
+
+
+# --------------------------------------------------------------------------- rolling
+def _rolling_omega(c: ContactBatch, which: str) -> tuple[np.ndarray, np.ndarray]:
+    """Angular velocities the rolling torque opposes, for i and for j."""
+    if which == "relative":
+        w = c.omega_i - c.omega_j
+        w = w - K.dot(w, c.n)[:, None] * c.n  # torsion (spin about n) is not rolling
+        return w, -w
+    return c.omega_i, c.omega_j
+
+
+@register
+class CDTRolling(SubModel):
+    """Constant directional torque (rolling model A), paper Eq. (12): T = −μ_r F_n R ω̂.
+
+    Options — the paper/EDEM and LIGGGHTS differ on each (LIGGGHTS first):
+      * ``omega``: ``"relative"`` — ω̂ of ω_i − ω_j with the torsional part removed, the
+        torque on j equal and opposite (LIGGGHTS ``rolling_friction cdt``; conserves angular
+        momentum); ``"own"`` — each particle's own ω̂_i (paper Eq. 12 and EDEM's
+        "type A"; a wall contact is the same in both).
+      * ``normal_force``: ``"elastic"`` — the elastic Hertz force k_n δ (LIGGGHTS);
+        ``"total"`` — elastic plus dashpot.
+      * ``lever``: ``"effective"`` — R* (LIGGGHTS); ``"particle"`` — R_i, the distance
+        from the centre to the contact point (paper Eq. 12, EDEM).
+
+    It never lets a rolling sphere come exactly to rest: the torque's direction follows ω,
+    so near rest it flips every step (Ai et al. 2011).  EPSD fixes that.
+    """
+
+    slot, name = "rolling", "cdt"
+    coefficients = ("rolling_friction",)
+    requires = {"normal": ("hertz",)}
+    options = {
+        "omega": ("relative", "own"),
+        "normal_force": ("elastic", "total"),
+        "lever": ("effective", "particle"),
+    }
+
+    def compute(self, c, f):
+        F = f.F_n_elastic if self.opts["normal_force"] == "elastic" else np.maximum(f.F_n, 0.0)
+        w_i, w_j = _rolling_omega(c, self.opts["omega"])
+        mu_r = c.coef["rolling_friction"]
+        if self.opts["lever"] == "effective":
+            lever_i = lever_j = c.R_star
+        else:
+            lever_i, lever_j = c.arm_i, c.arm_j
+        f.T_i = f.T_i + K.cdt_torque(mu_r, F, lever_i, w_i)
+        T_j = K.cdt_torque(mu_r, F, lever_j, w_j)
+        f.T_j = f.T_j + np.where(c.is_wall[:, None], 0.0, T_j)
+
+
+@register
+class EPSDRolling(SubModel):
+    """Elastic–plastic spring–dashpot rolling resistance (Ai et al. 2011, model C).
+
+    A rolling spring k_r = 2.25 S_n μ_r² R*² stores torque as the contact rolls, capped at
+    μ_r R* F_n (full mobilisation); a dashpot C_r = 2 η_r √(I_r k_r) damps it below the cap.
+    I_r = [1/(I_i + m_i R_i²) + 1/(I_j + m_j R_j²)]⁻¹ (Ai et al.), = 1.4 m R² on a wall.
+    History: the stored spring torque (3 numbers), kept in the tangent plane.
+    The torque on j is equal and opposite (relative rolling, LIGGGHTS ``epsd``).
+    """
+
+    slot, name = "rolling", "epsd"
+    coefficients = ("rolling_friction", "rolling_damping")
+    history = {"rolling_torque": 3}
+    requires = {"normal": ("hertz",)}
+
+    def compute(self, c, f):
+        n = c.n
+        w_r, _ = _rolling_omega(c, "relative")
+        M = c.history["rolling_torque"]
+        M = M - K.dot(M, n)[:, None] * n
+        mu_r = c.coef["rolling_friction"]
+        k_r = K.epsd_stiffness(f.S_n, mu_r, c.R_star)
+        I_ri = c.I_i + c.m_i * c.R_i**2
+        I_rj = c.I_j + c.m_j * c.R_j**2  # ∞ for a wall
+        I_r = 1.0 / (1.0 / I_ri + 1.0 / I_rj)
+        T, M_new = K.epsd_torque(M, w_r * c.dt, k_r, mu_r, c.R_star, f.F_n_elastic, I_r,
+                                 c.coef["rolling_damping"], w_r)
+        c.history["rolling_torque"][...] = M_new
+        f.T_i = f.T_i + T
+        f.T_j = f.T_j - np.where(c.is_wall[:, None], 0.0, T)
+
+
+# --------------------------------------------------------------------------- cohesion
+@register
+class SJKRCohesion(SubModel):
+    """Simplified JKR cohesion: an attractive force k_c A in contact (LIGGGHTS ``sjkr``).
+
+    A is the area of the circle where the undeformed spheres intersect (exact lens
+    geometry); k_c is ``PairProperties.cohesion_energy_density`` (J/m³).
+    """
+
+    slot, name = "cohesion", "sjkr"
+    coefficients = ("cohesion_energy_density",)
+
+    def compute(self, c, f):
+        area = np.where(c.is_wall, K.contact_area_wall(c.R_i, c.delta),
+                        K.contact_area_pair(c.R_i, np.where(c.is_wall, c.R_i, c.R_j), c.dist))
+        f.F_cohesion = f.F_cohesion + K.sjkr_force(c.coef["cohesion_energy_density"], area)
+
+
+def build(slot: str, choice) -> SubModel:
+    """Turn a user's choice (name, (name, options) or instance) into a sub-model instance."""
+    if slot not in REGISTRY:
+        raise UnknownChoiceError(f"unknown slot {slot!r}; slots are {list(SLOTS)}")
+    if isinstance(choice, SubModel):
+        if choice.slot != slot:
+            raise UnknownChoiceError(f"{choice!r} belongs in slot {choice.slot!r}, not {slot!r}")
+        return choice
+    opts = {}
+    if isinstance(choice, tuple):
+        choice, opts = choice
+    if choice is None:
+        choice = "none"
+    try:
+        cls = REGISTRY[slot][choice]
+    except KeyError:
+        raise UnknownChoiceError(
+            f"unknown {slot} model {choice!r}; valid choices: {sorted(REGISTRY[slot])}") from None
+    return cls(**opts)

@@ -1,0 +1,204 @@
+"""Two bodies collide once: sphere on sphere, or sphere on a flat wall.
+
+The frame: the normal is z.  Sphere 1 approaches from above (+z) with relative normal speed
+``v_n`` and relative tangential speed ``v_t`` along +x; the target is a second sphere below
+it or the plane z = 0.  Spin is a vector in rad/s; about +y is the rolling sense for motion
+along +x on the wall.  In a sphere–sphere impact the centre of mass is at rest.
+
+Observables (SI):
+
+=========================  =====  ===========================================================
+contact_duration            s      time with overlap δ > 0 (crossings interpolated linearly)
+max_overlap                 m      largest δ
+max_normal_force            N      largest contact force along the normal
+restitution                 –      −(relative normal velocity after)/(before), at the centres
+tangential_restitution      –      (relative tangential centre velocity after)/(before), NaN if v_t = 0
+rebound_angular_velocity    rad/s  sphere 1's spin about +y after the impact
+rebound_angle_deg           deg    angle from the normal of the contact point's rebound
+                                   velocity, atan((v_t' − (R₁ω₁' + R₂ω₂')_y)/v_n') (Chung & Ooi 2011)
+kinetic_energy_ratio        –      kinetic energy (with rotation) after / before
+=========================  =====  ===========================================================
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from refdem import analytic
+from refdem.contact.model import ContactModel
+from refdem.errors import InvalidParameterError
+from refdem.experiments.base import Experiment
+from refdem.materials import Material, PairProperties, PairTable
+from refdem.simulation import Particles, Record, Simulation, StopRule
+from refdem.walls import Plane
+
+
+class BinaryImpact(Experiment):
+    """A single collision, resolved with ``steps_per_contact`` time steps per elastic contact time.
+
+    Parameters
+    ----------
+    radius, material : sphere 1 (m, Material).
+    speed : float
+        Relative speed |v| (m/s); with ``angle_deg`` (from the normal) it splits into
+        v_n = |v| cos θ and v_t = |v| sin θ.  Or give ``normal_speed``/``tangential_speed``.
+    target : "sphere" or "wall".
+    radius2, material2 : sphere 2 (default: the same as sphere 1).
+    wall_material : the wall's Material (default rigid: E = ∞).
+    properties : PairProperties of the contact.
+    spin, spin2 : initial angular velocity vectors of sphere 1 and 2, rad/s.
+    model : ContactModel (default Hertz + restitution dashpot + Mindlin, no rolling).
+    """
+
+    UNITS = {
+        "contact_duration": "s", "max_overlap": "m", "max_normal_force": "N", "restitution": "1",
+        "tangential_restitution": "1", "rebound_angular_velocity": "rad/s",
+        "rebound_angle_deg": "deg", "kinetic_energy_ratio": "1",
+    }
+
+    def __init__(self, radius: float, material: Material, speed: float | None = None, *,
+                 angle_deg: float = 0.0, normal_speed: float | None = None,
+                 tangential_speed: float | None = None, target: str = "sphere",
+                 radius2: float | None = None, material2: Material | None = None,
+                 wall_material: Material | None = None,
+                 properties: PairProperties | None = None, spin=(0.0, 0.0, 0.0),
+                 spin2=(0.0, 0.0, 0.0), model: ContactModel | None = None,
+                 steps_per_contact: int = 1000) -> None:
+        if target not in ("sphere", "wall"):
+            raise InvalidParameterError(f"target must be 'sphere' or 'wall', got {target!r}")
+        if normal_speed is None:
+            if speed is None or not speed > 0:
+                raise InvalidParameterError("give speed > 0 (m/s) or normal_speed > 0")
+            th = math.radians(angle_deg)
+            normal_speed, tangential_speed = speed * math.cos(th), speed * math.sin(th)
+        if not normal_speed > 0:
+            raise InvalidParameterError(f"the normal approach speed must be > 0 m/s, got {normal_speed}")
+        self.radius = float(radius)
+        self.material = material
+        self.target = target
+        self.radius2 = float(radius2 if radius2 is not None else radius)
+        self.material2 = material2 or material
+        self.wall_material = wall_material or Material.rigid("rigid_wall")
+        self.properties = properties or PairProperties(restitution=1.0, friction=0.0)
+        self.v_n = float(normal_speed)
+        self.v_t = float(tangential_speed or 0.0)
+        self.spin = np.asarray(spin, float).reshape(3)
+        self.spin2 = np.asarray(spin2, float).reshape(3)
+        self.model = model or ContactModel()
+        self.steps_per_contact = int(steps_per_contact)
+
+    # ---------------------------------------------------------------- set-up
+    def _masses(self):
+        m1 = 4.0 / 3.0 * math.pi * self.radius**3 * self.material.density
+        m2 = 4.0 / 3.0 * math.pi * self.radius2**3 * self.material2.density
+        return m1, m2
+
+    def closed_form(self) -> dict:
+        """The elastic Hertz closed form for this impact (Johnson 1985; refdem.analytic)."""
+        m1, m2 = self._masses()
+        E1, nu1 = self.material.youngs_modulus, self.material.poisson_ratio
+        if self.target == "wall":
+            other = self.wall_material
+            E_star = analytic.effective_modulus(E1, nu1, None if other.is_rigid else other.youngs_modulus,
+                                                None if other.is_rigid else other.poisson_ratio)
+            R_star, m_star = self.radius, m1
+        else:
+            E_star = analytic.effective_modulus(E1, nu1, self.material2.youngs_modulus,
+                                                self.material2.poisson_ratio)
+            R_star = analytic.effective_radius(self.radius, self.radius2)
+            m_star = analytic.effective_mass(m1, m2)
+        return analytic.hertz_impact(E_star, R_star, m_star, self.v_n)
+
+    def simulation(self) -> Simulation:
+        cf = self.closed_form()
+        tc, dmax = cf["contact_duration"], cf["max_overlap"]
+        dt = tc / self.steps_per_contact
+        gap = 0.02 * dmax
+        # long enough for approach, a contact up to a few elastic durations (heavy damping
+        # lengthens it), and separation
+        t_end = gap / self.v_n + 5.0 * tc
+        v_rel = np.array([self.v_t, 0.0, -self.v_n])
+        mats = [self.material]
+        if self.target == "wall":
+            x = np.array([[0.0, 0.0, self.radius + gap]])
+            particles = Particles(x=x, radius=self.radius, material=self.material.name,
+                                  v=v_rel[None, :], omega=self.spin[None, :])
+            walls = [Plane(material=self.wall_material, name="wall", point=(0, 0, 0), normal=(0, 0, 1))]
+            mats.append(self.wall_material)
+            pairs = {(self.material.name, self.wall_material.name): self.properties,
+                     (self.material.name, self.material.name): self.properties}
+        else:
+            m1, m2 = self._masses()
+            x = np.array([[0.0, 0.0, self.radius + self.radius2 + gap], [0.0, 0.0, 0.0]])
+            v = np.array([v_rel * m2 / (m1 + m2), -v_rel * m1 / (m1 + m2)])
+            if self.material2.name != self.material.name:
+                mats.append(self.material2)
+            particles = Particles(x=x, radius=[self.radius, self.radius2],
+                                  material=[self.material.name, self.material2.name], v=v,
+                                  omega=np.array([self.spin, self.spin2]))
+            walls = []
+            pairs = {(a.name, b.name): self.properties for a in mats for b in mats}
+        return Simulation(
+            materials=mats, pairs=PairTable(pairs), model=self.model, particles=particles,
+            walls=walls, gravity=(0.0, 0.0, 0.0), dt=dt,
+            stop=StopRule(max_time=t_end), record=Record(every=1, fields=("x", "v", "omega", "force")),
+            skin=0.5 * gap + dmax, description="BinaryImpact")
+
+    # ---------------------------------------------------------------- observables
+    def observables(self, result) -> dict:
+        x = result.stacked("x")
+        v = result.stacked("v")
+        w = result.stacked("omega")
+        f = result.stacked("force")
+        t = result.times
+        R1 = self.radius
+        if self.target == "wall":
+            n = np.tile([0.0, 0.0, 1.0], (len(t), 1))
+            delta = R1 - x[:, 0, 2]
+            v_rel = v[:, 0]
+            spin_sum = R1 * w[:, 0]
+        else:
+            d = x[:, 0] - x[:, 1]
+            dist = np.linalg.norm(d, axis=1)
+            n = d / dist[:, None]
+            delta = R1 + self.radius2 - dist
+            v_rel = v[:, 0] - v[:, 1]
+            spin_sum = R1 * w[:, 0] + self.radius2 * w[:, 1]
+        inside = np.flatnonzero(delta > 0)
+        if inside.size == 0:
+            raise RuntimeError("BinaryImpact: the bodies never touched")
+        k0, k1 = inside[0], inside[-1]
+        if k1 == len(t) - 1:
+            raise RuntimeError("BinaryImpact: still in contact at the end of the run; "
+                               "this contact law holds the bodies together (cohesion?)")
+
+        def crossing(a, b):  # time where δ crosses 0 between samples a and b
+            return t[a] + (t[b] - t[a]) * (0.0 - delta[a]) / (delta[b] - delta[a])
+
+        duration = crossing(k1, k1 + 1) - crossing(k0 - 1, k0)
+        F_n = np.einsum("ij,ij->i", f[:, 0], n)
+        vn0 = float(v_rel[0] @ n[0])
+        vn1 = float(v_rel[-1] @ n[-1])
+        vt0, vt1 = float(v_rel[0, 0]), float(v_rel[-1, 0])
+        # contact point slip after: (v_rel + (R1ω1 + R2ω2) × n)_x, with n = +z: v_x − (Rω)_y
+        u_t = vt1 - float(spin_sum[-1, 1])
+        m1, m2 = self._masses()
+        I1, I2 = 0.4 * m1 * R1**2, 0.4 * m2 * self.radius2**2
+
+        def kinetic(k):
+            e = 0.5 * m1 * v[k, 0] @ v[k, 0] + 0.5 * I1 * w[k, 0] @ w[k, 0]
+            if self.target == "sphere":
+                e += 0.5 * m2 * v[k, 1] @ v[k, 1] + 0.5 * I2 * w[k, 1] @ w[k, 1]
+            return float(e)
+
+        return {
+            "contact_duration": float(duration),
+            "max_overlap": float(delta.max()),
+            "max_normal_force": float(F_n.max()),
+            "restitution": -vn1 / vn0,
+            "tangential_restitution": vt1 / vt0 if vt0 != 0 else float("nan"),
+            "rebound_angular_velocity": float(w[-1, 0, 1]),
+            "rebound_angle_deg": math.degrees(math.atan2(u_t, vn1)),
+            "kinetic_energy_ratio": kinetic(-1) / kinetic(0),
+        }

@@ -1,0 +1,409 @@
+"""The reference backend: vectorised NumPy, float64, written to be read.
+
+One time step (velocity Verlet in the half-step "kick–drift–kick" form that LIGGGHTS'
+``fix nve/sphere`` uses; Allen & Tildesley 2017, §3.2.1):
+
+    v(t+½Δt) = v(t) + ½Δt F(t)/m              ω(t+½Δt) = ω(t) + ½Δt T(t)/I
+    x(t+Δt)  = x(t) + Δt v(t+½Δt)
+    F(t+Δt), T(t+Δt) from x(t+Δt) and the half-step velocities (the dashpots need a velocity)
+    v(t+Δt)  = v(t+½Δt) + ½Δt F(t+Δt)/m      ω(t+Δt) = ω(t+½Δt) + ½Δt T(t+Δt)/I
+
+Spheres need no orientation, so only ω is integrated.  Forces come from the contact law
+(:class:`refdem.contact.ContactModel`) evaluated on every touching pair and wall contact
+found through the Verlet list (:mod:`refdem.reference.neighbours`), plus gravity.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from refdem.backend import BackendBase, Capabilities
+from refdem.contact import kernels as K
+from refdem.contact.batch import ContactBatch
+from refdem.contact.submodels import REGISTRY, SLOTS
+from refdem.errors import NonFiniteStateError, OverlapError, WallPenetrationError
+from refdem.progress import Progress
+from refdem.reference.neighbours import NeighbourList
+from refdem.reference.state import ParticleState
+from refdem.simulation import Simulation, SimulationResult
+
+
+class MaterialTables:
+    """Per material-pair constants as (n_mat, n_mat) tables, indexed by material number."""
+
+    def __init__(self, sim: Simulation, coefficient_names) -> None:
+        mats = list(sim.materials)
+        self.names = [m.name for m in mats]
+        self.index = {n: k for k, n in enumerate(self.names)}
+        E = np.array([m.youngs_modulus for m in mats], float)
+        nu = np.array([m.poisson_ratio for m in mats], float)
+        self.density = np.array([m.density for m in mats], float)
+        with np.errstate(divide="ignore"):
+            self.E_star = K.effective_modulus(E[:, None], nu[:, None], E[None, :], nu[None, :])
+            self.G_star = K.effective_shear_modulus(E[:, None], nu[:, None], E[None, :], nu[None, :])
+        n = len(mats)
+        self.coef = {}
+        for name in coefficient_names:
+            tab = np.full((n, n), np.nan)
+            for a in range(n):
+                for b in range(n):
+                    try:
+                        tab[a, b] = getattr(sim.pairs[(self.names[a], self.names[b])], name)
+                    except Exception:
+                        pass  # pair never meets (checked in Simulation)
+            self.coef[name] = tab
+
+
+class NumpyBackend(BackendBase):
+    """The reference solver (``backend="numpy"``)."""
+
+    name = "numpy"
+
+    @classmethod
+    def capabilities(cls) -> Capabilities:
+        return Capabilities(
+            submodels={s: set(REGISTRY[s]) for s in SLOTS},
+            features=frozenset({"wall:Plane", "wall:RevolvedSegment", "insertion:Box",
+                                "insertion:CylinderRegion", "removal", "stop:callable"}),
+            notes="vectorised NumPy reference, float64, neighbours from scipy.spatial.cKDTree")
+
+    def _run(self, sim: Simulation, *, seed: int, progress) -> SimulationResult:
+        return _Run(sim, seed, progress).execute()
+
+
+class _Run:
+    """State and loop of one run (kept apart from the backend class so a run is re-entrant)."""
+
+    def __init__(self, sim: Simulation, seed: int, progress) -> None:
+        self.sim = sim
+        self.rng = np.random.default_rng(seed)
+        self.model = sim.model
+        self.tables = MaterialTables(sim, self.model.coefficients)
+        self.walls = list(sim.walls)
+        self.wall_mat = np.array([self.tables.index[w.material.name] for w in self.walls], dtype=np.intp)
+        self.state = ParticleState()
+        p = sim.particles
+        if len(p):
+            mat = np.array([self.tables.index[m] for m in p.material], dtype=np.intp)
+            self.state.add(p.x.copy(), p.v.copy(), p.omega.copy(), p.radius.copy(), mat,
+                           self.tables.density[mat])
+        rmin = min(r for r, _ in sim.particle_kinds())
+        self.skin = sim.skin if sim.skin is not None else 0.3 * rmin
+        self.nlist = NeighbourList(self.model.history, self.skin)
+        self.dt = sim.dt
+        self.t = 0.0
+        self.step = 0
+        self.inserted = 0
+        self.removed = 0
+        self.ins_state = [dict(done=0, next_t=ins.start_time, finished=False) for ins in sim.insertions]
+        self.frames: list = []
+        self.energy: dict = {k: [] for k in ("t", "kinetic_translational", "kinetic_rotational", "elastic")}
+        self.elastic_energy = 0.0
+        self.progress = Progress.make(progress, sim.stop.max_time)
+
+    # ------------------------------------------------------------------ checks at start
+    def _check_initial(self) -> None:
+        s = self.state
+        tol_default = self.sim.allow_initial_overlap
+        if len(s) > 1:
+            from scipy.spatial import cKDTree
+
+            pairs = cKDTree(s.x).query_pairs(2.0 * s.radius.max(), output_type="ndarray")
+            if pairs.size:
+                i, j = pairs[:, 0], pairs[:, 1]
+                overlap = s.radius[i] + s.radius[j] - np.linalg.norm(s.x[i] - s.x[j], axis=1)
+                tol = (0.01 * np.minimum(s.radius[i], s.radius[j]) if tol_default is None
+                       else np.full(i.shape, tol_default))
+                bad = np.flatnonzero(overlap > tol)
+                if bad.size:
+                    k = bad[np.argmax(overlap[bad])]
+                    raise OverlapError(
+                        f"{bad.size} particle pair(s) overlap at start; worst: particles {s.ids[i[k]]} and "
+                        f"{s.ids[j[k]]} by {overlap[k]:.3g} m (radii {s.radius[i[k]]:.3g}, "
+                        f"{s.radius[j[k]]:.3g} m). Move them apart or raise allow_initial_overlap")
+        for wall in self.walls:
+            if not len(s):
+                break
+            delta, _ = wall.contact(s.x, s.radius)
+            tol = 0.01 * s.radius if tol_default is None else tol_default
+            bad = np.flatnonzero(delta > tol)
+            if bad.size:
+                k = bad[np.argmax(delta[bad])]
+                raise WallPenetrationError(
+                    f"{bad.size} particle(s) start inside wall {wall.name or type(wall).__name__!r}; "
+                    f"worst: particle {s.ids[k]} at {s.x[k]} overlaps it by {delta[k]:.3g} m "
+                    f"(radius {s.radius[k]:.3g} m). Place particles at least one radius from walls")
+
+    # ------------------------------------------------------------------ forces
+    def compute_forces(self, dt_hist: float) -> None:
+        """F and T on every particle at the current positions and (half-step) velocities.
+
+        ``dt_hist`` is the time over which contact history grows (0 before the first step).
+        """
+        s, nl = self.state, self.nlist
+        N = len(s)
+        force = np.zeros((N, 3))
+        torque = np.zeros((N, 3))
+        force += s.mass[:, None] * self.sim.gravity
+        P = nl.n_pairs
+
+        # --- particle–particle contacts among the Verlet candidates
+        d = s.x[nl.i] - s.x[nl.j]
+        d2 = K.dot(d, d)
+        rsum = s.radius[nl.i] + s.radius[nl.j]
+        touching = d2 < rsum * rsum
+        pc = np.flatnonzero(touching)
+        pi, pj = nl.i[pc], nl.j[pc]
+        dist_p = np.sqrt(d2[pc])
+        n_p = d[pc] / dist_p[:, None]
+        delta_p = rsum[pc] - dist_p
+
+        # --- particle–wall contacts among the wall candidates
+        w_rows, w_delta, w_n = [], [], []
+        w_active = np.zeros(nl.wall.shape[0], dtype=bool)
+        for w_index, wall in enumerate(self.walls):
+            rows = np.flatnonzero(nl.wall == w_index)
+            if rows.size == 0:
+                continue
+            p = nl.wall_p[rows]
+            delta, n = wall.contact(s.x[p], s.radius[p])
+            hit = delta > 0
+            w_active[rows[hit]] = True
+            w_rows.append(rows[hit])
+            w_delta.append(delta[hit])
+            w_n.append(n[hit])
+        if w_rows:
+            wr = np.concatenate(w_rows)
+            wd = np.concatenate(w_delta)
+            wn = np.concatenate(w_n).reshape(-1, 3)
+        else:
+            wr, wd, wn = np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros((0, 3))
+        wp = nl.wall_p[wr]
+        Mp, Mw = pc.shape[0], wr.shape[0]
+
+        # history rows of every contact; rows that stopped touching lose their history
+        rows = np.concatenate([pc, P + wr])
+        active_now = np.concatenate([touching, w_active])
+        ended = nl.active & ~active_now
+        if ended.any():
+            for h in nl.history.values():
+                h[ended] = 0.0
+        nl.active = active_now
+        self.elastic_energy = 0.0
+        if Mp + Mw == 0:
+            s.force, s.torque = force, torque
+            return
+
+        # --- one batch for both kinds of contact (a wall: R, m, I = ∞, ω = 0)
+        ci = np.concatenate([pi, wp])
+        n = np.concatenate([n_p, wn])
+        delta = np.concatenate([delta_p, wd])
+        is_wall = np.concatenate([np.zeros(Mp, bool), np.ones(Mw, bool)])
+        inf_w = np.full(Mw, np.inf)
+        R_i = s.radius[ci]
+        R_j = np.concatenate([s.radius[pj], inf_w])
+        m_j = np.concatenate([s.mass[pj], inf_w])
+        I_j = np.concatenate([s.inertia[pj], inf_w])
+        omega_i = s.omega[ci]
+        omega_j = np.concatenate([s.omega[pj], np.zeros((Mw, 3))])
+        v_j = np.concatenate([s.v[pj], np.zeros((Mw, 3))])
+        arm_i = R_i - 0.5 * delta
+        arm_j = np.where(is_wall, 0.0, R_j - 0.5 * delta)
+        # velocity of i's material at the contact point relative to j's
+        v_rel = s.v[ci] - v_j - K.cross(arm_i[:, None] * omega_i + arm_j[:, None] * omega_j, n)
+        mi = s.mat[ci]
+        mj = np.concatenate([s.mat[pj], self.wall_mat[nl.wall[wr]]])
+        hist = {k: h[rows] for k, h in nl.history.items()}
+        batch = ContactBatch(
+            n=n, delta=delta, dist=np.concatenate([dist_p, R_i[Mp:] - wd]), R_i=R_i, R_j=R_j,
+            m_i=s.mass[ci], m_j=m_j, I_i=s.inertia[ci], I_j=I_j, v_rel=v_rel,
+            omega_i=omega_i, omega_j=omega_j,
+            E_star=self.tables.E_star[mi, mj], G_star=self.tables.G_star[mi, mj],
+            coef={k: tab[mi, mj] for k, tab in self.tables.coef.items()},
+            history=hist, dt=dt_hist, is_wall=is_wall)
+        f = self.model.compute(batch)
+        for k, h in nl.history.items():
+            h[rows] = hist[k]
+
+        F = f.force_on_i(n)
+        # torque of the tangential force about each centre: r_c × F_t with r_c = −arm n (i), +arm n (j)
+        nxFt = K.cross(n, f.F_t)
+        T_i = -arm_i[:, None] * nxFt + f.T_i
+        T_j = -arm_j[:Mp, None] * nxFt[:Mp] + f.T_j[:Mp]
+        # scatter: i gets F, T_i; j gets −F, T_j (bincount is the fast race-free np.add.at)
+        idx = np.concatenate([ci, pj])
+        for c in range(3):
+            force[:, c] += np.bincount(idx, weights=np.concatenate([F[:, c], -F[:Mp, c]]), minlength=N)
+            torque[:, c] += np.bincount(idx, weights=np.concatenate([T_i[:, c], T_j[:, c]]), minlength=N)
+        s.force, s.torque = force, torque
+        if self.sim.record.energy_every:
+            self.elastic_energy = float(K.hertz_normal_energy(batch.E_star, batch.R_star, delta).sum()) \
+                if self.model["normal"].name == "hertz" else 0.0
+
+    def _check_finite(self) -> None:
+        s = self.state
+        if math.isfinite(float(s.force.sum())) and math.isfinite(float(s.torque.sum())):
+            return
+        bad = np.flatnonzero(~(np.isfinite(s.force).all(axis=1) & np.isfinite(s.torque).all(axis=1)))
+        k = bad[0]
+        raise NonFiniteStateError(
+            f"non-finite force at step {self.step} (t = {self.t:.6g} s) on {bad.size} particle(s), "
+            f"first: id {s.ids[k]} at x = {s.x[k]}, v = {s.v[k]}. Usually the time step is too large "
+            f"for the stiffest contact (dt = {self.dt:.3g} s) or a particle passed through a wall")
+
+    # ------------------------------------------------------------------ insertion / removal
+    def _insert(self) -> bool:
+        """Run due insertions; True when particles were added."""
+        added = False
+        for ins, st in zip(self.sim.insertions, self.ins_state):
+            if st["finished"] or self.t + 1e-15 < st["next_t"]:
+                continue
+            if (self.t >= ins.stop_time or (ins.total is not None and st["done"] >= ins.total)
+                    or (ins.stop_after_removed is not None and self.removed >= ins.stop_after_removed)):
+                st["finished"] = True
+                continue
+            interval = ins.interval
+            if interval is None:
+                speed = float(np.linalg.norm(ins.velocity))
+                g = float(np.linalg.norm(self.sim.gravity))
+                fall = math.sqrt(4.0 * ins.radius / g) if g > 0 else math.inf
+                interval = min(2.0 * ins.radius / speed if speed > 0 else math.inf, fall)
+                if not math.isfinite(interval):
+                    interval = 100 * self.dt
+            st["next_t"] = self.t + max(interval, self.dt)
+            want = int(math.floor(ins.rate * (self.t - ins.start_time + interval))) - st["done"]
+            if ins.total is not None:
+                want = min(want, ins.total - st["done"])
+            if want <= 0:
+                continue
+            pos = self._place(ins, want)
+            if pos.shape[0] == 0:
+                continue
+            k = pos.shape[0]
+            mat = self.tables.index[ins.material]
+            self.state.add(pos, np.tile(ins.velocity, (k, 1)), np.zeros((k, 3)), np.full(k, ins.radius),
+                           np.full(k, mat), np.full(k, self.tables.density[mat]))
+            st["done"] += k
+            self.inserted += k
+            added = True
+        return added
+
+    def _place(self, ins, want: int) -> np.ndarray:
+        """Random non-overlapping positions in the insertion region (greedy acceptance)."""
+        from scipy.spatial import cKDTree
+
+        r = ins.radius
+        cand = ins.region.sample(self.rng, want * ins.max_attempts, margin=r)
+        s = self.state
+        ok = np.ones(cand.shape[0], dtype=bool)
+        if len(s):
+            tree = cKDTree(s.x)
+            reach = r + float(s.radius.max())
+            dmin, _ = tree.query(cand, k=1, distance_upper_bound=reach)
+            ok &= dmin >= reach
+        for wall in self.walls:
+            delta, _ = wall.contact(cand, np.full(cand.shape[0], r))
+            ok &= delta < 0
+        cand = cand[ok]
+        if cand.shape[0] == 0:
+            return cand
+        conflicts = cKDTree(cand).query_pairs(2.0 * r, output_type="ndarray")
+        taken = np.ones(cand.shape[0], dtype=bool)
+        if conflicts.size:
+            partners: dict[int, list[int]] = {}
+            for a, b in conflicts:
+                partners.setdefault(int(max(a, b)), []).append(int(min(a, b)))
+            for b in range(cand.shape[0]):
+                if any(taken[a] for a in partners.get(b, ())):
+                    taken[b] = False
+        return cand[taken][:want]
+
+    def _remove(self) -> bool:
+        removed = False
+        for rem in self.sim.removals:
+            if self.step % rem.every:
+                continue
+            out = ~rem.keep.contains(self.state.x)
+            if out.any():
+                self.removed += self.state.remove(out)
+                removed = True
+        return removed
+
+    def _insertion_finished(self) -> bool:
+        return all(st["finished"] or (ins.total is not None and st["done"] >= ins.total)
+                   for ins, st in zip(self.sim.insertions, self.ins_state))
+
+    # ------------------------------------------------------------------ recording
+    def _record(self) -> None:
+        rec = self.sim.record
+        if rec.every and self.step % rec.every == 0:
+            frame = {"t": self.t, "ids": self.state.ids.copy()}
+            for name in rec.fields:
+                frame[name] = getattr(self.state, name).copy()
+            self.frames.append(frame)
+        if rec.energy_every and self.step % rec.energy_every == 0:
+            kt, kr = self.state.kinetic_energy()
+            self.energy["t"].append(self.t)
+            self.energy["kinetic_translational"].append(kt)
+            self.energy["kinetic_rotational"].append(kr)
+            self.energy["elastic"].append(self.elastic_energy)
+
+    # ------------------------------------------------------------------ the loop
+    def execute(self) -> SimulationResult:
+        sim, s, stop = self.sim, self.state, self.sim.stop
+        self._check_initial()
+        self._insert()
+        self.nlist.build(s.x, s.radius, s.ids, self.walls) if len(s) else None
+        self.compute_forces(0.0)
+        self._check_finite()
+        self._record()
+        dt = self.dt
+        rest_count = 0
+        reason = "max_time"
+        max_steps = stop.max_steps if stop.max_steps is not None else math.inf
+        n_end = int(math.floor(stop.max_time / dt + 1e-9))
+        while self.step < min(n_end, max_steps):
+            # kick, drift
+            if len(s):
+                s.v += (0.5 * dt) * s.force / s.mass[:, None]
+                s.omega += (0.5 * dt) * s.torque / s.inertia[:, None]
+                s.x += dt * s.v
+            self.step += 1
+            self.t = self.step * dt
+            changed = self._remove() if sim.removals else False
+            if sim.insertions:
+                changed = self._insert() or changed
+            if len(s) and (changed or self.nlist.needs_rebuild(s.x)):
+                self.nlist.build(s.x, s.radius, s.ids, self.walls)
+            self.compute_forces(dt)
+            self._check_finite()
+            # kick
+            if len(s):
+                s.v += (0.5 * dt) * s.force / s.mass[:, None]
+                s.omega += (0.5 * dt) * s.torque / s.inertia[:, None]
+            self._record()
+            if self.progress and self.step % 50 == 0:
+                self.progress.update(self.t, len(s), sum(s.kinetic_energy()))
+            if stop.when is not None and stop.when(s):
+                reason = "when"
+                break
+            if stop.at_rest and self.step % stop.check_every == 0 and self.t >= stop.min_time \
+                    and self._insertion_finished() and len(s):
+                ke = sum(s.kinetic_energy()) / len(s)
+                rest_count = rest_count + 1 if ke < stop.kinetic_energy_per_particle else 0
+                if rest_count >= stop.rest_checks:
+                    reason = "at_rest"
+                    break
+        else:
+            reason = "max_steps" if self.step >= max_steps and max_steps < n_end else "max_time"
+        if self.progress:
+            self.progress.finish(self.t, len(s), sum(s.kinetic_energy()))
+        final = s.snapshot(("ids", "x", "v", "omega", "radius", "mass", "force", "torque"))
+        final["material"] = np.array(self.tables.names, dtype=object)[s.mat]
+        return SimulationResult(
+            backend="numpy", final=final, frames=self.frames,
+            energy={k: np.asarray(v) for k, v in self.energy.items()},
+            time=self.t, steps=self.step, dt=dt, inserted=self.inserted, removed=self.removed,
+            stop_reason=reason, info={"neighbour_builds": self.nlist.builds, "skin": self.skin})

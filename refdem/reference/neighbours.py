@@ -1,0 +1,107 @@
+"""Verlet neighbour list from ``scipy.spatial.cKDTree``, with contact history that survives rebuilds.
+
+A Verlet list holds every pair closer than R_i + R_j + skin, and every particle closer than
+its radius + skin to each wall.  It stays valid until some particle has moved more than
+skin/2 since the build (then no pair outside the list can have come into contact;
+Allen & Tildesley, *Computer Simulation of Liquids*, 2nd ed., §5.3).
+
+Contact history (the tangential displacement, the rolling spring, …) is stored in rows
+aligned with the list.  A rebuild computes a key for each entry from the particles'
+permanent ids (and the wall index) and copies each surviving contact's history to its new
+row, so history is kept across rebuilds, insertions and removals.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+_SHIFT = np.int64(1) << np.int64(32)
+
+
+def pair_keys(ids: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Permanent key of particle pairs: id_i · 2³² + id_j (ids < 2³¹, id_i < id_j)."""
+    return ids[i].astype(np.int64) * _SHIFT + ids[j].astype(np.int64)
+
+
+def wall_keys(ids: np.ndarray, w: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Permanent key of wall contacts, negative so they never meet a pair key."""
+    return -(w.astype(np.int64) + 1) * _SHIFT - ids[p].astype(np.int64) - 1
+
+
+class NeighbourList:
+    """Candidate pairs (i < j) and wall candidates (wall w, particle p) with history rows.
+
+    Rows 0..P−1 of every history array belong to pairs, rows P..P+Q−1 to wall candidates.
+    """
+
+    def __init__(self, history_widths: dict[str, int], skin: float) -> None:
+        self.widths = dict(history_widths)
+        self.skin = float(skin)
+        self.i = np.zeros(0, dtype=np.intp)
+        self.j = np.zeros(0, dtype=np.intp)
+        self.wall = np.zeros(0, dtype=np.intp)
+        self.wall_p = np.zeros(0, dtype=np.intp)
+        self.keys = np.zeros(0, dtype=np.int64)
+        self.history = {k: np.zeros((0, w)) for k, w in self.widths.items()}
+        self.active = np.zeros(0, dtype=bool)   # rows in contact at the last force evaluation
+        self.x_ref = np.zeros((0, 3))
+        self.builds = 0
+
+    @property
+    def n_pairs(self) -> int:
+        return self.i.shape[0]
+
+    def needs_rebuild(self, x: np.ndarray) -> bool:
+        """True once a particle has moved more than skin/2 since the last build."""
+        if x.shape != self.x_ref.shape:
+            return True
+        d = x - self.x_ref
+        return bool(np.max(np.einsum("ij,ij->i", d, d), initial=0.0) > (0.5 * self.skin) ** 2)
+
+    def build(self, x: np.ndarray, radius: np.ndarray, ids: np.ndarray, walls: list) -> None:
+        """Find candidates anew and carry the history of surviving contacts over."""
+        N = x.shape[0]
+        skin = self.skin
+        if N > 1:
+            tree = cKDTree(x)
+            cutoff = 2.0 * float(radius.max()) + skin
+            pairs = tree.query_pairs(cutoff, output_type="ndarray")
+            i, j = pairs[:, 0].astype(np.intp), pairs[:, 1].astype(np.intp)
+            swap = i > j
+            i[swap], j[swap] = j[swap], i[swap].copy()
+            # polydisperse systems: keep only pairs within their own reach
+            d = x[i] - x[j]
+            keep = np.einsum("ij,ij->i", d, d) < (radius[i] + radius[j] + skin) ** 2
+            i, j = i[keep], j[keep]
+            order = np.lexsort((j, i))
+            i, j = i[order], j[order]
+        else:
+            i = j = np.zeros(0, dtype=np.intp)
+        ws, ps = [], []
+        for w_index, wall in enumerate(walls):
+            delta, _ = wall.contact(x, radius)
+            p = np.flatnonzero(delta > -skin)
+            ws.append(np.full(p.shape[0], w_index, dtype=np.intp))
+            ps.append(p)
+        wall = np.concatenate(ws) if ws else np.zeros(0, dtype=np.intp)
+        wall_p = np.concatenate(ps) if ps else np.zeros(0, dtype=np.intp)
+
+        new_keys = np.concatenate([pair_keys(ids, i, j), wall_keys(ids, wall, wall_p)])
+        new_hist = {k: np.zeros((new_keys.shape[0], w)) for k, w in self.widths.items()}
+        new_active = np.zeros(new_keys.shape[0], dtype=bool)
+        if self.keys.shape[0] and self.active.any() and new_keys.shape[0]:
+            old_rows = np.flatnonzero(self.active)      # only contacts have history to keep
+            old_keys = self.keys[old_rows]
+            order = np.argsort(old_keys)
+            sorted_keys = old_keys[order]
+            pos = np.searchsorted(sorted_keys, new_keys)
+            pos_c = np.minimum(pos, sorted_keys.shape[0] - 1)
+            found = sorted_keys[pos_c] == new_keys
+            src = old_rows[order[pos_c[found]]]
+            for k in self.widths:
+                new_hist[k][found] = self.history[k][src]
+            new_active[found] = True
+        self.i, self.j, self.wall, self.wall_p = i, j, wall, wall_p
+        self.keys, self.history, self.active = new_keys, new_hist, new_active
+        self.x_ref = x.copy()
+        self.builds += 1

@@ -1,0 +1,289 @@
+"""A backend-neutral description of a DEM simulation, and what a run gives back.
+
+A :class:`Simulation` says *what* to simulate — particles, walls, materials, contact law,
+insertion, removal, gravity, time step, when to stop and what to record — and nothing
+about *how*.  Every backend runs the same description (``backend.run(sim, seed=...)``) and
+returns a :class:`SimulationResult`.
+
+Units: SI throughout (m, s, kg, N, rad/s).
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from refdem.contact.model import ContactModel
+from refdem.errors import InvalidParameterError, TimeStepTooLargeError
+from refdem.materials import Material, PairProperties, PairTable
+from refdem.walls import Wall
+
+
+# --------------------------------------------------------------------------- particles
+@dataclass
+class Particles:
+    """Initial particles (structure of arrays).  ``material`` is one name or one per particle."""
+
+    x: np.ndarray                      # positions, m, (N, 3)
+    radius: np.ndarray | float         # m, (N,) or scalar
+    material: str | list | np.ndarray  # material name(s)
+    v: np.ndarray | None = None        # m/s, (N, 3)
+    omega: np.ndarray | None = None    # rad/s, (N, 3)
+
+    def __post_init__(self):
+        self.x = np.atleast_2d(np.asarray(self.x, dtype=float)).reshape(-1, 3)
+        N = self.x.shape[0]
+        self.radius = np.broadcast_to(np.asarray(self.radius, dtype=float), (N,)).copy()
+        self.v = np.zeros((N, 3)) if self.v is None else np.asarray(self.v, float).reshape(N, 3).copy()
+        self.omega = np.zeros((N, 3)) if self.omega is None else np.asarray(self.omega, float).reshape(N, 3).copy()
+        if isinstance(self.material, str):
+            self.material = np.array([self.material] * N, dtype=object)
+        else:
+            self.material = np.asarray(self.material, dtype=object).reshape(N)
+        if N and (not np.all(np.isfinite(self.radius)) or np.any(self.radius <= 0)):
+            raise InvalidParameterError("particle radii must be positive and finite (m)")
+        for name in ("x", "v", "omega"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise InvalidParameterError(f"particle {name} contains NaN or inf")
+
+    def __len__(self) -> int:
+        return self.x.shape[0]
+
+    @classmethod
+    def empty(cls) -> "Particles":
+        return cls(x=np.zeros((0, 3)), radius=np.zeros(0), material=np.zeros(0, dtype=object))
+
+
+# --------------------------------------------------------------------------- insertion / removal
+@dataclass
+class Insertion:
+    """Generate non-overlapping particles inside ``region`` at ``rate`` particles per second.
+
+    Every ``interval`` seconds of simulated time the backend adds as many particles as the
+    rate asks for since the last time, placed at random (non-overlapping with each other and
+    with particles already there), with velocity ``velocity``.  Placement that finds no room
+    after ``max_attempts`` tries per particle carries the deficit to the next interval.
+    Generation stops after ``total`` particles, at ``stop_time``, or once ``stop_after_removed``
+    particles have been removed (the overflow of a pile), whichever comes first.
+    """
+
+    region: object                      # a refdem.regions region
+    radius: float                       # m
+    material: str
+    rate: float                         # particles / s
+    velocity: tuple = (0.0, 0.0, 0.0)   # m/s
+    total: int | None = None
+    start_time: float = 0.0
+    stop_time: float = math.inf
+    stop_after_removed: int | None = None
+    interval: float | None = None       # s; default: the time to fall one diameter at |v|
+    max_attempts: int = 50
+
+    def __post_init__(self):
+        if not (self.radius > 0 and math.isfinite(self.radius)):
+            raise InvalidParameterError(f"Insertion radius must be > 0 m, got {self.radius}")
+        if not (self.rate > 0 and math.isfinite(self.rate)):
+            raise InvalidParameterError(f"Insertion rate must be > 0 particles/s, got {self.rate}")
+        self.velocity = np.asarray(self.velocity, float).reshape(3)
+
+
+@dataclass
+class Removal:
+    """Remove particles whose centres leave ``keep`` (a region), checked every ``every`` steps."""
+
+    keep: object
+    every: int = 50
+
+
+# --------------------------------------------------------------------------- stop / record
+@dataclass
+class StopRule:
+    """When a run ends.
+
+    * ``max_time`` (s) — always; the run ends there at the latest.
+    * ``max_steps``.
+    * ``at_rest`` — end once insertion has finished, at least ``min_time`` has passed, and the
+      mean kinetic energy per particle (translational + rotational, J) stays below
+      ``kinetic_energy_per_particle`` for ``rest_checks`` consecutive checks made every
+      ``check_every`` steps.
+    * ``when`` — a callable ``f(state) -> bool`` (reference backend only; not backend-neutral).
+    """
+
+    max_time: float = 1.0
+    max_steps: int | None = None
+    at_rest: bool = False
+    kinetic_energy_per_particle: float = 1e-9
+    min_time: float = 0.0
+    check_every: int = 100
+    rest_checks: int = 3
+    when: Callable | None = None
+
+    def __post_init__(self):
+        if not (self.max_time > 0):
+            raise InvalidParameterError("StopRule.max_time must be > 0 s")
+
+
+@dataclass
+class Record:
+    """What to keep during a run.
+
+    ``every`` — store a frame of the particle ``fields`` every that many steps (0 = never;
+    the final state is always returned).  ``fields`` from x, v, omega, force, torque, radius.
+    ``energy_every`` — store kinetic and elastic energy every that many steps (0 = never).
+    """
+
+    every: int = 0
+    fields: tuple = ("x", "v", "omega")
+    energy_every: int = 0
+
+    VALID = ("x", "v", "omega", "force", "torque", "radius")
+
+    def __post_init__(self):
+        bad = [f for f in self.fields if f not in self.VALID]
+        if bad:
+            raise InvalidParameterError(f"Record fields {bad} unknown; valid: {list(self.VALID)}")
+
+
+# --------------------------------------------------------------------------- the description
+@dataclass
+class Simulation:
+    """Everything a backend needs to run one simulation.
+
+    ``dt`` in s; ``None`` picks ``dt_fraction`` × the Rayleigh time of the smallest particle
+    (:func:`refdem.timestep.rayleigh_time`; the paper uses 22 %).  A ``dt`` above the
+    Rayleigh time raises :class:`TimeStepTooLargeError`; above ``WARN_FRACTION`` of it warns.
+    ``skin`` (m) is the Verlet skin; None = 0.3 × the smallest radius.
+    ``allow_initial_overlap`` (m): largest overlap tolerated between given initial bodies
+    (default: 1 % of the smaller radius).
+    """
+
+    materials: list[Material]
+    pairs: PairTable
+    model: ContactModel = field(default_factory=ContactModel)
+    particles: Particles = field(default_factory=Particles.empty)
+    walls: list[Wall] = field(default_factory=list)
+    insertions: list[Insertion] = field(default_factory=list)
+    removals: list[Removal] = field(default_factory=list)
+    gravity: tuple = (0.0, 0.0, -9.81)
+    dt: float | None = None
+    dt_fraction: float = 0.2
+    stop: StopRule = field(default_factory=StopRule)
+    record: Record = field(default_factory=Record)
+    skin: float | None = None
+    allow_initial_overlap: float | None = None
+    check_timestep: bool = True
+    description: str = ""
+
+    WARN_FRACTION = 0.35
+
+    def __post_init__(self):
+        self.pairs = PairTable.coerce(self.pairs)
+        names = [m.name for m in self.materials]
+        if len(set(names)) != len(names):
+            raise InvalidParameterError(f"duplicate material names in {names}")
+        self.gravity = np.asarray(self.gravity, float).reshape(3)
+        if not isinstance(self.model, ContactModel):
+            raise InvalidParameterError("model must be a refdem.ContactModel")
+        used = set(self.particles.material) | {ins.material for ins in self.insertions}
+        for m in used:
+            if m not in names:
+                raise InvalidParameterError(f"particle material {m!r} is not in materials {names}")
+        for m in used:
+            for other in used | {w.material.name for w in self.walls}:
+                self.pairs[(m, other)]  # raises with the missing pair named
+        for w in self.walls:
+            if w.material.name not in names:
+                raise InvalidParameterError(
+                    f"wall {w.name!r} material {w.material.name!r} is not in materials {names}")
+        if self.dt is None:
+            self.dt = self.dt_fraction * self.rayleigh_time()
+        self.dt = float(self.dt)
+        if not (self.dt > 0 and math.isfinite(self.dt)):
+            raise InvalidParameterError(f"dt must be a positive time step in s, got {self.dt}")
+        if self.check_timestep:
+            self.check_time_step()
+
+    # -- helpers
+    def material(self, name: str) -> Material:
+        for m in self.materials:
+            if m.name == name:
+                return m
+        raise InvalidParameterError(f"no material {name!r}")
+
+    def particle_kinds(self) -> list[tuple[float, str]]:
+        """(radius, material) of every kind of particle that can appear."""
+        kinds = {(float(r), str(m)) for r, m in zip(self.particles.radius, self.particles.material)}
+        kinds |= {(float(i.radius), i.material) for i in self.insertions}
+        return sorted(kinds)
+
+    def rayleigh_time(self) -> float:
+        """Smallest Rayleigh time over every particle kind, s (see refdem.timestep)."""
+        from refdem.timestep import rayleigh_time
+
+        kinds = self.particle_kinds()
+        if not kinds:
+            raise InvalidParameterError("the simulation has no particles and no insertion")
+        return min(rayleigh_time(r, self.material(m)) for r, m in kinds)
+
+    def check_time_step(self) -> None:
+        T_R = self.rayleigh_time()
+        frac = self.dt / T_R
+        if frac > 1.0:
+            raise TimeStepTooLargeError(
+                f"dt = {self.dt:.3g} s is {frac:.0%} of the Rayleigh time {T_R:.3g} s of the smallest "
+                f"particle; explicit contact integration is unstable there. Use dt ≤ "
+                f"{self.WARN_FRACTION * T_R:.3g} s (e.g. dt=None, dt_fraction=0.2)")
+        if frac > self.WARN_FRACTION:
+            from refdem.timestep import TimeStepWarning
+
+            warnings.warn(
+                f"dt = {self.dt:.3g} s is {frac:.0%} of the Rayleigh time {T_R:.3g} s "
+                f"(above {self.WARN_FRACTION:.0%}); results may be inaccurate", TimeStepWarning,
+                stacklevel=3)
+
+    def features(self) -> set[str]:
+        """Names of the capabilities this description needs from a backend."""
+        feats = {f"wall:{type(w).__name__}" for w in self.walls}
+        if self.insertions:
+            feats |= {f"insertion:{type(i.region).__name__}" for i in self.insertions}
+        if self.removals:
+            feats.add("removal")
+        if self.stop.when is not None:
+            feats.add("stop:callable")
+        return feats
+
+
+# --------------------------------------------------------------------------- the result
+@dataclass
+class SimulationResult:
+    """What a backend returns.
+
+    ``final`` maps field name to the final arrays (``ids``, ``x``, ``v``, ``omega``,
+    ``radius``, ``mass``, ``material``, ``force``, ``torque``).  ``frames`` is a list of dicts
+    (``t`` plus the recorded fields and ``ids``), ``energy`` a dict of arrays (``t``,
+    ``kinetic_translational``, ``kinetic_rotational``, ``elastic``), all SI.
+    """
+
+    backend: str
+    final: dict
+    frames: list = field(default_factory=list)
+    energy: dict = field(default_factory=dict)
+    time: float = 0.0
+    steps: int = 0
+    dt: float = 0.0
+    wall_time: float = 0.0
+    inserted: int = 0
+    removed: int = 0
+    stop_reason: str = ""
+    info: dict = field(default_factory=dict)
+
+    def stacked(self, name: str) -> np.ndarray:
+        """Frames of a fixed-size system stacked into one array, (n_frames, N, ...)."""
+        return np.stack([f[name] for f in self.frames])
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.array([f["t"] for f in self.frames])
