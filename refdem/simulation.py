@@ -133,11 +133,16 @@ class Record:
     ``every`` — store a frame of the particle ``fields`` every that many steps (0 = never;
     the final state is always returned).  ``fields`` from x, v, omega, force, torque, radius.
     ``energy_every`` — store kinetic and elastic energy every that many steps (0 = never).
+    ``contacts`` — with each frame, also store the contacts: a dict with ``i`` and ``j``
+    (particle ids; a wall is ``-1 - wall index``), ``delta`` (m), ``normal_force`` (N, along
+    n, elastic + damping − cohesion), ``tangential_force`` (N, (M, 3), on i) and ``sliding``
+    (bool, Coulomb limit reached).
     """
 
     every: int = 0
     fields: tuple = ("x", "v", "omega")
     energy_every: int = 0
+    contacts: bool = False
 
     VALID = ("x", "v", "omega", "force", "torque", "radius")
 

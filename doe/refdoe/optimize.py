@@ -18,6 +18,7 @@ from scipy import optimize as so
 from scipy.stats import qmc
 
 from refdoe.desirability import Goal, overall_desirability
+from refdoe.polynomial import model_matrix
 from refdoe.rsm import ResponseSurface
 
 
@@ -46,7 +47,7 @@ def multistart_minimise(fun: Callable[[np.ndarray], float], bounds: Sequence[tup
     best = None
     for x0 in starts:
         r = so.minimize(fun, x0, method="Nelder-Mead", bounds=list(map(tuple, b)),
-                        options={"xatol": 1e-8, "fatol": 1e-12, "maxiter": 4000})
+                        options={"xatol": 1e-7, "fatol": 1e-10, "maxiter": 4000})
         if best is None or r.fun < best.fun:
             best = r
     return best
@@ -74,8 +75,18 @@ def optimise_responses(models: Mapping[str, ResponseSurface],
         raise ValueError("models must share the same factors in the same order")
     bounds = [(-1.0, 1.0)] * len(names) if bounds is None else bounds
 
+    keys = list(models)
+    if all(m.terms == first.terms for m in models.values()):
+        params = np.column_stack([np.asarray(models[k].results.params) for k in keys])
+
+        def predict_all(x):
+            return model_matrix(x[None, :], first.terms)[0] @ params
+    else:
+        def predict_all(x):
+            return [float(models[k].predict(x[None, :])[0]) for k in keys]
+
     def fun(x):
-        return float(objective({k: float(m.predict(x[None, :])[0]) for k, m in models.items()}))
+        return float(objective(dict(zip(keys, map(float, predict_all(x))))))
 
     r = multistart_minimise(fun, bounds, n_starts=n_starts, seed=seed)
     x = np.asarray(r.x, dtype=float)

@@ -53,7 +53,10 @@ def term_name(term: Term, names: Sequence[str]) -> str:
 def model_matrix(x: np.ndarray, terms: Sequence[Term]) -> np.ndarray:
     """The n x p matrix of the monomials ``terms`` evaluated at the rows of ``x``."""
     x = np.atleast_2d(np.asarray(x, dtype=float))
-    return np.column_stack([np.prod(x ** np.asarray(t), axis=1) for t in terms])
+    e = np.asarray(terms, dtype=float)  # p x k exponents
+    if x.shape[1] != e.shape[1]:
+        raise ValueError(f"points have {x.shape[1]} factors, terms {e.shape[1]}")
+    return np.prod(x[:, None, :] ** e[None, :, :], axis=2)
 
 
 def coded_to_actual(coefs: dict[Term, float], centre: Sequence[float],

@@ -40,6 +40,25 @@ class ContactModel:
                         f"{sm.slot} model {sm.name!r} needs {slot} model in {list(allowed)}, "
                         f"got {have!r}")
 
+    @classmethod
+    def liggghts(cls, normal="hertz", damping="restitution", tangential="mindlin",
+                 rolling="none", cohesion="none", limit_force: bool = False) -> "ContactModel":
+        """The same choices with every LIGGGHTS-PUBLIC 3.8.0 convention selected
+        (``pair_style gran model hertz tangential history [rolling_friction cdt|epsd]``)."""
+        t = (tangential, {"coulomb_force": "total"}) if tangential == "mindlin" else tangential
+        r = (rolling, {"omega": "relative", "normal_force": "elastic", "lever": "effective"}) \
+            if rolling == "cdt" else rolling
+        return cls(normal=normal, damping=damping, tangential=t, rolling=r, cohesion=cohesion,
+                   limit_force=limit_force)
+
+    @classmethod
+    def paper(cls, rolling="cdt", **kw) -> "ContactModel":
+        """The paper's Eq. (12) reading of rolling friction (EDEM "type A"): each particle's
+        own ω̂, the lever R_i, the total normal force."""
+        r = (rolling, {"omega": "own", "normal_force": "total", "lever": "particle"}) \
+            if rolling == "cdt" else rolling
+        return cls(rolling=r, **kw)
+
     def __getitem__(self, slot: str) -> S.SubModel:
         return self.submodels[slot]
 

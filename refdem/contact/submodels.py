@@ -15,7 +15,9 @@ Every slot has a ``none`` choice.  The arithmetic lives in :mod:`refdem.contact.
 a sub-model only wires batch arrays to kernels.
 
 Conventions where LIGGGHTS-PUBLIC 3.8.0 and EDEM (and the paper) differ are options; the
-defaults are LIGGGHTS's, because that backend is the reference's outside yardstick.
+defaults are LIGGGHTS's, because that backend is the reference's outside yardstick, except
+where LIGGGHTS's choice breaks a closed-form result (the Coulomb cap, see
+:class:`MindlinTangential`).  ``ContactModel.liggghts()`` selects every LIGGGHTS convention.
 """
 from __future__ import annotations
 
@@ -148,9 +150,16 @@ class MindlinTangential(SubModel):
     grown by v_t Δt (incremental, "no-slip" Mindlin: the current stiffness multiplies the
     whole ξ, as in LIGGGHTS and EDEM).
 
-    Options (LIGGGHTS defaults first):
-      * ``coulomb_force``: ``"total"`` — the cap is μ |F_n| with F_n including the normal
-        dashpot (LIGGGHTS); ``"elastic"`` — elastic normal force only.
+    Options (first = default):
+      * ``coulomb_force``: ``"elastic"`` — the cap is μ F_n,elastic; ``"total"`` — μ |F_n|
+        with F_n including the normal dashpot (LIGGGHTS).  The default is not LIGGGHTS's,
+        for a reason worth knowing: the β dashpot's coefficient depends on δ only, so its
+        impulse over a whole collision is −∫γ(δ) dδ along 0 → δmax → 0 = 0, and
+        ∫F_n,elastic dt equals the whole normal impulse J_n.  Capping with the elastic force
+        therefore gives a sliding impact exactly the friction impulse μ J_n of rigid-body
+        theory (Chung & Ooi 2011 tests 4–6).  Capping with |F_n total| adds friction while
+        the dashpot pulls at the end of the contact (|F_n| > 0 although F_n < 0): at e = 0.5
+        the rebound spin of test 6 comes out up to 20 % below theory.
       * ``damping_when_sliding``: ``False`` — no tangential dashpot while sliding, the
         dashpot is added after the Coulomb test while sticking (LIGGGHTS); ``True`` — the
         dashpot is included in the force that the Coulomb test caps.
@@ -163,7 +172,7 @@ class MindlinTangential(SubModel):
     history = {"shear": 3}
     requires = {"normal": ("hertz",)}
     options = {
-        "coulomb_force": ("total", "elastic"),
+        "coulomb_force": ("elastic", "total"),
         "damping_when_sliding": (False, True),
         "restore_length": (False, True),
     }

@@ -1,5 +1,6 @@
 """Experiments: a model in, named observables out (``Experiment(...).run(backend=, seed=)``)."""
 from refdem.experiments.base import Experiment
 from refdem.experiments.binary_impact import BinaryImpact
+from refdem.experiments.rolling import RollingSphere
 
-__all__ = ["Experiment", "BinaryImpact"]
+__all__ = ["Experiment", "BinaryImpact", "RollingSphere"]

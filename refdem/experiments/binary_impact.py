@@ -17,6 +17,10 @@ rebound_angular_velocity    rad/s  sphere 1's spin about +y after the impact
 rebound_angle_deg           deg    angle from the normal of the contact point's rebound
                                    velocity, atan((v_t' − (R₁ω₁' + R₂ω₂')_y)/v_n') (Chung & Ooi 2011)
 kinetic_energy_ratio        –      kinetic energy (with rotation) after / before
+sliding_fraction            –      fraction of the contact's steps at the Coulomb limit
+                                   (gross sliding throughout: ≥ 1 − 2/steps_per_contact)
+slip_ratio                  –      −u_t'/u_t, the contact-point tangential velocity after over
+                                   before (Chung & Ooi's β, test 6); NaN if u_t = 0
 =========================  =====  ===========================================================
 """
 from __future__ import annotations
@@ -54,7 +58,8 @@ class BinaryImpact(Experiment):
     UNITS = {
         "contact_duration": "s", "max_overlap": "m", "max_normal_force": "N", "restitution": "1",
         "tangential_restitution": "1", "rebound_angular_velocity": "rad/s",
-        "rebound_angle_deg": "deg", "kinetic_energy_ratio": "1",
+        "rebound_angle_deg": "deg", "kinetic_energy_ratio": "1", "slip_ratio": "1",
+        "sliding_fraction": "1",
     }
 
     def __init__(self, radius: float, material: Material, speed: float | None = None, *,
@@ -142,7 +147,7 @@ class BinaryImpact(Experiment):
         return Simulation(
             materials=mats, pairs=PairTable(pairs), model=self.model, particles=particles,
             walls=walls, gravity=(0.0, 0.0, 0.0), dt=dt,
-            stop=StopRule(max_time=t_end), record=Record(every=1, fields=("x", "v", "omega", "force")),
+            stop=StopRule(max_time=t_end), record=Record(every=1, fields=("x", "v", "omega", "force"), contacts=True),
             skin=0.5 * gap + dmax, description="BinaryImpact")
 
     # ---------------------------------------------------------------- observables
@@ -183,6 +188,9 @@ class BinaryImpact(Experiment):
         vt0, vt1 = float(v_rel[0, 0]), float(v_rel[-1, 0])
         # contact point slip after: (v_rel + (R1ω1 + R2ω2) × n)_x, with n = +z: v_x − (Rω)_y
         u_t = vt1 - float(spin_sum[-1, 1])
+        u_t0 = vt0 - float(spin_sum[0, 1])
+        sliding = [bool(fr["contacts"]["sliding"].all()) for fr in result.frames
+                   if fr["contacts"]["sliding"].size]
         m1, m2 = self._masses()
         I1, I2 = 0.4 * m1 * R1**2, 0.4 * m2 * self.radius2**2
 
@@ -201,4 +209,6 @@ class BinaryImpact(Experiment):
             "rebound_angular_velocity": float(w[-1, 0, 1]),
             "rebound_angle_deg": math.degrees(math.atan2(u_t, vn1)),
             "kinetic_energy_ratio": kinetic(-1) / kinetic(0),
+            "slip_ratio": -u_t / u_t0 if u_t0 != 0 else float("nan"),
+            "sliding_fraction": float(np.mean(sliding)) if sliding else float("nan"),
         }

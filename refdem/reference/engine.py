@@ -30,6 +30,11 @@ from refdem.reference.state import ParticleState
 from refdem.simulation import Simulation, SimulationResult
 
 
+_NO_CONTACTS = {"i": np.zeros(0, np.int64), "j": np.zeros(0, np.int64), "delta": np.zeros(0),
+                "normal_force": np.zeros(0), "tangential_force": np.zeros((0, 3)),
+                "sliding": np.zeros(0, bool)}
+
+
 class MaterialTables:
     """Per material-pair constants as (n_mat, n_mat) tables, indexed by material number."""
 
@@ -192,6 +197,7 @@ class _Run:
                 h[ended] = 0.0
         nl.active = active_now
         self.elastic_energy = 0.0
+        self.contacts = _NO_CONTACTS
         if Mp + Mw == 0:
             s.force, s.torque = force, torque
             return
@@ -238,6 +244,10 @@ class _Run:
             force[:, c] += np.bincount(idx, weights=np.concatenate([F[:, c], -F[:Mp, c]]), minlength=N)
             torque[:, c] += np.bincount(idx, weights=np.concatenate([T_i[:, c], T_j[:, c]]), minlength=N)
         s.force, s.torque = force, torque
+        if self.sim.record.contacts:
+            self.contacts = {"i": s.ids[ci], "j": np.concatenate([s.ids[pj], -1 - nl.wall[wr]]),
+                             "delta": delta, "normal_force": f.F_n - f.F_cohesion,
+                             "tangential_force": f.F_t, "sliding": f.sliding}
         if self.sim.record.energy_every:
             self.elastic_energy = float(K.hertz_normal_energy(batch.E_star, batch.R_star, delta).sum()) \
                 if self.model["normal"].name == "hertz" else 0.0
@@ -342,6 +352,8 @@ class _Run:
             frame = {"t": self.t, "ids": self.state.ids.copy()}
             for name in rec.fields:
                 frame[name] = getattr(self.state, name).copy()
+            if rec.contacts:
+                frame["contacts"] = self.contacts
             self.frames.append(frame)
         if rec.energy_every and self.step % rec.energy_every == 0:
             kt, kr = self.state.kinetic_energy()
