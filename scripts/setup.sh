@@ -10,7 +10,7 @@ PY=${PYTHON:-python3}
 extras=""
 [ "${1:-}" = "--test" ] && extras="[test]"
 .venv/bin/python -m pip install --quiet --upgrade pip
-pkgs=(-e ./doe -e ".${extras}")
+pkgs=(-e "./doe${extras}" -e ".${extras}")
 for b in backends/*/; do
   [ -f "$b/pyproject.toml" ] && pkgs+=(-e "./$b")
 done

@@ -72,7 +72,7 @@ def contour_plot(model: ResponseSurface, x_name: str, y_name: str, path: str | P
     on_plane = np.all(np.delete(model.x, [ix, iy], axis=1) ==
                       np.array([(fixed or {}).get(nm, 0.0) for k, nm in enumerate(names)
                                 if k not in (ix, iy)]), axis=1)
-    ax.plot(fx(model.x[on_plane, ix]), fy(model.x[on_plane, iy]), "wo", ms=4, mec="k")
+    ax.plot(fx(model.x[on_plane, ix]), fy(model.x[on_plane, iy]), "wo", ms=4, mec="k", clip_on=False)
     for label, (mx, my) in (marks or {}).items():
         ax.plot(fx(mx), fy(my), "r*", ms=12, mec="k")
         ax.annotate(label, (fx(mx), fy(my)), textcoords="offset points", xytext=(6, 6),
