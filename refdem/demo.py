@@ -59,20 +59,20 @@ def impact_table(backend="numpy") -> list[dict]:
     return rows
 
 
-def pile_simulation(n_particles: int = 2000, radius: float = 0.003, disc_radius: float = 0.065,
+def pile_simulation(n_particles: int = 2000, radius: float = 0.003, disc_radius: float = 0.15,
                     model: ContactModel | None = None, max_time: float = 3.0,
                     rest_energy: float = 1e-10) -> Simulation:
     """``n_particles`` black-soil spheres poured onto a steel disc from a cylinder above it.
 
-    Particles fall from 5–25 cm above the disc; those that roll off its edge (z below the
-    disc) are removed.  The run ends when the mean kinetic energy per particle stays below
+    Particles fall from 2–12 cm above the disc onto its centre; any that roll off its edge
+    (z below the disc) are removed.  The run ends when the mean kinetic energy per particle stays below
     ``rest_energy`` (J) — for 3 mm soil spheres 1e-10 J is an rms speed of about 1 mm/s.
     """
     from refdem.walls import Disc
 
     soil, steel = BLACK_SOIL, STAINLESS_STEEL
-    r_in = 0.35 * disc_radius
-    insert = Insertion(region=CylinderRegion(center=(0, 0), radius=r_in, z_lo=0.05, z_hi=0.25),
+    r_in = 0.025
+    insert = Insertion(region=CylinderRegion(center=(0, 0), radius=r_in, z_lo=0.02, z_hi=0.12),
                        radius=radius, material=soil.name, rate=n_particles / 0.5, total=n_particles,
                        velocity=(0.0, 0.0, -1.0))
     keep = CylinderRegion(center=(0, 0), radius=3 * disc_radius, z_lo=-radius, z_hi=1.0)
@@ -84,7 +84,7 @@ def pile_simulation(n_particles: int = 2000, radius: float = 0.003, disc_radius:
         insertions=[insert], removals=[Removal(keep=keep, every=50)],
         dt_fraction=0.22,  # the paper's 22 % of the Rayleigh time (§2.4)
         stop=StopRule(max_time=max_time, at_rest=True, kinetic_energy_per_particle=rest_energy,
-                      min_time=0.6, check_every=100, rest_checks=3),
+                      min_time=0.5, check_every=100, rest_checks=3),
         description=f"{n_particles} soil spheres R={radius} m poured onto a disc R={disc_radius} m")
 
 
@@ -129,6 +129,6 @@ def main(out_dir: str | Path = "out/demo", n_particles: int = 2000, backend="num
     print(f"finished ({res.stop_reason}) at t = {res.time:.3f} s after {res.steps} steps, "
           f"{res.wall_time:.1f} s wall ({res.steps * max(n, 1) / res.wall_time:.3g} particle-steps/s)")
     print(f"{n} particles on the disc, {res.removed} fell off; pile height {1e3 * H:.1f} mm, "
-          f"angle from height (Eq. 1, D = disc diameter) {math.degrees(math.atan(2 * H / 0.13)):.1f}°")
+          f"base diameter {1e3 * 2 * np.nanmax(np.where(np.isfinite(h), centre, np.nan)):.0f} mm")
     write_vtk_particles(out / "pile_final.vtk", res.final)
     print(f"wrote {out / 'impact_table.csv'} and {out / 'pile_final.vtk'} (open in ParaView)")

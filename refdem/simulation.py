@@ -106,9 +106,11 @@ class StopRule:
     * ``max_time`` (s) — always; the run ends there at the latest.
     * ``max_steps``.
     * ``at_rest`` — end once insertion has finished, at least ``min_time`` has passed, and the
-      mean kinetic energy per particle (translational + rotational, J) stays below
-      ``kinetic_energy_per_particle`` for ``rest_checks`` consecutive checks made every
-      ``check_every`` steps.
+      mean translational kinetic energy per particle (J; with ``include_rotation`` also the
+      rotational) stays below ``kinetic_energy_per_particle`` for ``rest_checks`` consecutive
+      checks made every ``check_every`` steps.  Rotation is left out by default: Hertz–Mindlin
+      has no torsional friction, so a sphere touching only the floor may spin about the
+      normal for ever (and CDT rolling makes spins jitter) while the pile does not move.
     * ``when`` — a callable ``f(state) -> bool`` (reference backend only; not backend-neutral).
     """
 
@@ -119,6 +121,7 @@ class StopRule:
     min_time: float = 0.0
     check_every: int = 100
     rest_checks: int = 3
+    include_rotation: bool = False
     when: Callable | None = None
 
     def __post_init__(self):

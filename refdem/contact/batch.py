@@ -75,7 +75,7 @@ class ContactForces:
     F_cohesion: np.ndarray = None    # cohesive (attractive) force magnitude, N
     F_t: np.ndarray = None           # tangential force on i, N, (M, 3)
     T_i: np.ndarray = None           # extra torque on i (rolling), N m, (M, 3)
-    T_j: np.ndarray = None           # extra torque on j (rolling), N m, (M, 3)
+    T_j: np.ndarray = None           # extra torque on j (rolling), N m, (M, 3); ignored for walls
     sliding: np.ndarray = None       # (M,) bool, tangential Coulomb limit reached
     extras: dict = field(default_factory=dict)
 

@@ -129,11 +129,14 @@ def coulomb_limit(F_t_spring, xi, S_t, mu, F_n_for_limit):
     more than the friction can hold).  Returns (F_t_spring_capped, xi_new, sliding mask).
     """
     cap = mu * np.abs(F_n_for_limit)
-    mag = norm(F_t_spring)
-    sliding = mag > cap
-    scale = np.where(sliding, cap / np.where(mag > 0, mag, 1.0), 1.0)
-    F = F_t_spring * scale[:, None]
-    xi_new = np.where(sliding[:, None], -F / np.where(S_t > 0, S_t, 1.0)[:, None], xi)
+    mag2 = dot(F_t_spring, F_t_spring)
+    sliding = mag2 > cap * cap
+    F, xi_new = F_t_spring.copy(), xi.copy()
+    k = np.flatnonzero(sliding)  # only the sliding contacts change (mag > cap ≥ 0 there)
+    if k.size:
+        F[k] *= (cap[k] / np.sqrt(mag2[k]))[:, None]
+        S = S_t[k]
+        xi_new[k] = -F[k] / np.where(S > 0, S, 1.0)[:, None]
     return F, xi_new, sliding
 
 
@@ -141,7 +144,8 @@ def coulomb_limit(F_t_spring, xi, S_t, mu, F_n_for_limit):
 def unit_or_zero(w):
     """w/|w|, or 0 where |w| = 0 (a non-rotating contact gets no directional torque)."""
     mag = norm(w)
-    return w / np.where(mag > 0, mag, 1.0)[:, None] * (mag > 0)[:, None]
+    inv = np.divide(1.0, mag, out=np.zeros_like(mag), where=mag > 0)
+    return w * inv[:, None]
 
 
 def cdt_torque(mu_r, F_n, R_roll, omega_dir):

@@ -198,7 +198,8 @@ class MindlinTangential(SubModel):
             f.F_t = F_cap
         else:
             F_cap, xi, sliding = K.coulomb_limit(F_spring, xi, S_t, mu, F_n_lim)
-            f.F_t = np.where(sliding[:, None], F_cap, F_cap + F_damp)
+            F_damp[sliding] = 0.0  # no tangential dashpot while sliding (LIGGGHTS)
+            f.F_t = F_cap + F_damp
         f.sliding = sliding
         c.history["shear"][...] = xi
 
@@ -248,9 +249,13 @@ class CDTRolling(SubModel):
             lever_i = lever_j = c.R_star
         else:
             lever_i, lever_j = c.arm_i, c.arm_j
-        f.T_i = f.T_i + K.cdt_torque(mu_r, F, lever_i, w_i)
-        T_j = K.cdt_torque(mu_r, F, lever_j, w_j)
-        f.T_j = f.T_j + np.where(c.is_wall[:, None], 0.0, T_j)
+        T_i = K.cdt_torque(mu_r, F, lever_i, w_i)
+        f.T_i = f.T_i + T_i
+        if self.opts["omega"] == "relative" and self.opts["lever"] == "effective":
+            T_j = -T_i  # equal and opposite: the case that conserves angular momentum
+        else:
+            T_j = K.cdt_torque(mu_r, F, lever_j, w_j)
+        f.T_j = f.T_j + T_j  # rows of wall contacts are ignored (a wall takes no torque)
 
 
 @register
@@ -283,7 +288,7 @@ class EPSDRolling(SubModel):
                                  c.coef["rolling_damping"], w_r)
         c.history["rolling_torque"][...] = M_new
         f.T_i = f.T_i + T
-        f.T_j = f.T_j - np.where(c.is_wall[:, None], 0.0, T)
+        f.T_j = f.T_j - T  # rows of wall contacts are ignored
 
 
 # --------------------------------------------------------------------------- cohesion

@@ -18,6 +18,7 @@ import math
 import warnings
 
 import numpy as np
+from numpy import take
 
 from refdem.backend import BackendBase, Capabilities
 from refdem.contact import kernels as K
@@ -58,7 +59,10 @@ class MaterialTables:
                         tab[a, b] = getattr(sim.pairs[(self.names[a], self.names[b])], name)
                     except Exception:
                         pass  # pair never meets (checked in Simulation)
-            self.coef[name] = tab
+            self.coef[name] = tab.ravel()
+        self.n = n
+        self.E_star = self.E_star.ravel()
+        self.G_star = self.G_star.ravel()
 
 
 class NumpyBackend(BackendBase):
@@ -75,6 +79,9 @@ class NumpyBackend(BackendBase):
             notes="vectorised NumPy reference, float64, neighbours from scipy.spatial.cKDTree")
 
     def _run(self, sim: Simulation, *, seed: int, progress) -> SimulationResult:
+        from refdem.reference import _malloc
+
+        _malloc.tune()
         return _Run(sim, seed, progress).execute()
 
 
@@ -146,34 +153,33 @@ class _Run:
         """F and T on every particle at the current positions and (half-step) velocities.
 
         ``dt_hist`` is the time over which contact history grows (0 before the first step).
+        Gathers use ``np.take`` (several times faster than fancy indexing on (N, 3) arrays).
         """
         s, nl = self.state, self.nlist
         N = len(s)
-        force = np.zeros((N, 3))
+        force = s.mass[:, None] * self.sim.gravity
         torque = np.zeros((N, 3))
-        force += s.mass[:, None] * self.sim.gravity
         P = nl.n_pairs
 
         # --- particle–particle contacts among the Verlet candidates
-        d = s.x[nl.i] - s.x[nl.j]
+        d = take(s.x, nl.i, axis=0) - take(s.x, nl.j, axis=0)
         d2 = K.dot(d, d)
-        rsum = s.radius[nl.i] + s.radius[nl.j]
+        rsum = take(s.radius, nl.i) + take(s.radius, nl.j)
         touching = d2 < rsum * rsum
         pc = np.flatnonzero(touching)
-        pi, pj = nl.i[pc], nl.j[pc]
-        dist_p = np.sqrt(d2[pc])
-        n_p = d[pc] / dist_p[:, None]
-        delta_p = rsum[pc] - dist_p
+        pi, pj = take(nl.i, pc), take(nl.j, pc)
+        dist_p = np.sqrt(take(d2, pc))
+        n_p = take(d, pc, axis=0) / dist_p[:, None]
+        delta_p = take(rsum, pc) - dist_p
 
-        # --- particle–wall contacts among the wall candidates
+        # --- particle–wall contacts among each wall's candidates
         w_rows, w_delta, w_n = [], [], []
         w_active = np.zeros(nl.wall.shape[0], dtype=bool)
-        for w_index, wall in enumerate(self.walls):
-            rows = np.flatnonzero(nl.wall == w_index)
+        for w_index, rows in enumerate(nl.wall_rows):
             if rows.size == 0:
                 continue
-            p = nl.wall_p[rows]
-            delta, n = wall.contact(s.x[p], s.radius[p])
+            p = take(nl.wall_p, rows)
+            delta, n = self.walls[w_index].contact(take(s.x, p, axis=0), take(s.radius, p))
             hit = delta > 0
             w_active[rows[hit]] = True
             w_rows.append(rows[hit])
@@ -185,7 +191,7 @@ class _Run:
             wn = np.concatenate(w_n).reshape(-1, 3)
         else:
             wr, wd, wn = np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros((0, 3))
-        wp = nl.wall_p[wr]
+        wp = take(nl.wall_p, wr)
         Mp, Mw = pc.shape[0], wr.shape[0]
 
         # history rows of every contact; rows that stopped touching lose their history
@@ -202,33 +208,37 @@ class _Run:
             s.force, s.torque = force, torque
             return
 
-        # --- one batch for both kinds of contact (a wall: R, m, I = ∞, ω = 0)
+        # --- one batch for both kinds of contact (a wall: R, m, I = ∞, ω = 0, v = 0)
         ci = np.concatenate([pi, wp])
         n = np.concatenate([n_p, wn])
         delta = np.concatenate([delta_p, wd])
-        is_wall = np.concatenate([np.zeros(Mp, bool), np.ones(Mw, bool)])
+        is_wall = np.zeros(Mp + Mw, bool)
+        is_wall[Mp:] = True
         inf_w = np.full(Mw, np.inf)
-        R_i = s.radius[ci]
-        R_j = np.concatenate([s.radius[pj], inf_w])
-        m_j = np.concatenate([s.mass[pj], inf_w])
-        I_j = np.concatenate([s.inertia[pj], inf_w])
-        omega_i = s.omega[ci]
-        omega_j = np.concatenate([s.omega[pj], np.zeros((Mw, 3))])
-        v_j = np.concatenate([s.v[pj], np.zeros((Mw, 3))])
+        zero_w = np.zeros((Mw, 3))
+        R_i = take(s.radius, ci)
+        R_j = np.concatenate([take(s.radius, pj), inf_w])
+        omega_i = take(s.omega, ci, axis=0)
+        omega_j = np.concatenate([take(s.omega, pj, axis=0), zero_w])
         arm_i = R_i - 0.5 * delta
-        arm_j = np.where(is_wall, 0.0, R_j - 0.5 * delta)
-        # velocity of i's material at the contact point relative to j's
-        v_rel = s.v[ci] - v_j - K.cross(arm_i[:, None] * omega_i + arm_j[:, None] * omega_j, n)
-        mi = s.mat[ci]
-        mj = np.concatenate([s.mat[pj], self.wall_mat[nl.wall[wr]]])
-        hist = {k: h[rows] for k, h in nl.history.items()}
+        arm_j = np.concatenate([take(s.radius, pj) - 0.5 * delta_p, np.zeros(Mw)])
+        # velocity of i's material at the contact point relative to j's:
+        # (v_i + ω_i × (−arm_i n)) − (v_j + ω_j × (arm_j n))
+        v_rel = take(s.v, ci, axis=0) - np.concatenate([take(s.v, pj, axis=0), zero_w]) \
+            - K.cross(arm_i[:, None] * omega_i + arm_j[:, None] * omega_j, n)
+        mi = take(s.mat, ci)
+        mj = np.concatenate([take(s.mat, pj), take(self.wall_mat, take(nl.wall, wr))])
+        pair_mat = mi * self.tables.n + mj  # index into the flattened (n_mat, n_mat) tables
+        hist = {k: take(h, rows, axis=0) for k, h in nl.history.items()}
         batch = ContactBatch(
             n=n, delta=delta, dist=np.concatenate([dist_p, R_i[Mp:] - wd]), R_i=R_i, R_j=R_j,
-            m_i=s.mass[ci], m_j=m_j, I_i=s.inertia[ci], I_j=I_j, v_rel=v_rel,
+            m_i=take(s.mass, ci), m_j=np.concatenate([take(s.mass, pj), inf_w]),
+            I_i=take(s.inertia, ci), I_j=np.concatenate([take(s.inertia, pj), inf_w]), v_rel=v_rel,
             omega_i=omega_i, omega_j=omega_j,
-            E_star=self.tables.E_star[mi, mj], G_star=self.tables.G_star[mi, mj],
-            coef={k: tab[mi, mj] for k, tab in self.tables.coef.items()},
+            E_star=take(self.tables.E_star, pair_mat), G_star=take(self.tables.G_star, pair_mat),
+            coef={k: take(tab, pair_mat) for k, tab in self.tables.coef.items()},
             history=hist, dt=dt_hist, is_wall=is_wall)
+        batch.arm_i, batch.arm_j = arm_i, arm_j  # computed above; the batch would recompute them
         f = self.model.compute(batch)
         for k, h in nl.history.items():
             h[rows] = hist[k]
@@ -236,16 +246,16 @@ class _Run:
         F = f.force_on_i(n)
         # torque of the tangential force about each centre: r_c × F_t with r_c = −arm n (i), +arm n (j)
         nxFt = K.cross(n, f.F_t)
-        T_i = -arm_i[:, None] * nxFt + f.T_i
-        T_j = -arm_j[:Mp, None] * nxFt[:Mp] + f.T_j[:Mp]
-        # scatter: i gets F, T_i; j gets −F, T_j (bincount is the fast race-free np.add.at)
+        T_i = f.T_i - arm_i[:, None] * nxFt
+        T_j = f.T_j[:Mp] - arm_j[:Mp, None] * nxFt[:Mp]
+        # scatter: i gets F, T_i; j gets −F, T_j (bincount: the fast, race-free np.add.at)
         idx = np.concatenate([ci, pj])
         for c in range(3):
             force[:, c] += np.bincount(idx, weights=np.concatenate([F[:, c], -F[:Mp, c]]), minlength=N)
             torque[:, c] += np.bincount(idx, weights=np.concatenate([T_i[:, c], T_j[:, c]]), minlength=N)
         s.force, s.torque = force, torque
         if self.sim.record.contacts:
-            self.contacts = {"i": s.ids[ci], "j": np.concatenate([s.ids[pj], -1 - nl.wall[wr]]),
+            self.contacts = {"i": take(s.ids, ci), "j": np.concatenate([take(s.ids, pj), -1 - take(nl.wall, wr)]),
                              "delta": delta, "normal_force": f.F_n - f.F_cohesion,
                              "tangential_force": f.F_t, "sliding": f.sliding}
         if self.sim.record.energy_every:
@@ -254,12 +264,16 @@ class _Run:
 
     def _check_finite(self) -> None:
         s = self.state
-        if math.isfinite(float(s.force.sum())) and math.isfinite(float(s.torque.sum())):
+        # one sum per array is cheap and turns NaN/inf anywhere into a non-finite total
+        if all(math.isfinite(float(a.sum())) for a in (s.force, s.torque, s.x, s.v, s.omega)):
             return
-        bad = np.flatnonzero(~(np.isfinite(s.force).all(axis=1) & np.isfinite(s.torque).all(axis=1)))
+        ok = np.ones(len(s), bool)
+        for a in (s.force, s.torque, s.x, s.v, s.omega):
+            ok &= np.isfinite(a).all(axis=1)
+        bad = np.flatnonzero(~ok)
         k = bad[0]
         raise NonFiniteStateError(
-            f"non-finite force at step {self.step} (t = {self.t:.6g} s) on {bad.size} particle(s), "
+            f"NaN or inf in the state at step {self.step} (t = {self.t:.6g} s) on {bad.size} particle(s), "
             f"first: id {s.ids[k]} at x = {s.x[k]}, v = {s.v[k]}. Usually the time step is too large "
             f"for the stiffest contact (dt = {self.dt:.3g} s) or a particle passed through a wall")
 
@@ -403,7 +417,8 @@ class _Run:
                 break
             if stop.at_rest and self.step % stop.check_every == 0 and self.t >= stop.min_time \
                     and self._insertion_finished() and len(s):
-                ke = sum(s.kinetic_energy()) / len(s)
+                kt, kr = s.kinetic_energy()
+                ke = (kt + kr if stop.include_rotation else kt) / len(s)
                 rest_count = rest_count + 1 if ke < stop.kinetic_energy_per_particle else 0
                 if rest_count >= stop.rest_checks:
                     reason = "at_rest"

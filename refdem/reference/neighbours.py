@@ -41,6 +41,7 @@ class NeighbourList:
         self.j = np.zeros(0, dtype=np.intp)
         self.wall = np.zeros(0, dtype=np.intp)
         self.wall_p = np.zeros(0, dtype=np.intp)
+        self.wall_rows: list[np.ndarray] = []
         self.keys = np.zeros(0, dtype=np.int64)
         self.history = {k: np.zeros((0, w)) for k, w in self.widths.items()}
         self.active = np.zeros(0, dtype=bool)   # rows in contact at the last force evaluation
@@ -102,6 +103,7 @@ class NeighbourList:
                 new_hist[k][found] = self.history[k][src]
             new_active[found] = True
         self.i, self.j, self.wall, self.wall_p = i, j, wall, wall_p
+        self.wall_rows = [np.flatnonzero(wall == w) for w in range(len(walls))]
         self.keys, self.history, self.active = new_keys, new_hist, new_active
         self.x_ref = x.copy()
         self.builds += 1

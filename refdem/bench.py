@@ -1,0 +1,109 @@
+"""Throughput benchmark: a dense bed of N spheres at rest under gravity, the same scene for
+every backend.
+
+The bed: N black-soil spheres (paper Table 1) on a face-centred cubic lattice (packing 0.74,
+12 neighbours each), in a square box (floor and four side planes, stainless steel), with
+Hertz–Mindlin and CDT rolling friction and gravity.  Spheres start a hair's breadth apart
+(overlap 0.05 % of R) so the bed is already packed; ``settle_steps`` untimed steps load the
+contacts, then ``steps`` timed steps give particle-steps per second.
+"""
+from __future__ import annotations
+
+import json
+import math
+import platform
+import resource
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+from refdem.backend import get_backend
+from refdem.contact.model import ContactModel
+from refdem.demo import PAPER_SOIL_SOIL, PAPER_SOIL_STEEL
+from refdem.materials import BLACK_SOIL, STAINLESS_STEEL
+from refdem.simulation import Particles, Simulation, StopRule
+from refdem.walls import Plane
+
+
+def fcc_bed(n: int, radius: float) -> tuple[np.ndarray, float]:
+    """At least ``n`` FCC lattice sites for spheres of ``radius`` in a square column; returns
+    the first n positions (lowest layers first) and the box half-width."""
+    a = 2.0 * radius * math.sqrt(2.0) * (1.0 - 5e-4)  # cubic cell edge; nearest neighbours 2R(1−5e-4)
+    per_layer_cells = max(2, int(math.ceil(math.sqrt(n / 8.0))))
+    basis = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
+    layers = int(math.ceil(n / (4 * per_layer_cells**2))) + 1
+    g = np.arange(per_layer_cells)
+    cells = np.array(np.meshgrid(g, g, np.arange(layers), indexing="ij")).reshape(3, -1).T
+    pts = (cells[:, None, :] + basis[None, :, :]).reshape(-1, 3) * a
+    pts = pts[np.lexsort((pts[:, 1], pts[:, 0], pts[:, 2]))][:n]
+    # centres span [0, (cells − ½)a]; a box [0, cells·a + R] holds them with ≥ 0.4 R to spare
+    half = 0.5 * (per_layer_cells * a + radius)
+    pts[:, :2] += radius - half
+    pts[:, 2] += radius
+    return pts, half
+
+
+def bed_simulation(n: int, radius: float = 0.003, steps: int = 200, model: ContactModel | None = None) -> Simulation:
+    x, half = fcc_bed(n, radius)
+    soil, steel = BLACK_SOIL, STAINLESS_STEEL
+    walls = [Plane(material=steel, name="floor", point=(0, 0, 0), normal=(0, 0, 1))]
+    for k, sgn in ((0, 1), (0, -1), (1, 1), (1, -1)):
+        nrm = np.zeros(3)
+        nrm[k] = sgn
+        walls.append(Plane(material=steel, name=f"side{k}{sgn:+d}", point=-half * nrm, normal=nrm))
+    sim = Simulation(
+        materials=[soil, steel],
+        pairs={(soil.name, soil.name): PAPER_SOIL_SOIL, (soil.name, steel.name): PAPER_SOIL_STEEL},
+        model=model or ContactModel(rolling="cdt"),
+        particles=Particles(x=x, radius=radius, material=soil.name),
+        walls=walls, dt_fraction=0.22, stop=StopRule(max_time=1.0, max_steps=steps),
+        skin=0.3 * radius, description=f"dense FCC bed of {n} spheres")
+    sim.stop.max_time = (steps + 0.5) * sim.dt
+    return sim
+
+
+def run_bed(backend: str, n: int, steps: int = 200, settle_steps: int = 100, workers: int = 1,
+            measure_memory: bool = False) -> dict:
+    """Settle, then time ``steps`` steps; returns a JSON-ready record."""
+    be = get_backend(backend)
+    if hasattr(be, "set_workers"):
+        be.set_workers(workers)
+    if settle_steps:
+        settled = be.run(bed_simulation(n, steps=settle_steps), seed=0)
+        sim = bed_simulation(n, steps=steps)
+        sim.particles = Particles(x=settled.final["x"], radius=settled.final["radius"],
+                                  material=BLACK_SOIL.name, v=settled.final["v"], omega=settled.final["omega"])
+        sim.allow_initial_overlap = 0.05 * 0.003
+    else:
+        sim = bed_simulation(n, steps=steps)
+    if measure_memory:
+        tracemalloc.start()
+    t0 = time.perf_counter()
+    res = be.run(sim, seed=0)
+    wall = time.perf_counter() - t0
+    peak = tracemalloc.get_traced_memory()[1] if measure_memory else None
+    if measure_memory:
+        tracemalloc.stop()
+    return {"backend": backend, "workers": workers, "particles": n, "steps": res.steps,
+            "wall_s": wall, "particle_steps_per_s": n * res.steps / wall,
+            "peak_python_memory_bytes": peak,
+            "max_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+            "neighbour_builds": res.info.get("neighbour_builds"), "machine": platform.processor() or platform.machine()}
+
+
+def main(backends: list[str], particles: list[int], workers: list[int], steps: int, json_path: str | None,
+         measure_memory: bool = False) -> list[dict]:
+    records = []
+    print(f"{'backend':>10s} {'workers':>7s} {'particles':>9s} {'steps':>6s} {'wall s':>8s} {'particle-steps/s':>17s}")
+    for n in particles:
+        for b in backends:
+            for w in workers:
+                r = run_bed(b, n, steps=steps, workers=w, measure_memory=measure_memory)
+                records.append(r)
+                print(f"{r['backend']:>10s} {r['workers']:7d} {r['particles']:9d} {r['steps']:6d} "
+                      f"{r['wall_s']:8.2f} {r['particle_steps_per_s']:17.4g}", flush=True)
+    if json_path:
+        Path(json_path).write_text(json.dumps(records, indent=2))
+    return records
