@@ -1,11 +1,48 @@
-"""The ``refdem`` command line."""
+"""The ``refdem`` command line.
+
+    refdem demo [--out DIR] [--particles N]        the main job (impact table + pile)
+    refdem backends                                installed backends and what they support
+    refdem bench --backends numpy --particles 2000,10000 [--workers 1] [--steps 200] [--json PATH]
+    refdem reproduce-paper --out DIR               the paper's statistics from its own tables
+"""
 from __future__ import annotations
 
 import argparse
 import sys
 
 
-def _cmd_reproduce_paper(args: argparse.Namespace) -> int:
+def _ints(text: str) -> list[int]:
+    return [int(t) for t in text.split(",") if t.strip()]
+
+
+def _cmd_demo(args) -> int:
+    from refdem.demo import main as demo
+
+    demo(args.out, n_particles=args.particles, backend=args.backend, seed=args.seed)
+    return 0
+
+
+def _cmd_backends(args) -> int:
+    from refdem.backend import backend_info
+
+    for info in backend_info():
+        status = "usable" if info.available else f"not usable: {info.reason}"
+        print(f"{info.name}: {status}")
+        if info.capabilities:
+            for slot, names in info.capabilities.submodels.items():
+                print(f"    {slot:10s} {', '.join(sorted(names))}")
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from refdem.bench import main as bench
+
+    bench(args.backends.split(","), _ints(args.particles), _ints(args.workers), args.steps,
+          args.json, measure_memory=args.memory)
+    return 0
+
+
+def _cmd_reproduce_paper(args) -> int:
     from refdoe.reproduce import reproduce_paper
 
     reproduce_paper(args.out)
@@ -14,12 +51,32 @@ def _cmd_reproduce_paper(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="refdem", description=__doc__)
+    parser = argparse.ArgumentParser(prog="refdem", description="refdem: reference DEM toolkit")
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("reproduce-paper",
-                       help="recompute the paper's statistics from its own tables")
+
+    p = sub.add_parser("demo", help="impact table and a pile poured onto a disc (the main job)")
+    p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    p.add_argument("--particles", type=int, default=2000, help="particles in the pile (default 2000)")
+    p.add_argument("--backend", default="numpy")
+    p.add_argument("--seed", type=int, default=1)
+    p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("backends", help="list installed backends and their sub-models")
+    p.set_defaults(func=_cmd_backends)
+
+    p = sub.add_parser("bench", help="particle-steps per second on a dense bed, backends side by side")
+    p.add_argument("--backends", default="numpy", help="comma-separated backend names")
+    p.add_argument("--particles", default="2000,10000", help="comma-separated particle counts")
+    p.add_argument("--workers", default="1", help="comma-separated thread/rank counts")
+    p.add_argument("--steps", type=int, default=200, help="timed steps per run")
+    p.add_argument("--memory", action="store_true", help="also trace peak Python/NumPy memory (slower)")
+    p.add_argument("--json", default=None, help="write the records to this JSON file")
+    p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("reproduce-paper", help="recompute the paper's statistics from its own tables")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_cmd_reproduce_paper)
+
     args = parser.parse_args(argv)
     return args.func(args)
 

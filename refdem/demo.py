@@ -106,13 +106,13 @@ def main(out_dir: str | Path = "out/demo", n_particles: int = 2000, backend="num
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     print("Two-sphere impacts: simulated vs closed form (Hertz, e = 1)")
-    print(f"{'case':48s} {'t_c (µs)':>10s} {'err %':>7s} {'δmax (µm)':>10s} {'err %':>7s} "
-          f"{'Fmax (N)':>10s} {'err %':>7s}")
+    print(f"{'case':48s} {'t_c (µs)':>10s} {'err %':>8s} {'δmax (µm)':>10s} {'err %':>8s} "
+          f"{'Fmax (N)':>10s} {'err %':>8s}")
     rows = impact_table(backend)
     for r in rows:
-        print(f"{r['case']:48s} {1e6 * r['contact_duration']:10.3f} {r['contact_duration_error_pct']:7.3f} "
-              f"{1e6 * r['max_overlap']:10.3f} {r['max_overlap_error_pct']:7.3f} "
-              f"{r['max_normal_force']:10.4g} {r['max_normal_force_error_pct']:7.3f}")
+        print(f"{r['case']:48s} {1e6 * r['contact_duration']:10.3f} {r['contact_duration_error_pct']:8.4f} "
+              f"{1e6 * r['max_overlap']:10.3f} {r['max_overlap_error_pct']:8.4f} "
+              f"{r['max_normal_force']:10.4g} {r['max_normal_force_error_pct']:8.4f}")
     import csv
 
     with (out / "impact_table.csv").open("w", newline="") as fh:
@@ -127,8 +127,34 @@ def main(out_dir: str | Path = "out/demo", n_particles: int = 2000, backend="num
     centre, h = pile_profile(res)
     H = float(np.nanmax(h))
     print(f"finished ({res.stop_reason}) at t = {res.time:.3f} s after {res.steps} steps, "
-          f"{res.wall_time:.1f} s wall ({res.steps * max(n, 1) / res.wall_time:.3g} particle-steps/s)")
+          f"{res.wall_time:.1f} s wall")
     print(f"{n} particles on the disc, {res.removed} fell off; pile height {1e3 * H:.1f} mm, "
           f"base diameter {1e3 * 2 * np.nanmax(np.where(np.isfinite(h), centre, np.nan)):.0f} mm")
     write_vtk_particles(out / "pile_final.vtk", res.final)
-    print(f"wrote {out / 'impact_table.csv'} and {out / 'pile_final.vtk'} (open in ParaView)")
+    plot_pile(res, out / "pile_profile.png")
+    print(f"wrote {out / 'impact_table.csv'}, {out / 'pile_final.vtk'} (open in ParaView) "
+          f"and {out / 'pile_profile.png'}")
+
+
+def plot_pile(result, path) -> None:
+    """Side view of a pile: every particle at (distance from the axis, height), and the
+    outline of the highest particle per radial bin."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = result.final["x"]
+    r = np.hypot(x[:, 0], x[:, 1])
+    centre, h = pile_profile(result)
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    ax.scatter(1e3 * r, 1e3 * x[:, 2], s=4, alpha=0.5, label="particle centres")
+    ax.plot(1e3 * centre, 1e3 * h, "k-", lw=1.5, label="top of pile (max z + R per bin)")
+    ax.set_xlabel("distance from axis (mm)")
+    ax.set_ylabel("height (mm)")
+    ax.set_aspect("equal")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(f"{len(x)} particles at t = {result.time:.2f} s ({result.backend})")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
