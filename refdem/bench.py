@@ -90,20 +90,26 @@ def run_bed(backend: str, n: int, steps: int = 200, settle_steps: int = 100, wor
             "wall_s": wall, "particle_steps_per_s": n * res.steps / wall,
             "peak_python_memory_bytes": peak,
             "max_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-            "neighbour_builds": res.info.get("neighbour_builds"), "machine": platform.processor() or platform.machine()}
+            "neighbour_builds": res.info.get("neighbour_builds"),
+            "contacts_per_particle": (res.info["contacts"] / n) if "contacts" in res.info else None, "machine": platform.processor() or platform.machine()}
 
 
 def main(backends: list[str], particles: list[int], workers: list[int], steps: int, json_path: str | None,
          measure_memory: bool = False) -> list[dict]:
     records = []
-    print(f"{'backend':>10s} {'workers':>7s} {'particles':>9s} {'steps':>6s} {'wall s':>8s} {'particle-steps/s':>17s}")
+    print(f"{'backend':>10s} {'workers':>7s} {'particles':>9s} {'steps':>6s} {'wall s':>8s} "
+          f"{'particle-steps/s':>17s} {'contacts/particle':>18s} {'peak MB':>8s}")
     for n in particles:
         for b in backends:
             for w in workers:
                 r = run_bed(b, n, steps=steps, workers=w, measure_memory=measure_memory)
                 records.append(r)
+                cpp = r["contacts_per_particle"]
+                peak = r["peak_python_memory_bytes"]
                 print(f"{r['backend']:>10s} {r['workers']:7d} {r['particles']:9d} {r['steps']:6d} "
-                      f"{r['wall_s']:8.2f} {r['particle_steps_per_s']:17.4g}", flush=True)
+                      f"{r['wall_s']:8.2f} {r['particle_steps_per_s']:17.4g} "
+                      f"{cpp if cpp is None else round(cpp, 2)!s:>18s} "
+                      f"{'-' if peak is None else f'{peak / 1e6:.0f}':>8s}", flush=True)
     if json_path:
         Path(json_path).write_text(json.dumps(records, indent=2))
     return records

@@ -433,4 +433,5 @@ class _Run:
             backend="numpy", final=final, frames=self.frames,
             energy={k: np.asarray(v) for k, v in self.energy.items()},
             time=self.t, steps=self.step, dt=dt, inserted=self.inserted, removed=self.removed,
-            stop_reason=reason, info={"neighbour_builds": self.nlist.builds, "skin": self.skin})
+            stop_reason=reason, info={"neighbour_builds": self.nlist.builds, "skin": self.skin,
+                                      "contacts": int(self.nlist.active.sum())})
