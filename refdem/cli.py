@@ -3,6 +3,8 @@
     refdem demo [--out DIR] [--particles N]        the main job (impact table + pile)
     refdem backends                                installed backends and what they support
     refdem bench --backends numpy --particles 2000,10000 [--workers 1] [--steps 200] [--json PATH]
+    refdem funnel --diameter-mm 10 [--seeds 1,2,3] [--out DIR]   the funnel angle-of-repose test
+    refdem funnel-study --sizes-mm 10,8 --seeds 1,2,3 --out DIR  Table 5 levels vs published
     refdem reproduce-paper --out DIR               the paper's statistics from its own tables
 """
 from __future__ import annotations
@@ -42,6 +44,46 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_funnel(args) -> int:
+    import json
+    from pathlib import Path
+
+    import numpy as np
+
+    from refdem.experiments import FunnelRepose
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    angles = {"angle_height_deg": [], "angle_fit_deg": []}
+    for seed in _ints(args.seeds):
+        ex = FunnelRepose(particle_diameter=args.diameter_mm / 1e3, rate=args.rate,
+                          snapshot_every=args.snapshot_every)
+        obs = ex.run(backend=args.backend, seed=seed, progress=True)
+        print(f"seed {seed} ({obs.info['backend']}):\n{obs.table()}")
+        folder = out / f"seed{seed}"
+        ex.write_vtk(obs, folder)
+        ex.plot(obs, folder / "profile.png")
+        (folder / "observables.json").write_text(json.dumps(
+            {"values": dict(obs), "units": obs.units, "info": obs.info}, indent=2, default=float))
+        for k in angles:
+            angles[k].append(obs[k])
+    for k, v in angles.items():
+        v = np.array(v)
+        sd = f" ± {v.std(ddof=1):.2f}" if len(v) > 1 else ""
+        print(f"{k}: mean {v.mean():.2f}{sd} over {len(v)} seed(s)")
+    print(f"results in {out}/seed*/ (profile.png, final.vtk, observables.json)")
+    return 0
+
+
+def _cmd_funnel_study(args) -> int:
+    from refdem.studies import steepest_climb
+
+    sizes = [float(x) for x in args.sizes_mm.split(",")]
+    steepest_climb(sizes_mm=sizes, seeds=_ints(args.seeds), backend=args.backend, out_dir=args.out)
+    print(f"comparison written to {args.out}/steepest_climb_comparison.csv and .png")
+    return 0
+
+
 def _cmd_reproduce_paper(args) -> int:
     from refdoe.reproduce import reproduce_paper
 
@@ -72,6 +114,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--memory", action="store_true", help="also trace peak Python/NumPy memory (slower)")
     p.add_argument("--json", default=None, help="write the records to this JSON file")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("funnel", help="the paper's funnel angle-of-repose test")
+    p.add_argument("--diameter-mm", type=float, default=10.0)
+    p.add_argument("--seeds", default="1")
+    p.add_argument("--rate", type=float, default=None, help="particles/s (default: the paper's)")
+    p.add_argument("--snapshot-every", type=int, default=0, help="steps between VTK snapshots (0: none)")
+    p.add_argument("--backend", default="numpy")
+    p.add_argument("--out", default="out/funnel")
+    p.set_defaults(func=_cmd_funnel)
+
+    p = sub.add_parser("funnel-study", help="funnel test at the Table 5 levels, compared with the paper")
+    p.add_argument("--sizes-mm", default="10,8")
+    p.add_argument("--seeds", default="1,2,3")
+    p.add_argument("--backend", default="numpy")
+    p.add_argument("--out", default="out/funnel_study")
+    p.set_defaults(func=_cmd_funnel_study)
 
     p = sub.add_parser("reproduce-paper", help="recompute the paper's statistics from its own tables")
     p.add_argument("--out", required=True, help="output folder")

@@ -66,8 +66,12 @@ class Insertion:
     rate asks for since the last time, placed at random (non-overlapping with each other and
     with particles already there), with velocity ``velocity``.  Placement that finds no room
     after ``max_attempts`` tries per particle carries the deficit to the next interval.
-    Generation stops after ``total`` particles, at ``stop_time``, or once ``stop_after_removed``
-    particles have been removed (the overflow of a pile), whichever comes first.
+    Generation stops after ``total`` particles, at ``stop_time``, once ``stop_after_removed``
+    particles have been removed, or — with ``stop_on_overflow`` — once the heap it feeds
+    overflows: once it has inserted at least ``overflow_min_inserted`` particles, over the last
+    ``overflow_window`` seconds (default: the time to insert 25 particles) at least
+    ``overflow_fraction`` as many particles were removed as inserted.
+    Whichever comes first.
     """
 
     region: object                      # a refdem.regions region
@@ -79,6 +83,10 @@ class Insertion:
     start_time: float = 0.0
     stop_time: float = math.inf
     stop_after_removed: int | None = None
+    stop_on_overflow: bool = False
+    overflow_window: float | None = None  # s
+    overflow_fraction: float = 0.5
+    overflow_min_inserted: int = 0
     interval: float | None = None       # s; default: the time to fall one diameter at |v|
     max_attempts: int = 50
 
@@ -88,6 +96,10 @@ class Insertion:
         if not (self.rate > 0 and math.isfinite(self.rate)):
             raise InvalidParameterError(f"Insertion rate must be > 0 particles/s, got {self.rate}")
         self.velocity = np.asarray(self.velocity, float).reshape(3)
+        if self.overflow_window is None:
+            self.overflow_window = 25.0 / self.rate
+        if not (0.0 < self.overflow_fraction <= 1.0):
+            raise InvalidParameterError("Insertion.overflow_fraction must lie in (0, 1]")
 
 
 @dataclass

@@ -109,7 +109,8 @@ class _Run:
         self.step = 0
         self.inserted = 0
         self.removed = 0
-        self.ins_state = [dict(done=0, next_t=ins.start_time, finished=False) for ins in sim.insertions]
+        self.ins_state = [dict(done=0, next_t=ins.start_time, finished=False, log=[])
+                          for ins in sim.insertions]
         self.frames: list = []
         self.energy: dict = {k: [] for k in ("t", "kinetic_translational", "kinetic_rotational", "elastic")}
         self.elastic_energy = 0.0
@@ -285,8 +286,10 @@ class _Run:
             if st["finished"] or self.t + 1e-15 < st["next_t"]:
                 continue
             if (self.t >= ins.stop_time or (ins.total is not None and st["done"] >= ins.total)
-                    or (ins.stop_after_removed is not None and self.removed >= ins.stop_after_removed)):
+                    or (ins.stop_after_removed is not None and self.removed >= ins.stop_after_removed)
+                    or (ins.stop_on_overflow and self._overflowing(ins, st))):
                 st["finished"] = True
+                st["finished_at"] = self.t
                 continue
             interval = ins.interval
             if interval is None:
@@ -313,6 +316,21 @@ class _Run:
             self.inserted += k
             added = True
         return added
+
+    def _overflowing(self, ins, st) -> bool:
+        """Removed ≥ overflow_fraction × inserted over the last overflow_window seconds."""
+        log = st["log"]
+        log.append((self.t, st["done"], self.removed))
+        t0 = self.t - ins.overflow_window
+        if log[0][0] > t0:
+            return False  # not a full window yet
+        while len(log) > 1 and log[1][0] <= t0:
+            log.pop(0)
+        _, done0, removed0 = log[0]
+        inserted = st["done"] - done0
+        if st["done"] < ins.overflow_min_inserted:
+            return False
+        return inserted > 0 and (self.removed - removed0) >= ins.overflow_fraction * inserted
 
     def _place(self, ins, want: int) -> np.ndarray:
         """Random non-overlapping positions in the insertion region (greedy acceptance)."""
@@ -434,4 +452,5 @@ class _Run:
             energy={k: np.asarray(v) for k, v in self.energy.items()},
             time=self.t, steps=self.step, dt=dt, inserted=self.inserted, removed=self.removed,
             stop_reason=reason, info={"neighbour_builds": self.nlist.builds, "skin": self.skin,
+                                      "insertion_finished_at": [st.get("finished_at") for st in self.ins_state],
                                       "contacts": int(self.nlist.active.sum())})

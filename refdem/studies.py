@@ -1,0 +1,149 @@
+"""Studies: many experiments, compared with published tables.
+
+``steepest_climb``: the funnel test at the five steepest-climb levels of the paper's Table 5
+(B = soil–soil sliding friction, C = soil–soil rolling friction, F = soil–steel rolling
+friction; the other parameters at the paper's §3.1 values: soil–soil restitution 0.6,
+soil–steel restitution 0.38, soil–steel sliding friction 0.8), for chosen particle sizes and
+seeds.  Writes a CSV (one row per run, plus per-level summaries) and a plot, simulated
+against published, per level and size.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from refdem.experiments.funnel import FunnelRepose
+from refdem.materials import PairProperties
+
+
+def table5():
+    """Rows of the paper's Table 5 (validation_data/paper/table5.csv)."""
+    from refdoe.data import load_table
+
+    return load_table("paper/table5").data
+
+
+def level_properties(row) -> tuple[PairProperties, PairProperties]:
+    soil_soil = PairProperties(restitution=0.6, friction=float(row["B_static_friction_soil_soil"]),
+                               rolling_friction=float(row["C_rolling_friction_soil_soil"]))
+    soil_steel = PairProperties(restitution=0.38, friction=0.8,
+                                rolling_friction=float(row["F_rolling_friction_soil_steel"]))
+    return soil_soil, soil_steel
+
+
+def _size_label(d_mm: float) -> str:
+    return f"{d_mm:g}mm"
+
+
+def steepest_climb(sizes_mm=(10.0, 8.0), seeds=(1, 2, 3), backend="numpy", out_dir=None,
+                   levels=(1, 2, 3, 4, 5), progress=False, **funnel_kw) -> list[dict]:
+    """Run the funnel test at each Table 5 level, size and seed; return one dict per run."""
+    tab = table5()
+    runs = []
+    for d_mm in sizes_mm:
+        col = f"angle_{_size_label(d_mm)}"
+        for _, row in tab.iterrows():
+            level = int(row["level"])
+            if level not in levels:
+                continue
+            ss, sw = level_properties(row)
+            for seed in seeds:
+                ex = FunnelRepose(particle_diameter=d_mm / 1e3, soil_soil=ss, soil_wall=sw, **funnel_kw)
+                obs = ex.run(backend=backend, seed=seed, progress=progress)
+                rec = {"size_mm": d_mm, "level": level, "seed": seed,
+                       "B": ss.friction, "C": ss.rolling_friction, "F": sw.rolling_friction,
+                       "published_deg": float(row[col]),
+                       "angle_height_deg": obs["angle_height_deg"], "angle_fit_deg": obs["angle_fit_deg"],
+                       "particles_on_disc": obs["particles_on_disc"], "physical_time": obs["physical_time"],
+                       "wall_time": obs["wall_time"], "backend": obs.info["backend"]}
+                runs.append(rec)
+                print(f"  {d_mm:g} mm level {level} seed {seed}: height {rec['angle_height_deg']:.2f}°, "
+                      f"fit {rec['angle_fit_deg']:.2f}° (published {rec['published_deg']:.2f}°), "
+                      f"{rec['particles_on_disc']} particles, {rec['wall_time']:.0f} s wall", flush=True)
+                if out_dir is not None:
+                    folder = Path(out_dir) / f"d{d_mm:g}mm_level{level}_seed{seed}"
+                    folder.mkdir(parents=True, exist_ok=True)
+                    ex.plot(obs, folder / "profile.png")
+                    ex.write_vtk(obs, folder)
+    if out_dir is not None:
+        write_comparison(runs, out_dir)
+    return runs
+
+
+def summarise(runs: list[dict]) -> list[dict]:
+    """Mean and standard deviation over seeds per (size, level), with the offset from the
+    published angle."""
+    out = []
+    keys = sorted({(r["size_mm"], r["level"]) for r in runs}, key=lambda k: (-k[0], k[1]))
+    for size, level in keys:
+        rs = [r for r in runs if r["size_mm"] == size and r["level"] == level]
+        h = np.array([r["angle_height_deg"] for r in rs])
+        f = np.array([r["angle_fit_deg"] for r in rs])
+        pub = rs[0]["published_deg"]
+        out.append({"size_mm": size, "level": level, "seeds": len(rs), "published_deg": pub,
+                    "height_mean_deg": h.mean(), "height_std_deg": h.std(ddof=1) if len(h) > 1 else math.nan,
+                    "fit_mean_deg": np.nanmean(f), "fit_std_deg": np.nanstd(f, ddof=1) if len(f) > 1 else math.nan,
+                    "offset_height_deg": h.mean() - pub, "offset_fit_deg": np.nanmean(f) - pub})
+    return out
+
+
+def rise_check(summary: list[dict], size_mm: float, key: str = "height_mean_deg") -> dict:
+    """Is the simulated angle monotonic over the levels, and how does its rise from level 1
+    to 5 compare with the published rise?"""
+    rows = sorted((s for s in summary if s["size_mm"] == size_mm), key=lambda s: s["level"])
+    sim = np.array([s[key] for s in rows])
+    pub = np.array([s["published_deg"] for s in rows])
+    return {"monotonic": bool(np.all(np.diff(sim) > 0)), "simulated_rise": float(sim[-1] - sim[0]),
+            "published_rise": float(pub[-1] - pub[0]),
+            "rise_ratio": float((sim[-1] - sim[0]) / (pub[-1] - pub[0])),
+            "mean_offset": float(np.mean(sim - pub))}
+
+
+def write_comparison(runs: list[dict], out_dir) -> tuple[Path, Path]:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    runs_csv = out / "steepest_climb_runs.csv"
+    with runs_csv.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(runs[0]))
+        w.writeheader()
+        w.writerows(runs)
+    summary = summarise(runs)
+    sum_csv = out / "steepest_climb_comparison.csv"
+    with sum_csv.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(summary[0]))
+        w.writeheader()
+        w.writerows(summary)
+    for size in sorted({s["size_mm"] for s in summary}, reverse=True):
+        rc = rise_check(summary, size)
+        print(f"{size:g} mm: monotonic {rc['monotonic']}, rise {rc['simulated_rise']:.2f}° vs published "
+              f"{rc['published_rise']:.2f}° (ratio {rc['rise_ratio']:.2f}), mean offset {rc['mean_offset']:+.2f}°")
+    _plot(summary, out / "steepest_climb_comparison.png")
+    return sum_csv, runs_csv
+
+
+def _plot(summary, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for k, size in enumerate(sorted({s["size_mm"] for s in summary}, reverse=True)):
+        rows = sorted((s for s in summary if s["size_mm"] == size), key=lambda s: s["level"])
+        lv = [s["level"] for s in rows]
+        c = f"C{k}"
+        ax.plot(lv, [s["published_deg"] for s in rows], "o--", color=c, label=f"{size:g} mm published (Table 5)")
+        ax.errorbar(lv, [s["height_mean_deg"] for s in rows],
+                    yerr=[0 if math.isnan(s["height_std_deg"]) else s["height_std_deg"] for s in rows],
+                    fmt="s-", color=c, capsize=3, label=f"{size:g} mm simulated, Eq. 1")
+        ax.plot(lv, [s["fit_mean_deg"] for s in rows], "^:", color=c, label=f"{size:g} mm simulated, surface fit")
+    ax.set_xlabel("steepest-climb level (Table 5)")
+    ax.set_ylabel("angle of repose (°)")
+    ax.set_xticks([1, 2, 3, 4, 5])
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
