@@ -82,11 +82,14 @@ def summarise(runs: list[dict]) -> list[dict]:
         rs = [r for r in runs if r["size_mm"] == size and r["level"] == level]
         h = np.array([r["angle_height_deg"] for r in rs])
         f = np.array([r["angle_fit_deg"] for r in rs])
+        f_ok = f[np.isfinite(f)]  # a pile too small for a surface fit gives NaN
         pub = rs[0]["published_deg"]
         out.append({"size_mm": size, "level": level, "seeds": len(rs), "published_deg": pub,
                     "height_mean_deg": h.mean(), "height_std_deg": h.std(ddof=1) if len(h) > 1 else math.nan,
-                    "fit_mean_deg": np.nanmean(f), "fit_std_deg": np.nanstd(f, ddof=1) if len(f) > 1 else math.nan,
-                    "offset_height_deg": h.mean() - pub, "offset_fit_deg": np.nanmean(f) - pub})
+                    "fit_mean_deg": f_ok.mean() if f_ok.size else math.nan,
+                    "fit_std_deg": f_ok.std(ddof=1) if f_ok.size > 1 else math.nan,
+                    "offset_height_deg": h.mean() - pub,
+                    "offset_fit_deg": (f_ok.mean() - pub) if f_ok.size else math.nan})
     return out
 
 

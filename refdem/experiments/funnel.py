@@ -9,15 +9,21 @@ Geometry, with z up and the sump's top face at z = 0:
   funnel's upper diameter nor its cone angle: they are parameters here, defaulting to
   ``upper_diameter`` = 150 mm and a wall at ``funnel_half_angle_deg`` = 30° from the
   vertical (a 60° funnel, the usual laboratory shape), which make the cone 86.6 mm tall;
-* particles are generated in a cylinder above the funnel at ``rate`` particles per second
-  (paper §2.4, by size: 0.75 mm 50,000/s, 2 mm and 4 mm 10,000/s, 6 mm 5,000/s, 8 mm
-  1,000/s, 10 mm 40/s), falling in at 0.5 m/s.
+* particles are generated in a cylinder above the funnel at ``rate`` particles per second,
+  falling in at 0.5 m/s.  The default is the paper's rate for the size (§2.4: 0.75 mm
+  50,000/s, 2 mm and 4 mm 10,000/s, 6 mm 5,000/s, 8 mm 1,000/s, 10 mm 40/s), but at most
+  half of what the outlet can discharge (Beverloo et al. 1961, W = 0.58 ρ_b √g (D − 1.5 d)^{5/2},
+  bulk density ρ_b = 0.6 ρ): faster, the funnel fills and the pour becomes a discharge of a
+  full funnel, a different test (and, with thousands of particles held in the funnel, a far
+  slower simulation).  At 4–8 mm this lowers the paper's rate (6 mm: 5,000/s → 1,640/s),
+  at 10 mm it does not.
 
 Generation stops when the sump overflows: over the last ``overflow_window`` seconds (default
-the time to generate 100 particles) at least ``overflow_fraction`` (default 80 %) as many
-particles fell off the disc as were generated.  The early phase can look the same: at
-10 mm, particles landing on the bare steel disc bounce and roll off (30–80 % of them) while
-the first layer forms.  So the test is made only once enough particles have been generated
+the time to generate 300 particles, at least 1 s) at least ``overflow_fraction`` (default
+80 %) as many particles fell off the disc as were generated.  The early phase can look the same over a
+short window: at 10 mm, particles landing on the bare steel disc bounce and roll off (up to
+80 % of them over 100 particles) while the first layer forms; while the pile then grows,
+more stay; a long window averages over both.  So the test is made only once enough particles have been generated
 to cover the disc with one layer and fill a 40° cone on it (packing 0.6), more than any
 pile of the paper holds:
 :meth:`FunnelRepose.min_particles`.  The run ends when the pile is at rest: the mean translational kinetic
@@ -105,9 +111,11 @@ class FunnelRepose(Experiment):
         self.drop_height, self.upper_diameter = float(drop_height), float(upper_diameter)
         self.half_angle = math.radians(funnel_half_angle_deg)
         key = round(self.d * 1e3, 2)
-        self.rate = float(rate) if rate is not None else PAPER_RATES.get(key, 40.0 * (0.010 / self.d) ** 3)
+        if rate is None:
+            rate = min(PAPER_RATES.get(key, 40.0 * (0.010 / self.d) ** 3), 0.5 * self.discharge_rate())
+        self.rate = float(rate)
         self.max_time, self.dt_fraction = float(max_time), float(dt_fraction)
-        self.overflow_window = overflow_window if overflow_window is not None else 100.0 / self.rate
+        self.overflow_window = overflow_window if overflow_window is not None else max(300.0 / self.rate, 1.0)
         self.overflow_fraction = float(overflow_fraction)
         self.snapshot_every = int(snapshot_every)
 
@@ -119,6 +127,12 @@ class FunnelRepose(Experiment):
     @property
     def particle_mass(self) -> float:
         return math.pi / 6.0 * self.d**3 * self.material.density
+
+    def discharge_rate(self) -> float:
+        """Beverloo's discharge rate of the funnel's outlet, particles/s (see module docstring)."""
+        rho_b = 0.6 * self.material.density
+        W = 0.58 * rho_b * math.sqrt(9.81) * max(self.outlet_diameter - 1.5 * self.d, 0.0) ** 2.5
+        return W / self.particle_mass
 
     def min_particles(self) -> int:
         """One layer over the disc plus a 40° cone at packing 0.6 (see module docstring)."""
