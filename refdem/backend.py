@@ -110,11 +110,28 @@ class BackendBase:
     def capabilities(cls) -> Capabilities:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    @classmethod
+    def native_model(cls, **choices):
+        """The contact model with these slot choices in this backend's own conventions
+        (the reference: :class:`~refdem.contact.ContactModel` defaults)."""
+        from refdem.contact.model import ContactModel
+
+        return ContactModel(**choices)
+
+    def supports(self, simulation: Simulation) -> list[str]:
+        """What in ``simulation`` this backend cannot do (empty: it can run it)."""
+        return self.capabilities().problems(simulation) + self._extra_problems(simulation)
+
+    def _extra_problems(self, simulation: Simulation) -> list[str]:
+        """Backend-specific limits beyond the capability table (e.g. parameter ranges)."""
+        return []
+
     def run(self, simulation: Simulation, *, seed: int = 0, progress=None) -> SimulationResult:
         """Run ``simulation`` with random ``seed``; ``progress`` True prints, or a callable."""
         if not isinstance(simulation, Simulation):
             raise TypeError("run() needs a refdem.Simulation")
-        problems = self.capabilities().problems(simulation)
+        simulation.check_initial_state()
+        problems = self.supports(simulation)
         if problems:
             raise UnsupportedModelError(
                 f"backend {self.name!r} cannot run this simulation: it lacks " + "; ".join(problems))

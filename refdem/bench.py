@@ -70,14 +70,15 @@ def run_bed(backend: str, n: int, steps: int = 200, settle_steps: int = 100, wor
     be = get_backend(backend)
     if hasattr(be, "set_workers"):
         be.set_workers(workers)
+    model = type(be).native_model(rolling="cdt")  # each backend in its own conventions
     if settle_steps:
-        settled = be.run(bed_simulation(n, steps=settle_steps), seed=0)
-        sim = bed_simulation(n, steps=steps)
+        settled = be.run(bed_simulation(n, steps=settle_steps, model=model), seed=0)
+        sim = bed_simulation(n, steps=steps, model=model)
         sim.particles = Particles(x=settled.final["x"], radius=settled.final["radius"],
                                   material=BLACK_SOIL.name, v=settled.final["v"], omega=settled.final["omega"])
         sim.allow_initial_overlap = 0.05 * 0.003
     else:
-        sim = bed_simulation(n, steps=steps)
+        sim = bed_simulation(n, steps=steps, model=model)
     if measure_memory:
         tracemalloc.start()
     t0 = time.perf_counter()

@@ -264,6 +264,41 @@ class Simulation:
                 f"(above {self.WARN_FRACTION:.0%}); results may be inaccurate", TimeStepWarning,
                 stacklevel=3)
 
+    def check_initial_state(self) -> None:
+        """Raise if given particles overlap each other or a wall beyond the tolerance
+        (``allow_initial_overlap``, default 1 % of the smaller radius).  Every backend runs
+        this before it starts (:meth:`refdem.backend.BackendBase.run`)."""
+        from scipy.spatial import cKDTree
+
+        from refdem.errors import OverlapError, WallPenetrationError
+
+        p = self.particles
+        x, r = p.x, p.radius
+        tol_default = self.allow_initial_overlap
+        if len(p) > 1:
+            pairs = cKDTree(x).query_pairs(2.0 * r.max(), output_type="ndarray")
+            if pairs.size:
+                i, j = pairs[:, 0], pairs[:, 1]
+                overlap = r[i] + r[j] - np.linalg.norm(x[i] - x[j], axis=1)
+                tol = 0.01 * np.minimum(r[i], r[j]) if tol_default is None else np.full(i.shape, tol_default)
+                bad = np.flatnonzero(overlap > tol)
+                if bad.size:
+                    k = bad[np.argmax(overlap[bad])]
+                    raise OverlapError(
+                        f"{bad.size} particle pair(s) overlap at start; worst: particles {i[k]} and "
+                        f"{j[k]} by {overlap[k]:.3g} m (radii {r[i[k]]:.3g}, {r[j[k]]:.3g} m). "
+                        f"Move them apart or raise allow_initial_overlap")
+        for wall in self.walls if len(p) else ():
+            delta, _ = wall.contact(x, r)
+            tol = 0.01 * r if tol_default is None else tol_default
+            bad = np.flatnonzero(delta > tol)
+            if bad.size:
+                k = bad[np.argmax(delta[bad])]
+                raise WallPenetrationError(
+                    f"{bad.size} particle(s) start inside wall {wall.name or type(wall).__name__!r}; "
+                    f"worst: particle {k} at {x[k]} overlaps it by {delta[k]:.3g} m "
+                    f"(radius {r[k]:.3g} m). Place particles at least one radius from walls")
+
     def features(self) -> set[str]:
         """Names of the capabilities this description needs from a backend."""
         feats = {f"wall:{type(w).__name__}" for w in self.walls}
@@ -273,6 +308,12 @@ class Simulation:
             feats.add("removal")
         if self.stop.when is not None:
             feats.add("stop:callable")
+        if self.stop.at_rest:
+            feats.add("stop:at_rest")
+        if self.record.contacts:
+            feats.add("record:contacts")
+        if self.record.energy_every:
+            feats.add("record:energy")
         return feats
 
 

@@ -6,6 +6,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
+# The LIGGGHTS backend drives the real program (Debian's LIGGGHTS-PUBLIC 3.8.0).
+if ! command -v liggghts >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+  echo "installing LIGGGHTS (apt-get install -y liggghts) ..."
+  (apt-get install -y -q liggghts >/dev/null 2>&1 || { apt-get update -q >/dev/null 2>&1 && apt-get install -y -q liggghts >/dev/null; }) \
+    || echo "warning: could not install liggghts; the liggghts backend will be absent"
+fi
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 extras=""
 [ "${1:-}" = "--test" ] && extras="[test]"

@@ -10,3 +10,19 @@ BACKENDS = refdem.list_backends()
 def backend(request):
     """Name of an installed backend; tests using it run once per backend."""
     return request.param
+
+
+@pytest.fixture
+def model_for(backend):
+    """``model_for(rolling="cdt")``: the contact model with those choices in the backend's
+    own conventions (ContactModel defaults on the reference, ContactModel.liggghts() on
+    LIGGGHTS), so a physics test checks each backend as its users run it."""
+    cls = type(refdem.get_backend(backend))
+    return lambda **choices: cls.native_model(**choices)
+
+
+def require(backend, sim):
+    """Skip (naming what is missing) when ``backend`` cannot run ``sim``."""
+    missing = refdem.get_backend(backend).supports(sim)
+    if missing:
+        pytest.skip(f"backend {backend!r} lacks " + "; ".join(missing))

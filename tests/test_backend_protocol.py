@@ -64,9 +64,10 @@ def test_third_party_plugin_and_missing_submodel_named():
         imp.run(backend=_NoRolling)
 
 
-def test_observables_carry_units_and_backend(backend):
+def test_observables_carry_units_and_backend(backend, model_for):
     obs = BinaryImpact(radius=0.005, material=refdem.BLACK_SOIL, speed=1.0,
-                       properties=refdem.PairProperties(restitution=1.0, friction=0.0)).run(backend=backend)
+                       properties=refdem.PairProperties(restitution=1.0, friction=0.0),
+                       model=model_for()).run(backend=backend)
     assert obs.units["contact_duration"] == "s"
     assert obs.units["max_normal_force"] == "N"
     assert obs.info["backend"] == backend

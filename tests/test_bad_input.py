@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 import refdem
+from conftest import require
 from refdem.experiments import BinaryImpact
 
 SOIL = refdem.BLACK_SOIL
@@ -80,6 +81,7 @@ def test_nan_in_state_caught_within_the_step(backend):
 
     sim = _two([0, 0, 0.02])
     sim.stop = refdem.StopRule(max_time=100 * sim.dt, when=corrupt)
+    require(backend, sim)
     with pytest.raises(refdem.NonFiniteStateError, match="step 6") as info:
         refdem.get_backend(backend).run(sim)
     assert "id 1" in str(info.value)

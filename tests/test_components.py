@@ -93,8 +93,8 @@ def test_history_survives_rebuild_and_removal():
     np.testing.assert_array_equal(nl.history["shear"][0], 0.0)
 
 
-def test_history_kept_across_rebuilds_gives_same_trajectory(backend):
-    """A sliding/sticking oblique contact: rebuilding the Verlet list every step (tiny skin)
+def test_history_kept_across_rebuilds_gives_same_trajectory():
+    """Reference backend: a sliding/sticking oblique contact: rebuilding the Verlet list every step (tiny skin)
     must give the same trajectory as never rebuilding (large skin)."""
     from refdem.experiments import BinaryImpact
 
@@ -103,7 +103,7 @@ def test_history_kept_across_rebuilds_gives_same_trajectory(backend):
                            properties=refdem.PairProperties(restitution=0.5, friction=0.3))
         sim = imp.simulation()
         sim.skin = skin
-        return refdem.get_backend(backend).run(sim), sim
+        return refdem.get_backend("numpy").run(sim), sim
 
     a, sa = run(1e-9)
     b, _ = run(0.01)

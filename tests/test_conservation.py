@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 import refdem
+from conftest import require
 
 GLASS = refdem.Material("glass", density=2800.0, youngs_modulus=4.8e10, poisson_ratio=0.20)
 
@@ -34,6 +35,7 @@ def test_elastic_gas_in_a_box_conserves_energy(backend):
         walls=refdem.box_walls(GLASS, (0, 0, 0), (box, box, box)), gravity=(0, 0, 0),
         dt_fraction=0.1, record=refdem.Record(energy_every=100))
     sim.stop = refdem.StopRule(max_time=10_000.5 * sim.dt)
+    require(backend, sim)
     res = refdem.get_backend(backend).run(sim, seed=0)
     assert res.steps == 10_000
     e = res.energy
@@ -44,7 +46,7 @@ def test_elastic_gas_in_a_box_conserves_energy(backend):
     assert e["elastic"].max() > 0  # there were collisions to test
 
 
-def test_free_cluster_conserves_momentum(backend):
+def test_free_cluster_conserves_momentum(backend, model_for):
     """Without walls or gravity, with friction, damping and rolling resistance acting, total
     linear and angular momentum (orbital + spin) are conserved to round-off: every contact
     force and torque acts equal and opposite, about the contact point."""
@@ -55,7 +57,7 @@ def test_free_cluster_conserves_momentum(backend):
     sim = refdem.Simulation(
         materials=[GLASS],
         pairs={("glass", "glass"): refdem.PairProperties(restitution=0.7, friction=0.5, rolling_friction=0.1)},
-        model=refdem.ContactModel(rolling="cdt"),
+        model=model_for(rolling="cdt"),
         particles=refdem.Particles(x=x, radius=R, material="glass", v=v, omega=w),
         gravity=(0, 0, 0), dt_fraction=0.2)
     sim.stop = refdem.StopRule(max_time=2000.5 * sim.dt)

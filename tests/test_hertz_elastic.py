@@ -17,46 +17,48 @@ def _check(obs, expected):
         assert obs[k] == pytest.approx(expected[k], rel=TOL), k
 
 
-def test_paper_black_soil_pair(backend):
+def _published(row):
+    return {"contact_duration": row["contact_duration_s"], "max_overlap": row["max_overlap_m"],
+            "max_normal_force": row["max_normal_force_N"]}
+
+
+def test_paper_black_soil_pair(backend, model_for):
     """The paper's black soil (Table 1), R = 5 mm, 1 m/s relative speed, sphere on sphere."""
-    imp = BinaryImpact(radius=0.005, material=refdem.BLACK_SOIL, speed=1.0, properties=ELASTIC)
+    imp = BinaryImpact(radius=0.005, material=refdem.BLACK_SOIL, speed=1.0, properties=ELASTIC,
+                       model=model_for())
     obs = imp.run(backend=backend)
     _check(obs, imp.closed_form())
     assert obs["restitution"] == pytest.approx(1.0, abs=1e-6)
 
 
 @pytest.mark.parametrize("row", rows("chung_ooi_2011/test1"), ids=lambda r: r["material"])
-def test_chung_ooi_test1_pair(backend, row):
+def test_chung_ooi_test1_pair(backend, model_for, row):
     """Test 1: identical spheres head-on at ±10 m/s (glass, limestone)."""
     mat = material_from_row(row)
     imp = BinaryImpact(radius=row["radius_m"], material=mat, speed=row["relative_speed_m_s"],
-                       properties=ELASTIC)
+                       properties=ELASTIC, model=model_for())
     obs = imp.run(backend=backend)
     _check(obs, imp.closed_form())
-    published = {"contact_duration": row["contact_duration_s"], "max_overlap": row["max_overlap_m"],
-                 "max_normal_force": row["max_normal_force_N"]}
-    _check(obs, published)
+    _check(obs, _published(row))
 
 
 @pytest.mark.parametrize("row", rows("chung_ooi_2011/test2"), ids=lambda r: r["material"])
-def test_chung_ooi_test2_wall(backend, row):
+def test_chung_ooi_test2_wall(backend, model_for, row):
     """Test 2: R = 0.1 m sphere onto a rigid wall at 0.2 m/s (Al and Mg alloys)."""
     mat = material_from_row(row)
     imp = BinaryImpact(radius=row["radius_m"], material=mat, speed=row["speed_m_s"], target="wall",
-                       properties=ELASTIC)
+                       properties=ELASTIC, model=model_for())
     obs = imp.run(backend=backend)
     _check(obs, imp.closed_form())
-    published = {"contact_duration": row["contact_duration_s"], "max_overlap": row["max_overlap_m"],
-                 "max_normal_force": row["max_normal_force_N"]}
-    _check(obs, published)
+    _check(obs, _published(row))
 
 
-def test_unequal_spheres_and_materials(backend):
+def test_unequal_spheres_and_materials(backend, model_for):
     """Different radii and materials: E*, R*, m* all enter (Eqs. 3, 4, 8)."""
     glass = refdem.Material("glass", density=2800.0, youngs_modulus=4.8e10, poisson_ratio=0.20)
     steel = refdem.Material("steel", density=7850.0, youngs_modulus=2.08e11, poisson_ratio=0.30)
     imp = BinaryImpact(radius=0.004, material=glass, radius2=0.012, material2=steel, speed=2.0,
-                       properties=ELASTIC)
+                       properties=ELASTIC, model=model_for())
     obs = imp.run(backend=backend)
     m1 = 4 / 3 * 3.141592653589793 * 0.004**3 * 2800
     m2 = 4 / 3 * 3.141592653589793 * 0.012**3 * 7850

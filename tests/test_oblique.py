@@ -39,10 +39,11 @@ def _sweep4(backend):
     e, mu, v, R = TEST4["restitution"], TEST4["friction"], TEST4["speed_m_s"], TEST4["radius_m"]
     wall = refdem.Material("aluminium_alloy_wall", density=2700.0, youngs_modulus=7.0e10, poisson_ratio=0.33)
     props = refdem.PairProperties(restitution=e, friction=mu)
+    model = type(refdem.get_backend(backend)).native_model()
     out = {}
     for ang in TEST4_ANGLES:
         out[ang] = (BinaryImpact(radius=R, material=mat, speed=v, angle_deg=ang, target="wall",
-                                 wall_material=wall, properties=props).run(backend=backend),
+                                 wall_material=wall, properties=props, model=model).run(backend=backend),
                     analytic.oblique_impact_gross_sliding(e, mu, ang, v, R))
     return out
 
@@ -51,12 +52,13 @@ def _sweep4(backend):
 def _sweep6(backend, material):
     case = TEST6[material]
     mat = material_from_row(case[0])
+    model = type(refdem.get_backend(backend)).native_model()
     out = {}
     for r in case:
         e, mu, v_n, R = r["restitution"], r["friction"], r["normal_speed_m_s"], r["radius_m"]
         omega0 = r["initial_spin_rad_s"]
         obs = BinaryImpact(radius=R, material=mat, normal_speed=v_n, tangential_speed=0.0,
-                           target="wall", spin=(0.0, omega0, 0.0),
+                           target="wall", spin=(0.0, omega0, 0.0), model=model,
                            properties=refdem.PairProperties(restitution=e, friction=mu)).run(backend=backend)
         out[int(r["angle_deg"])] = (obs, r, analytic.rigid_sphere_wall_impact(e, mu, v_n, 0.0, omega0, R))
     return out
@@ -111,8 +113,17 @@ def _params_test6():
     return out
 
 
+def _caps_with_total_normal_force(backend) -> bool:
+    return type(refdem.get_backend(backend)).native_model()["tangential"].opts["coulomb_force"] == "total"
+
+
 @pytest.mark.parametrize("material,angle,key", _params_test6())
-def test_test6_gross_sliding_within_1_percent(backend, material, angle, key):
+def test_test6_gross_sliding_within_1_percent(backend, material, angle, key, request):
+    if _caps_with_total_normal_force(backend):
+        # LIGGGHTS caps friction with |F_n| including the dashpot, which adds friction while
+        # the dashpot pulls at the end of the contact (e = 0.5 here); shown on its own in
+        # test_coulomb_on_total_force_costs_spin and explained in the README
+        request.applymarker(pytest.mark.xfail(reason="Coulomb cap on |F_n total| (LIGGGHTS convention)"))
     obs, row, ref = _sweep6(backend, material)[angle]
     if key == "rebound_angular_velocity":
         assert obs[key] == pytest.approx(ref["omega"], rel=0.01)
@@ -126,3 +137,22 @@ def test_test6_gross_sliding_within_1_percent(backend, material, angle, key):
 def test_test6_no_energy_gain(backend, material):
     for ang, (obs, _, _) in _sweep6(backend, material).items():
         assert obs["kinetic_energy_ratio"] <= 1.0 + 1e-9, ang
+
+
+@pytest.mark.parametrize("model", ["elastic", "total"])
+def test_coulomb_on_total_force_costs_spin(model):
+    """The gap above, on the reference: the same test 6 impact (aluminium, 80°) with the cap
+    on the elastic force matches rigid-body spin within 0.5 %; with the cap on |F_n total|
+    (LIGGGHTS) the spin is more than 3 % low."""
+    r = [r for r in TEST6["aluminium_alloy"] if int(r["angle_deg"]) == 80][0]
+    m = refdem.ContactModel(tangential=("mindlin", {"coulomb_force": model}))
+    obs = BinaryImpact(radius=r["radius_m"], material=material_from_row(r), normal_speed=r["normal_speed_m_s"],
+                       tangential_speed=0.0, target="wall", spin=(0.0, r["initial_spin_rad_s"], 0.0), model=m,
+                       properties=refdem.PairProperties(restitution=r["restitution"], friction=r["friction"])).run()
+    ref = analytic.rigid_sphere_wall_impact(r["restitution"], r["friction"], r["normal_speed_m_s"], 0.0,
+                                            r["initial_spin_rad_s"], r["radius_m"])
+    err = obs["rebound_angular_velocity"] / ref["omega"] - 1.0
+    if model == "elastic":
+        assert abs(err) < 0.005
+    else:
+        assert err < -0.03

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 import refdem
+from conftest import require
 from refdem.demo import pile_simulation
 
 N = 2000
@@ -16,6 +17,7 @@ def piles():
     def run(backend, seed):
         if (backend, seed) not in out:
             sim = pile_simulation(N, rest_energy=REST)
+            require(backend, sim)
             sim.record = refdem.Record(energy_every=200)
             out[(backend, seed)] = refdem.get_backend(backend).run(sim, seed=seed)
         return out[(backend, seed)]
@@ -52,6 +54,7 @@ def test_same_seed_same_numbers(backend, piles):
 def test_other_seed_other_pile(backend, piles):
     """The seed really drives the insertion (else the test above would prove nothing)."""
     sim = pile_simulation(200, rest_energy=REST, max_time=0.2)
+    require(backend, sim)
     r1 = refdem.get_backend(backend).run(sim, seed=1)
     r2 = refdem.get_backend(backend).run(pile_simulation(200, rest_energy=REST, max_time=0.2), seed=2)
     assert not np.array_equal(r1.final["x"][:50], r2.final["x"][:50])

@@ -11,8 +11,9 @@ V0 = 0.2
 
 
 def _run(backend, rolling, **kw):
+    model = type(refdem.get_backend(backend)).native_model(rolling=rolling)
     return RollingSphere(0.005, refdem.BLACK_SOIL, refdem.STAINLESS_STEEL, PROPS, speed=V0,
-                         model=refdem.ContactModel(rolling=rolling), **kw).run(backend=backend)
+                         model=model, **kw).run(backend=backend)
 
 
 def test_cdt_deceleration_and_stop(backend, record_property):

@@ -14,6 +14,8 @@ class Experiment:
     """
 
     UNITS: dict[str, str] = {}
+    #: recorded extras an experiment uses when the backend has them, and does without if not
+    OPTIONAL_FEATURES = {"record:contacts"}
 
     def simulation(self) -> Simulation:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -21,10 +23,23 @@ class Experiment:
     def observables(self, result: SimulationResult) -> dict:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def simulation_for(self, backend):
+        """The simulation, without the optional extras the backend lacks."""
+        be = get_backend(backend)
+        sim = self.simulation()
+        if "record:contacts" not in be.capabilities().features:
+            sim.record.contacts = False
+        return sim
+
+    def problems(self, backend) -> list[str]:
+        """What keeps ``backend`` from running this experiment (empty: nothing)."""
+        be = get_backend(backend)
+        return be.supports(self.simulation_for(be))
+
     def run(self, backend="numpy", seed: int = 0, progress=None) -> Observables:
         """Run on ``backend`` (name, class or instance) and return the observables."""
         be = get_backend(backend)
-        sim = self.simulation()
+        sim = self.simulation_for(be)
         result = be.run(sim, seed=seed, progress=progress)
         values = self.observables(result)
         info = {"backend": result.backend, "seed": seed, "dt": result.dt, "steps": result.steps,

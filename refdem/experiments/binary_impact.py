@@ -190,7 +190,7 @@ class BinaryImpact(Experiment):
         u_t = vt1 - float(spin_sum[-1, 1])
         u_t0 = vt0 - float(spin_sum[0, 1])
         sliding = [bool(fr["contacts"]["sliding"].all()) for fr in result.frames
-                   if fr["contacts"]["sliding"].size]
+                   if "contacts" in fr and fr["contacts"]["sliding"].size]
         m1, m2 = self._masses()
         I1, I2 = 0.4 * m1 * R1**2, 0.4 * m2 * self.radius2**2
 

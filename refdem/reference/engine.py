@@ -24,7 +24,7 @@ from refdem.backend import BackendBase, Capabilities
 from refdem.contact import kernels as K
 from refdem.contact.batch import ContactBatch
 from refdem.contact.submodels import REGISTRY, SLOTS
-from refdem.errors import NonFiniteStateError, OverlapError, WallPenetrationError
+from refdem.errors import NonFiniteStateError
 from refdem.progress import Progress
 from refdem.reference.neighbours import NeighbourList
 from refdem.reference.state import ParticleState
@@ -75,7 +75,8 @@ class NumpyBackend(BackendBase):
         return Capabilities(
             submodels={s: set(REGISTRY[s]) for s in SLOTS},
             features=frozenset({"wall:Plane", "wall:RevolvedSegment", "insertion:Box",
-                                "insertion:CylinderRegion", "removal", "stop:callable"}),
+                                "insertion:CylinderRegion", "removal", "stop:callable", "stop:at_rest",
+                                "record:contacts", "record:energy"}),
             notes="vectorised NumPy reference, float64, neighbours from scipy.spatial.cKDTree")
 
     def _run(self, sim: Simulation, *, seed: int, progress) -> SimulationResult:
@@ -115,39 +116,6 @@ class _Run:
         self.energy: dict = {k: [] for k in ("t", "kinetic_translational", "kinetic_rotational", "elastic")}
         self.elastic_energy = 0.0
         self.progress = Progress.make(progress, sim.stop.max_time)
-
-    # ------------------------------------------------------------------ checks at start
-    def _check_initial(self) -> None:
-        s = self.state
-        tol_default = self.sim.allow_initial_overlap
-        if len(s) > 1:
-            from scipy.spatial import cKDTree
-
-            pairs = cKDTree(s.x).query_pairs(2.0 * s.radius.max(), output_type="ndarray")
-            if pairs.size:
-                i, j = pairs[:, 0], pairs[:, 1]
-                overlap = s.radius[i] + s.radius[j] - np.linalg.norm(s.x[i] - s.x[j], axis=1)
-                tol = (0.01 * np.minimum(s.radius[i], s.radius[j]) if tol_default is None
-                       else np.full(i.shape, tol_default))
-                bad = np.flatnonzero(overlap > tol)
-                if bad.size:
-                    k = bad[np.argmax(overlap[bad])]
-                    raise OverlapError(
-                        f"{bad.size} particle pair(s) overlap at start; worst: particles {s.ids[i[k]]} and "
-                        f"{s.ids[j[k]]} by {overlap[k]:.3g} m (radii {s.radius[i[k]]:.3g}, "
-                        f"{s.radius[j[k]]:.3g} m). Move them apart or raise allow_initial_overlap")
-        for wall in self.walls:
-            if not len(s):
-                break
-            delta, _ = wall.contact(s.x, s.radius)
-            tol = 0.01 * s.radius if tol_default is None else tol_default
-            bad = np.flatnonzero(delta > tol)
-            if bad.size:
-                k = bad[np.argmax(delta[bad])]
-                raise WallPenetrationError(
-                    f"{bad.size} particle(s) start inside wall {wall.name or type(wall).__name__!r}; "
-                    f"worst: particle {s.ids[k]} at {s.x[k]} overlaps it by {delta[k]:.3g} m "
-                    f"(radius {s.radius[k]:.3g} m). Place particles at least one radius from walls")
 
     # ------------------------------------------------------------------ forces
     def compute_forces(self, dt_hist: float) -> None:
@@ -397,7 +365,6 @@ class _Run:
     # ------------------------------------------------------------------ the loop
     def execute(self) -> SimulationResult:
         sim, s, stop = self.sim, self.state, self.sim.stop
-        self._check_initial()
         self._insert()
         self.nlist.build(s.x, s.radius, s.ids, self.walls) if len(s) else None
         self.compute_forces(0.0)
