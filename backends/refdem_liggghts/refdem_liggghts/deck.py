@@ -82,21 +82,32 @@ def plane_primitive(wall: Plane) -> str:
 
 
 def domain_box(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
-    """A box that holds every particle for the whole run (``boundary f f f``)."""
+    """A box that holds every particle for the whole run (``boundary f f f``), as small as
+    that allows: LIGGGHTS bins the whole box, so a needlessly large one costs memory.
+
+    Each side reaches as far as the fastest particle could travel, plus the free fall in the
+    direction of gravity; a plane facing into the box bounds it on its side.
+    """
     p = sim.particles
     t = sim.stop.max_time
     if sim.stop.max_steps is not None:
         t = min(t, sim.stop.max_steps * sim.dt)
-    rmax = float(p.radius.max()) if len(p) else 0.0
-    vmax = float(np.abs(p.v).max()) if len(p) else 0.0
-    reach = vmax * t + 0.5 * float(np.abs(sim.gravity).max()) * t * t + 4.0 * rmax + 1e-6
-    lo = p.x.min(axis=0) - reach if len(p) else -np.ones(3)
-    hi = p.x.max(axis=0) + reach if len(p) else np.ones(3)
-    for w in sim.walls:  # keep a plane's wall position inside the box, with room
+    if not len(p):
+        return -np.ones(3), np.ones(3)
+    rmax = float(p.radius.max())
+    margin = 4.0 * rmax + 1e-6
+    vmax = float(np.sqrt(np.max(np.sum(p.v**2, axis=1))))
+    g = np.asarray(sim.gravity, float)
+    travel = vmax * t + margin
+    lo = p.x.min(axis=0) - travel + np.minimum(0.5 * g * t * t, 0.0)
+    hi = p.x.max(axis=0) + travel + np.maximum(0.5 * g * t * t, 0.0)
+    for w in sim.walls:  # particles stay on the inner side of each plane
         if isinstance(w, Plane):
             k = int(np.argmax(np.abs(w.normal)))
-            lo[k] = min(lo[k], w.point[k] - 4.0 * rmax - 1e-6)
-            hi[k] = max(hi[k], w.point[k] + 4.0 * rmax + 1e-6)
+            if w.normal[k] > 0:
+                lo[k] = max(lo[k], w.point[k] - margin)
+            else:
+                hi[k] = min(hi[k], w.point[k] + margin)
     return lo, hi
 
 
