@@ -14,8 +14,6 @@ class Experiment:
     """
 
     UNITS: dict[str, str] = {}
-    #: recorded extras an experiment uses when the backend has them, and does without if not
-    OPTIONAL_FEATURES = {"record:contacts"}
 
     def simulation(self) -> Simulation:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -24,7 +22,8 @@ class Experiment:
         raise NotImplementedError
 
     def simulation_for(self, backend):
-        """The simulation, without the optional extras the backend lacks."""
+        """The simulation, without the optional extras the backend lacks (the contact log,
+        which experiments use when they can and do without otherwise)."""
         be = get_backend(backend)
         sim = self.simulation()
         if "record:contacts" not in be.capabilities().features:

@@ -24,7 +24,7 @@ from refdem.backend import BackendBase, Capabilities
 from refdem.contact import kernels as K
 from refdem.contact.batch import ContactBatch
 from refdem.contact.submodels import REGISTRY, SLOTS
-from refdem.errors import NonFiniteStateError
+from refdem.errors import InvalidParameterError, NonFiniteStateError
 from refdem.progress import Progress
 from refdem.reference.neighbours import NeighbourList
 from refdem.reference.state import ParticleState
@@ -57,8 +57,8 @@ class MaterialTables:
                 for b in range(n):
                     try:
                         tab[a, b] = getattr(sim.pairs[(self.names[a], self.names[b])], name)
-                    except Exception:
-                        pass  # pair never meets (checked in Simulation)
+                    except InvalidParameterError:
+                        pass  # a pair that never meets (e.g. wall–wall); Simulation checks the rest
             self.coef[name] = tab.ravel()
         self.n = n
         self.E_star = self.E_star.ravel()

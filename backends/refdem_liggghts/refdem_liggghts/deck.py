@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from refdem.errors import UnsupportedModelError
+from refdem.errors import InvalidParameterError, UnsupportedModelError
 from refdem.simulation import Simulation
 from refdem.walls import Plane
 
@@ -52,7 +52,7 @@ def _pair_matrix(sim: Simulation, field: str, fallback: float) -> list[float]:
         for b in names:
             try:
                 out.append(getattr(sim.pairs[(a, b)], field))
-            except Exception:
+            except InvalidParameterError:
                 out.append(fallback)  # a pair that never meets (wall–wall)
     return out
 
