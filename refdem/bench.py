@@ -87,8 +87,10 @@ def run_bed(backend: str, n: int, steps: int = 200, settle_steps: int = 100, wor
     peak = tracemalloc.get_traced_memory()[1] if measure_memory else None
     if measure_memory:
         tracemalloc.stop()
+    loop = res.info.get("loop_time")  # an external program's own time-stepping time, if it tells
     return {"backend": backend, "workers": workers, "particles": n, "steps": res.steps,
             "wall_s": wall, "particle_steps_per_s": n * res.steps / wall,
+            "loop_s": loop, "loop_particle_steps_per_s": n * res.steps / loop if loop else None,
             "peak_python_memory_bytes": peak,
             "max_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
             "neighbour_builds": res.info.get("neighbour_builds"),
@@ -99,7 +101,7 @@ def main(backends: list[str], particles: list[int], workers: list[int], steps: i
          measure_memory: bool = False) -> list[dict]:
     records = []
     print(f"{'backend':>10s} {'workers':>7s} {'particles':>9s} {'steps':>6s} {'wall s':>8s} "
-          f"{'particle-steps/s':>17s} {'contacts/particle':>18s} {'peak MB':>8s}")
+          f"{'particle-steps/s':>17s} {'(loop only)':>12s} {'contacts/particle':>18s} {'peak MB':>8s}")
     for n in particles:
         for b in backends:
             for w in workers:
@@ -109,6 +111,7 @@ def main(backends: list[str], particles: list[int], workers: list[int], steps: i
                 peak = r["peak_python_memory_bytes"]
                 print(f"{r['backend']:>10s} {r['workers']:7d} {r['particles']:9d} {r['steps']:6d} "
                       f"{r['wall_s']:8.2f} {r['particle_steps_per_s']:17.4g} "
+                      f"{'-' if r['loop_particle_steps_per_s'] is None else format(r['loop_particle_steps_per_s'], '.4g'):>12s} "
                       f"{cpp if cpp is None else round(cpp, 2)!s:>18s} "
                       f"{'-' if peak is None else f'{peak / 1e6:.0f}':>8s}", flush=True)
     if json_path:

@@ -129,6 +129,11 @@ class LiggghtsBackend(BackendBase):
             if proc.returncode != 0 or "ERROR" in text or not (run_dir / "dump.final").exists():
                 tail = "\n".join(text.strip().splitlines()[-15:])
                 raise BackendError(f"LIGGGHTS failed (exit {proc.returncode}) in {run_dir}:\n{tail}")
+            # "Loop time of T on P procs for N steps": the time-stepping alone, without start-up
+            import re
+
+            loops = re.findall(r"Loop time of ([0-9.eE+-]+) on \d+ procs for (\d+) steps", log)
+            loop_time = float(loops[0][0]) if loops else None
             frames = parse_dump(run_dir / "dump.traj") if every else []
             final_frames = parse_dump(run_dir / "dump.final")
         finally:
@@ -145,4 +150,5 @@ class LiggghtsBackend(BackendBase):
                  "torque": np.full_like(fin["x"], np.nan), "material": names[fin["type"] - 1]}
         return SimulationResult(backend=self.name, final=final, frames=frames, time=n_steps * sim.dt,
                                 steps=n_steps, dt=sim.dt, stop_reason="max_time",
-                                info={"mpi_ranks": self.mpi_ranks, "run_dir": str(run_dir) if tmp is None else None})
+                                info={"mpi_ranks": self.mpi_ranks, "loop_time": loop_time,
+                                      "run_dir": str(run_dir) if tmp is None else None})
