@@ -58,9 +58,7 @@ def test_rolling_matches_reference(other, rolling):
 
 
 @pytest.mark.parametrize("other", OTHERS)
-@pytest.mark.parametrize("rolling", ["cdt", pytest.param("epsd", marks=pytest.mark.xfail(
-    strict=True, reason="EPSD stop distance differs by 0.7 % from the reference: the spring's "
-                        "elastic phase before full mobilisation (k_r, C_r) is built differently; not yet traced"))])
+@pytest.mark.parametrize("rolling", ["cdt", "epsd"])
 def test_rolling_stop_distance_matches_reference(other, rolling):
     model = type(refdem.get_backend(other)).native_model(rolling=rolling)
     ex = RollingSphere(0.005, refdem.BLACK_SOIL, refdem.STAINLESS_STEEL,

@@ -161,8 +161,8 @@ def cdt_torque(mu_r, F_n, R_roll, omega_dir):
 def epsd_stiffness(S_n, mu_r, R_star):
     """EPSD rolling stiffness k_r = 2.25 k_n μ_r² R*² (Ai et al. 2011, §2.3, model C).
 
-    k_n is the normal contact stiffness; for the Hertz law we use its tangent S_n (Eq. 7),
-    as LIGGGHTS ``rolling_friction epsd`` does with its normal stiffness ``kn``.
+    k_n is the normal contact stiffness: for the Hertz law its tangent S_n (Eq. 7) or its
+    secant F_n/δ, which LIGGGHTS ``rolling_friction epsd`` uses (see EPSDRolling's options).
     """
     return 2.25 * S_n * mu_r**2 * R_star**2
 

@@ -267,12 +267,20 @@ class EPSDRolling(SubModel):
     I_r = [1/(I_i + m_i R_i²) + 1/(I_j + m_j R_j²)]⁻¹ (Ai et al.), = 1.4 m R² on a wall.
     History: the stored spring torque (3 numbers), kept in the tangent plane.
     The torque on j is equal and opposite (relative rolling, LIGGGHTS ``epsd``).
+
+    Options (first = default; LIGGGHTS 3.8.0 uses the second of each):
+      * ``stiffness``: ``"tangent"`` — k_n = S_n = dF_n/dδ = 2E*√(R*δ) in k_r;
+        ``"secant"`` — k_n = F_n/δ = 4/3 E*√(R*δ) (LIGGGHTS's ``kn``), a stiffer-looking
+        name for a spring 2/3 as stiff.
+      * ``cap_force``: ``"elastic"`` — M_max = μ_r R* F_n,elastic; ``"total"`` — μ_r R* |F_n|
+        with the normal dashpot included (LIGGGHTS).
     """
 
     slot, name = "rolling", "epsd"
     coefficients = ("rolling_friction", "rolling_damping")
     history = {"rolling_torque": 3}
     requires = {"normal": ("hertz",)}
+    options = {"stiffness": ("tangent", "secant"), "cap_force": ("elastic", "total")}
 
     def compute(self, c, f):
         n = c.n
@@ -280,11 +288,13 @@ class EPSDRolling(SubModel):
         M = c.history["rolling_torque"]
         M = M - K.dot(M, n)[:, None] * n
         mu_r = c.coef["rolling_friction"]
-        k_r = K.epsd_stiffness(f.S_n, mu_r, c.R_star)
+        k_n = f.S_n if self.opts["stiffness"] == "tangent" else (2.0 / 3.0) * f.S_n
+        k_r = K.epsd_stiffness(k_n, mu_r, c.R_star)
         I_ri = c.I_i + c.m_i * c.R_i**2
         I_rj = c.I_j + c.m_j * c.R_j**2  # ∞ for a wall
         I_r = 1.0 / (1.0 / I_ri + 1.0 / I_rj)
-        T, M_new = K.epsd_torque(M, w_r * c.dt, k_r, mu_r, c.R_star, f.F_n_elastic, I_r,
+        F_cap = f.F_n_elastic if self.opts["cap_force"] == "elastic" else f.F_n
+        T, M_new = K.epsd_torque(M, w_r * c.dt, k_r, mu_r, c.R_star, F_cap, I_r,
                                  c.coef["rolling_damping"], w_r)
         c.history["rolling_torque"][...] = M_new
         f.T_i = f.T_i + T

@@ -80,7 +80,8 @@ class LiggghtsBackend(BackendBase):
             options={("tangential", "mindlin"): {"coulomb_force": {"total"}, "damping_when_sliding": {False},
                                                  "restore_length": {False}},
                      ("rolling", "cdt"): {"omega": {"relative"}, "normal_force": {"elastic"},
-                                          "lever": {"effective"}}},
+                                          "lever": {"effective"}},
+                     ("rolling", "epsd"): {"stiffness": {"secant"}, "cap_force": {"total"}}},
             features=frozenset({"wall:Plane"}),
             notes="LIGGGHTS-PUBLIC 3.8.0: axis-aligned primitive planes, read_data particles, "
                   "fixed-time runs; its conventions (ContactModel.liggghts()) only")
