@@ -53,15 +53,5 @@ def test_rolling_matches_reference(other, rolling):
                        refdem.PairProperties(restitution=0.5, friction=0.8, rolling_friction=0.1),
                        speed=0.2, model=model)
     ref, got = ex.run(backend="numpy"), ex.run(backend=other)
-    for k in ("deceleration", "stop_time"):
+    for k in ("deceleration", "stop_time", "stop_distance"):
         assert got[k] == pytest.approx(ref[k], rel=5e-3), k
-
-
-@pytest.mark.parametrize("other", OTHERS)
-@pytest.mark.parametrize("rolling", ["cdt", "epsd"])
-def test_rolling_stop_distance_matches_reference(other, rolling):
-    model = type(refdem.get_backend(other)).native_model(rolling=rolling)
-    ex = RollingSphere(0.005, refdem.BLACK_SOIL, refdem.STAINLESS_STEEL,
-                       refdem.PairProperties(restitution=0.5, friction=0.8, rolling_friction=0.1),
-                       speed=0.2, model=model)
-    assert ex.run(backend=other)["stop_distance"] == pytest.approx(ex.run(backend="numpy")["stop_distance"], rel=5e-3)
