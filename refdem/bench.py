@@ -64,21 +64,29 @@ def bed_simulation(n: int, radius: float = 0.003, steps: int = 200, model: Conta
     return sim
 
 
+def settled_bed_simulation(backend, n: int, steps: int = 200, settle_steps: int = 100,
+                           radius: float = 0.003) -> Simulation:
+    """The bed after ``settle_steps`` untimed steps on ``backend`` (its own conventions),
+    ready to time ``steps`` more."""
+    be = get_backend(backend)
+    model = type(be).native_model(rolling="cdt")  # each backend in its own conventions
+    sim = bed_simulation(n, radius=radius, steps=steps, model=model)
+    if settle_steps:
+        settled = be.run(bed_simulation(n, radius=radius, steps=settle_steps, model=model), seed=0)
+        f = settled.final
+        sim.particles = Particles(x=f["x"], radius=f["radius"], material=BLACK_SOIL.name,
+                                  v=f["v"], omega=f["omega"])
+        sim.allow_initial_overlap = 0.05 * radius  # the loaded contacts of the settled bed
+    return sim
+
+
 def run_bed(backend: str, n: int, steps: int = 200, settle_steps: int = 100, workers: int = 1,
             measure_memory: bool = False) -> dict:
     """Settle, then time ``steps`` steps; returns a JSON-ready record."""
     be = get_backend(backend)
     if hasattr(be, "set_workers"):
         be.set_workers(workers)
-    model = type(be).native_model(rolling="cdt")  # each backend in its own conventions
-    if settle_steps:
-        settled = be.run(bed_simulation(n, steps=settle_steps, model=model), seed=0)
-        sim = bed_simulation(n, steps=steps, model=model)
-        sim.particles = Particles(x=settled.final["x"], radius=settled.final["radius"],
-                                  material=BLACK_SOIL.name, v=settled.final["v"], omega=settled.final["omega"])
-        sim.allow_initial_overlap = 0.05 * 0.003
-    else:
-        sim = bed_simulation(n, steps=steps, model=model)
+    sim = settled_bed_simulation(be, n, steps=steps, settle_steps=settle_steps)
     if measure_memory:
         tracemalloc.start()
     t0 = time.perf_counter()

@@ -6,18 +6,12 @@ disabled in pytest.ini options).  Measure for real with ``bash scripts/bench.sh`
 import pytest
 
 import refdem
-from refdem.bench import bed_simulation
-from refdem.simulation import Particles
+from refdem.bench import settled_bed_simulation
 
 
 def _settled(n):
     be = refdem.get_backend("numpy")
-    settled = be.run(bed_simulation(n, steps=50), seed=0)
-    sim = bed_simulation(n, steps=50)
-    sim.particles = Particles(x=settled.final["x"], radius=settled.final["radius"],
-                              material=refdem.BLACK_SOIL.name, v=settled.final["v"], omega=settled.final["omega"])
-    sim.allow_initial_overlap = 1.5e-4
-    return be, sim
+    return be, settled_bed_simulation(be, n, steps=50, settle_steps=50)
 
 
 @pytest.mark.parametrize("n", [2000, pytest.param(10000, marks=pytest.mark.slow),
