@@ -5,6 +5,7 @@
     refdem bench --backends numpy --particles 2000,10000 [--workers 1] [--steps 200] [--json PATH]
     refdem funnel --diameter-mm 10 [--seeds 1,2,3] [--out DIR]   the funnel angle-of-repose test
     refdem funnel-study --sizes-mm 10,8 --seeds 1,2,3 --out DIR  Table 5 levels vs published
+    refdem funnel-compare --backends numpy,liggghts --seeds 1,2,3   cross-validate backends
     refdem reproduce-paper --out DIR               the paper's statistics from its own tables
 """
 from __future__ import annotations
@@ -84,6 +85,20 @@ def _cmd_funnel_study(args) -> int:
     return 0
 
 
+def _cmd_funnel_compare(args) -> int:
+    from refdem.studies import compare_funnel
+
+    res = compare_funnel(backends=args.backends.split(","), d_mm=args.diameter_mm, seeds=_ints(args.seeds),
+                         level=None if args.level == "optimum" else int(args.level),
+                         conventions=args.conventions, out_dir=args.out)
+    for b, s in res["summary"].items():
+        print(f"{b:>10s}: {s['mean_deg']:.2f} ± {s['std_deg']:.2f}° over {s['n']} seeds, "
+              f"{s['wall_time_mean_s']:.0f} s wall per run")
+    print(f"difference of means {res['difference_deg']:.2f}° vs replicate spread {res['spread_deg']:.2f}°: "
+          f"{'agree' if res['agree'] else 'DISAGREE'}; results in {args.out}")
+    return 0 if res["agree"] else 1
+
+
 def _cmd_reproduce_paper(args) -> int:
     from refdoe.reproduce import reproduce_paper
 
@@ -123,6 +138,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--backend", default="numpy")
     p.add_argument("--out", default="out/funnel")
     p.set_defaults(func=_cmd_funnel)
+
+    p = sub.add_parser("funnel-compare", help="the funnel test on several backends, same model and seeds")
+    p.add_argument("--backends", default="numpy,liggghts")
+    p.add_argument("--diameter-mm", type=float, default=10.0)
+    p.add_argument("--seeds", default="1,2,3")
+    p.add_argument("--level", default="optimum", help="Table 5 level 1-5, or 'optimum' (default)")
+    p.add_argument("--conventions", default=None,
+                   help="backend whose contact conventions all use (default: the last named)")
+    p.add_argument("--out", default="out/funnel_compare")
+    p.set_defaults(func=_cmd_funnel_compare)
 
     p = sub.add_parser("funnel-study", help="funnel test at the Table 5 levels, compared with the paper")
     p.add_argument("--sizes-mm", default="10,8")

@@ -36,6 +36,10 @@ class Box:
     def volume(self) -> float:
         return float(np.prod(self.hi - self.lo))
 
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned bounding box (lo, hi), m."""
+        return self.lo.copy(), self.hi.copy()
+
 
 @dataclass(frozen=True)
 class CylinderRegion:
@@ -69,3 +73,8 @@ class CylinderRegion:
     @property
     def volume(self) -> float:
         return float(np.pi * self.radius**2 * (self.z_hi - self.z_lo))
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned bounding box (lo, hi), m."""
+        c, R = self.center, self.radius
+        return np.array([c[0] - R, c[1] - R, self.z_lo]), np.array([c[0] + R, c[1] + R, self.z_hi])

@@ -101,6 +101,49 @@ class Insertion:
         if not (0.0 < self.overflow_fraction <= 1.0):
             raise InvalidParameterError("Insertion.overflow_fraction must lie in (0, 1]")
 
+    def interval_for(self, gravity, dt: float) -> float:
+        """Seconds between insertions: ``interval``, or by default the time a new particle
+        needs to clear its own diameter (at the insertion speed, or falling from rest under
+        gravity: ½ g t² = 2R), so a batch never lands on the previous one.  At least ``dt``."""
+        interval = self.interval
+        if interval is None:
+            speed = float(np.linalg.norm(self.velocity))
+            g = float(np.linalg.norm(gravity))
+            fall = math.sqrt(4.0 * self.radius / g) if g > 0 else math.inf
+            interval = min(2.0 * self.radius / speed if speed > 0 else math.inf, fall)
+            if not math.isfinite(interval):
+                interval = 100 * dt
+        return max(interval, dt)
+
+
+class OverflowMonitor:
+    """The ``stop_on_overflow`` test of one :class:`Insertion`, shared by every backend.
+
+    Call :meth:`update` with the time and the running totals of particles inserted by this
+    insertion and removed from the system; it answers True once, over the last
+    ``overflow_window`` seconds, at least ``overflow_fraction`` as many particles were removed
+    as inserted (a sliding window, evaluated at the times the caller samples), and at least
+    ``overflow_min_inserted`` have been inserted.
+    """
+
+    def __init__(self, insertion: Insertion) -> None:
+        self.ins = insertion
+        self.log: list[tuple[float, int, int]] = []
+
+    def update(self, t: float, inserted: int, removed: int) -> bool:
+        ins, log = self.ins, self.log
+        log.append((t, inserted, removed))
+        t0 = t - ins.overflow_window
+        if log[0][0] > t0:
+            return False  # not a full window yet
+        while len(log) > 1 and log[1][0] <= t0:
+            log.pop(0)
+        _, inserted0, removed0 = log[0]
+        if inserted < ins.overflow_min_inserted:
+            return False
+        new = inserted - inserted0
+        return new > 0 and (removed - removed0) >= ins.overflow_fraction * new
+
 
 @dataclass
 class Removal:

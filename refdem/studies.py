@@ -150,3 +150,56 @@ def _plot(summary, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def compare_funnel(backends=("numpy", "liggghts"), d_mm: float = 10.0, seeds=(1, 2, 3), level=None,
+                   conventions: str | None = None, out_dir=None, progress=False) -> dict:
+    """Cross-validate backends on the funnel test: the same experiment, contact model and
+    seeds on each backend; returns ``{"runs": [...], "summary": {backend: {...}}, "agree": bool}``.
+
+    ``level``: a Table 5 level (1–5), or None for the paper's optimum (FunnelRepose's
+    defaults).  ``conventions``: the backend whose native contact conventions every backend
+    runs (default: the last backend named), so that only the solvers differ.  The backends
+    agree when their mean angles differ by no more than the larger replicate standard
+    deviation ("within the spread of replicates").
+    """
+    from refdem.backend import get_backend
+
+    model = type(get_backend(conventions or backends[-1])).native_model(rolling="cdt")
+    kw = {}
+    if level is not None:
+        row = table5().set_index("level").loc[int(level)]
+        kw["soil_soil"], kw["soil_wall"] = level_properties(row)
+    runs = []
+    for b in backends:
+        for seed in seeds:
+            ex = FunnelRepose(particle_diameter=d_mm / 1e3, model=model, **kw)
+            obs = ex.run(backend=b, seed=seed, progress=progress)
+            runs.append({"backend": b, "seed": seed, "size_mm": d_mm, "level": level or "optimum",
+                         "angle_height_deg": obs["angle_height_deg"], "angle_fit_deg": obs["angle_fit_deg"],
+                         "particles_on_disc": obs["particles_on_disc"], "inserted": obs["inserted"],
+                         "physical_time": obs["physical_time"], "wall_time": obs["wall_time"]})
+            print(f"  {b} {d_mm:g} mm level {level or 'optimum'} seed {seed}: {obs['angle_height_deg']:.2f}°, "
+                  f"{obs['particles_on_disc']} particles, {obs['wall_time']:.0f} s wall", flush=True)
+    summary = {}
+    for b in backends:
+        a = np.array([r["angle_height_deg"] for r in runs if r["backend"] == b])
+        w = np.array([r["wall_time"] for r in runs if r["backend"] == b])
+        summary[b] = {"mean_deg": float(a.mean()), "std_deg": float(a.std(ddof=1)) if a.size > 1 else math.nan,
+                      "n": int(a.size), "wall_time_mean_s": float(w.mean())}
+    means = [s["mean_deg"] for s in summary.values()]
+    spread = max(s["std_deg"] for s in summary.values())
+    result = {"runs": runs, "summary": summary, "difference_deg": float(max(means) - min(means)),
+              "spread_deg": float(spread), "agree": bool(max(means) - min(means) <= spread)}
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        name = f"funnel_compare_{d_mm:g}mm_{level or 'optimum'}"
+        with open(out / f"{name}.csv", "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(runs[0]))
+            w.writeheader()
+            w.writerows(runs)
+        import json
+
+        (out / f"{name}.json").write_text(json.dumps({k: v for k, v in result.items() if k != "runs"}, indent=2))
+    return result

@@ -2,6 +2,7 @@
 conventions (the reference can take any of them), within 0.5 %."""
 import math
 
+import numpy as np
 import pytest
 
 import refdem
@@ -55,3 +56,54 @@ def test_rolling_matches_reference(other, rolling):
     ref, got = ex.run(backend="numpy"), ex.run(backend=other)
     for k in ("deceleration", "stop_time", "stop_distance"):
         assert got[k] == pytest.approx(ref[k], rel=5e-3), k
+
+
+def _wall_impact(wall, x0, v0, model, radius=0.005):
+    """One soil sphere thrown at ``wall`` without gravity; runs until well after the bounce."""
+    soil, steel = refdem.BLACK_SOIL, refdem.STAINLESS_STEEL
+    props = refdem.PairProperties(restitution=0.5, friction=0.4, rolling_friction=0.1)
+    sim = refdem.Simulation(
+        materials=[soil, steel], pairs={(soil.name, steel.name): props, (soil.name, soil.name): props},
+        model=model, particles=refdem.Particles(x=[x0], radius=radius, material=soil.name, v=[v0]),
+        walls=[wall], gravity=(0.0, 0.0, 0.0), dt_fraction=0.05, stop=refdem.StopRule(max_time=4e-3))
+    return sim
+
+
+def _revolved_cases():
+    """An oblique throw at the sump disc, and one at the funnel's cone along its reference
+    direction (+y for a vertical axis), where a meshed cone has a facet's middle."""
+    steel = refdem.STAINLESS_STEEL
+    R, gap = 0.005, 5e-4
+    s30, c30 = math.sin(math.radians(30)), math.cos(math.radians(30))
+    disc = refdem.Disc(steel, center=(0, 0, 0), radius=0.065)
+    cone = refdem.Cone(steel, base=(0, 0, 0.1), radius_bottom=0.025, radius_top=0.075, height=0.0866)
+    # a point of the cone 40 mm above its outlet; inner normal (towards the axis, upwards)
+    z_c = 0.04
+    rho_c = 0.025 + z_c * (0.05 / 0.0866)
+    half = math.atan(0.05 / 0.0866)
+    n_in = (0.0, -math.cos(half), math.sin(half))
+    surf = (0.0, rho_c, 0.1 + z_c)
+    along = (0.0, math.sin(half), math.cos(half))  # up the cone's wall
+    x_cone = tuple(s + (R + gap) * n for s, n in zip(surf, n_in))
+    v_cone = tuple(-1.0 * n + 0.4 * a for n, a in zip(n_in, along))
+    return {
+        "disc oblique 30°": (disc, (0.02, 0.01, R + gap), (s30, 0.0, -c30)),
+        "cone wall, inside": (cone, x_cone, v_cone),
+    }
+
+
+@pytest.mark.parametrize("other", OTHERS)
+@pytest.mark.parametrize("case", list(_revolved_cases()))
+def test_revolved_wall_bounce_matches_reference(other, case):
+    """A disc and a cone (analytic surfaces on the reference; STL meshes on LIGGGHTS): the
+    velocity and spin after the bounce agree within 0.5 % of the impact speed."""
+    wall, x0, v0 = _revolved_cases()[case]
+    model = type(refdem.get_backend(other)).native_model(rolling="cdt")
+    ref = refdem.get_backend("numpy").run(_wall_impact(wall, x0, v0, model))
+    got = refdem.get_backend(other).run(_wall_impact(wall, x0, v0, model))
+    speed = float(np.linalg.norm(v0))
+    v_ref = ref.final["v"][0]
+    assert np.dot(v_ref, v0) < 0  # it did bounce
+    np.testing.assert_allclose(got.final["v"][0], v_ref, atol=5e-3 * speed)
+    w_scale = speed / 0.005
+    np.testing.assert_allclose(got.final["omega"][0], ref.final["omega"][0], atol=5e-3 * w_scale)

@@ -14,9 +14,28 @@ class Experiment:
     """
 
     UNITS: dict[str, str] = {}
+    #: slot choices of the contact model used when none was given; each backend then runs
+    #: them in its own conventions (:meth:`refdem.backend.BackendBase.native_model`)
+    MODEL_CHOICES: dict = {}
+    model = None
 
-    def simulation(self) -> Simulation:  # pragma: no cover - abstract
+    def simulation(self, model=None) -> Simulation:  # pragma: no cover - abstract
+        """The description; ``model`` overrides the experiment's contact model."""
         raise NotImplementedError
+
+    def default_model(self):
+        """The contact model when none was given: :attr:`MODEL_CHOICES` in the reference's
+        conventions."""
+        from refdem.contact.model import ContactModel
+
+        return ContactModel(**self.MODEL_CHOICES)
+
+    def model_for(self, backend):
+        """The model given to the experiment, or else :attr:`MODEL_CHOICES` in ``backend``'s
+        own conventions (LIGGGHTS's caps friction with the total normal force, for instance)."""
+        if self.model is not None:
+            return self.model
+        return type(get_backend(backend)).native_model(**self.MODEL_CHOICES)
 
     def observables(self, result: SimulationResult) -> dict:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -25,7 +44,7 @@ class Experiment:
         """The simulation, without the optional extras the backend lacks (the contact log,
         which experiments use when they can and do without otherwise)."""
         be = get_backend(backend)
-        sim = self.simulation()
+        sim = self.simulation(model=self.model_for(be))
         if "record:contacts" not in be.capabilities().features:
             sim.record.contacts = False
         return sim

@@ -55,6 +55,7 @@ class BinaryImpact(Experiment):
     model : ContactModel (default Hertz + restitution dashpot + Mindlin, no rolling).
     """
 
+    MODEL_CHOICES = {}
     UNITS = {
         "contact_duration": "s", "max_overlap": "m", "max_normal_force": "N", "restitution": "1",
         "tangential_restitution": "1", "rebound_angular_velocity": "rad/s",
@@ -90,7 +91,7 @@ class BinaryImpact(Experiment):
         self.v_t = float(tangential_speed or 0.0)
         self.spin = np.asarray(spin, float).reshape(3)
         self.spin2 = np.asarray(spin2, float).reshape(3)
-        self.model = model or ContactModel()
+        self.model = model  # None: MODEL_CHOICES in the running backend's conventions
         self.steps_per_contact = int(steps_per_contact)
 
     # ---------------------------------------------------------------- set-up
@@ -115,7 +116,7 @@ class BinaryImpact(Experiment):
             m_star = analytic.effective_mass(m1, m2)
         return analytic.hertz_impact(E_star, R_star, m_star, self.v_n)
 
-    def simulation(self) -> Simulation:
+    def simulation(self, model=None) -> Simulation:
         cf = self.closed_form()
         tc, dmax = cf["contact_duration"], cf["max_overlap"]
         dt = tc / self.steps_per_contact
@@ -145,7 +146,8 @@ class BinaryImpact(Experiment):
             walls = []
             pairs = {(a.name, b.name): self.properties for a in mats for b in mats}
         return Simulation(
-            materials=mats, pairs=PairTable(pairs), model=self.model, particles=particles,
+            materials=mats, pairs=PairTable(pairs), model=model or self.model or self.default_model(),
+            particles=particles,
             walls=walls, gravity=(0.0, 0.0, 0.0), dt=dt,
             stop=StopRule(max_time=t_end), record=Record(every=1, fields=("x", "v", "omega", "force"), contacts=True),
             skin=0.5 * gap + dmax, description="BinaryImpact")

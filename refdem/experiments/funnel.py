@@ -77,6 +77,7 @@ class FunnelRepose(Experiment):
     ``snapshot_every`` (steps; 0 = none) to keep frames for VTK output.
     """
 
+    MODEL_CHOICES = {"rolling": "cdt"}
     UNITS = {
         "angle_height_deg": "deg", "angle_fit_deg": "deg", "pile_height": "m", "fit_rms": "m",
         "particles_on_disc": "1", "mass_on_disc": "kg", "inserted": "1", "removed": "1",
@@ -105,7 +106,7 @@ class FunnelRepose(Experiment):
         # paper §3.1: the non-significant parameters at their chosen values; μ's at the optimum
         self.soil_soil = soil_soil or PairProperties(restitution=0.6, friction=1.045, rolling_friction=0.464)
         self.soil_wall = soil_wall or PairProperties(restitution=0.38, friction=0.8, rolling_friction=0.215)
-        self.model = model or ContactModel(rolling="cdt")
+        self.model = model  # None: MODEL_CHOICES in the running backend's conventions
         self.material, self.wall_material = material, wall_material
         self.disc_diameter, self.outlet_diameter = float(disc_diameter), float(outlet_diameter)
         self.drop_height, self.upper_diameter = float(drop_height), float(upper_diameter)
@@ -145,7 +146,7 @@ class FunnelRepose(Experiment):
         """½ m (0.01 √(g d))², J: the at-rest threshold per particle."""
         return 0.5 * self.particle_mass * (0.01 * math.sqrt(9.81 * self.d)) ** 2
 
-    def simulation(self) -> Simulation:
+    def simulation(self, model=None) -> Simulation:
         R = 0.5 * self.d
         soil, steel = self.material, self.wall_material
         z_out = self.drop_height
@@ -166,7 +167,7 @@ class FunnelRepose(Experiment):
         return Simulation(
             materials=[soil, steel],
             pairs={(soil.name, soil.name): self.soil_soil, (soil.name, steel.name): self.soil_wall},
-            model=self.model, walls=[disc, funnel], insertions=[insert],
+            model=model or self.model or self.default_model(), walls=[disc, funnel], insertions=[insert],
             removals=[Removal(keep=keep, every=20)], dt_fraction=self.dt_fraction,
             stop=StopRule(max_time=self.max_time, at_rest=True,
                           kinetic_energy_per_particle=self.rest_energy(), min_time=0.5,

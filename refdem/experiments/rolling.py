@@ -36,6 +36,7 @@ class RollingSphere(Experiment):
     ``g`` (m/s²), ``run_time`` (s; default 1.5 × the model-A stop time), ``rest_window`` (s),
     ``dt_fraction`` of the Rayleigh time."""
 
+    MODEL_CHOICES = {"rolling": "cdt"}
     UNITS = {"deceleration": "m/s^2", "stop_time": "s", "stop_distance": "m",
              "residual_speed": "m/s", "residual_spin": "rad/s", "final_kinetic_energy": "J"}
 
@@ -45,7 +46,7 @@ class RollingSphere(Experiment):
                  dt_fraction: float = 0.1, record_every: int = 1) -> None:
         self.radius, self.material, self.wall_material = float(radius), material, wall_material
         self.properties, self.speed, self.g = properties, float(speed), float(g)
-        self.model = model or ContactModel(rolling="cdt")
+        self.model = model  # None: MODEL_CHOICES in the running backend's conventions
         mu_r = properties.rolling_friction
         t_stop = 7.0 * self.speed / (5.0 * mu_r * g) if mu_r > 0 else 1.0
         self.run_time = run_time if run_time is not None else 1.5 * t_stop
@@ -60,7 +61,7 @@ class RollingSphere(Experiment):
         comp = (1 - nu1**2) / E1 + (0.0 if w.is_rigid else (1 - w.poisson_ratio**2) / w.youngs_modulus)
         return (3.0 * m * self.g * comp / (4.0 * math.sqrt(self.radius))) ** (2.0 / 3.0)
 
-    def simulation(self) -> Simulation:
+    def simulation(self, model=None) -> Simulation:
         R = self.radius
         x = np.array([[0.0, 0.0, R - self.static_overlap()]])
         particles = Particles(x=x, radius=R, material=self.material.name,
@@ -68,7 +69,8 @@ class RollingSphere(Experiment):
         wall = Plane(material=self.wall_material, name="floor", point=(0, 0, 0), normal=(0, 0, 1))
         pairs = PairTable({(self.material.name, self.wall_material.name): self.properties,
                            (self.material.name, self.material.name): self.properties})
-        return Simulation(materials=[self.material, self.wall_material], pairs=pairs, model=self.model,
+        return Simulation(materials=[self.material, self.wall_material], pairs=pairs,
+                          model=model or self.model or self.default_model(),
                           particles=particles, walls=[wall], gravity=(0, 0, -self.g),
                           dt_fraction=self.dt_fraction, stop=StopRule(max_time=self.run_time),
                           record=Record(every=self.record_every, fields=("x", "v", "omega")),

@@ -28,7 +28,7 @@ from refdem.errors import InvalidParameterError, NonFiniteStateError
 from refdem.progress import Progress
 from refdem.reference.neighbours import NeighbourList
 from refdem.reference.state import ParticleState
-from refdem.simulation import Simulation, SimulationResult
+from refdem.simulation import OverflowMonitor, Simulation, SimulationResult
 
 
 _NO_CONTACTS = {"i": np.zeros(0, np.int64), "j": np.zeros(0, np.int64), "delta": np.zeros(0),
@@ -110,7 +110,7 @@ class _Run:
         self.step = 0
         self.inserted = 0
         self.removed = 0
-        self.ins_state = [dict(done=0, next_t=ins.start_time, finished=False, log=[])
+        self.ins_state = [dict(done=0, next_t=ins.start_time, finished=False, overflow=OverflowMonitor(ins))
                           for ins in sim.insertions]
         self.frames: list = []
         self.energy: dict = {k: [] for k in ("t", "kinetic_translational", "kinetic_rotational", "elastic")}
@@ -259,15 +259,8 @@ class _Run:
                 st["finished"] = True
                 st["finished_at"] = self.t
                 continue
-            interval = ins.interval
-            if interval is None:
-                speed = float(np.linalg.norm(ins.velocity))
-                g = float(np.linalg.norm(self.sim.gravity))
-                fall = math.sqrt(4.0 * ins.radius / g) if g > 0 else math.inf
-                interval = min(2.0 * ins.radius / speed if speed > 0 else math.inf, fall)
-                if not math.isfinite(interval):
-                    interval = 100 * self.dt
-            st["next_t"] = self.t + max(interval, self.dt)
+            interval = ins.interval_for(self.sim.gravity, self.dt)
+            st["next_t"] = self.t + interval
             want = int(math.floor(ins.rate * (self.t - ins.start_time + interval))) - st["done"]
             if ins.total is not None:
                 want = min(want, ins.total - st["done"])
@@ -286,19 +279,9 @@ class _Run:
         return added
 
     def _overflowing(self, ins, st) -> bool:
-        """Removed ≥ overflow_fraction × inserted over the last overflow_window seconds."""
-        log = st["log"]
-        log.append((self.t, st["done"], self.removed))
-        t0 = self.t - ins.overflow_window
-        if log[0][0] > t0:
-            return False  # not a full window yet
-        while len(log) > 1 and log[1][0] <= t0:
-            log.pop(0)
-        _, done0, removed0 = log[0]
-        inserted = st["done"] - done0
-        if st["done"] < ins.overflow_min_inserted:
-            return False
-        return inserted > 0 and (self.removed - removed0) >= ins.overflow_fraction * inserted
+        """Removed ≥ overflow_fraction × inserted over the last overflow_window seconds
+        (:class:`refdem.simulation.OverflowMonitor`, the rule every backend shares)."""
+        return st["overflow"].update(self.t, st["done"], self.removed)
 
     def _place(self, ins, want: int) -> np.ndarray:
         """Random non-overlapping positions in the insertion region (greedy acceptance)."""

@@ -2,17 +2,20 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
-import subprocess
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from refdem.backend import BackendBase, Capabilities
 from refdem.errors import BackendError
-from refdem.simulation import Simulation, SimulationResult
+from refdem.progress import Progress
+from refdem.simulation import OverflowMonitor, Simulation, SimulationResult
 from refdem_liggghts import deck
+from refdem_liggghts.session import LiggghtsSession
 
 INSTALL_HINT = "install it with: apt-get install -y liggghts (Debian's LIGGGHTS-PUBLIC 3.8.0)"
 
@@ -82,9 +85,11 @@ class LiggghtsBackend(BackendBase):
                      ("rolling", "cdt"): {"omega": {"relative"}, "normal_force": {"elastic"},
                                           "lever": {"effective"}},
                      ("rolling", "epsd"): {"stiffness": {"secant"}, "cap_force": {"total"}}},
-            features=frozenset({"wall:Plane"}),
-            notes="LIGGGHTS-PUBLIC 3.8.0: axis-aligned primitive planes, read_data particles, "
-                  "fixed-time runs; its conventions (ContactModel.liggghts()) only")
+            features=frozenset({"wall:Plane", "wall:RevolvedSegment", "insertion:Box",
+                                "insertion:CylinderRegion", "removal", "stop:at_rest"}),
+            notes="LIGGGHTS-PUBLIC 3.8.0: axis-aligned primitive planes, revolved walls as STL "
+                  "meshes, insert/rate/region, removal, at-rest stop; its conventions "
+                  "(ContactModel.liggghts()) only")
 
     @classmethod
     def native_model(cls, **choices):
@@ -107,10 +112,6 @@ class LiggghtsBackend(BackendBase):
         binary = find_binary()
         if binary is None:
             raise BackendError(f"LIGGGHTS not found; {INSTALL_HINT}")
-        n_steps = int(np.floor(sim.stop.max_time / sim.dt + 1e-9))
-        if sim.stop.max_steps is not None:
-            n_steps = min(n_steps, sim.stop.max_steps)
-        every = sim.record.every
         tmp = None
         if self.keep_dir is not None:
             run_dir = Path(self.keep_dir)
@@ -119,23 +120,17 @@ class LiggghtsBackend(BackendBase):
             tmp = tempfile.TemporaryDirectory(prefix="refdem_liggghts_")
             run_dir = Path(tmp.name)
         try:
-            (run_dir / "data.refdem").write_text(deck.data_file(sim))
-            (run_dir / "in.refdem").write_text(deck.input_deck(sim, n_steps, every))
-            cmd = [binary, "-in", "in.refdem", "-echo", "none", "-log", "log.liggghts"]
-            if self.mpi_ranks > 1:
-                cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(self.mpi_ranks)] + cmd
-            proc = subprocess.run(cmd, cwd=run_dir, capture_output=True, text=True, timeout=self.timeout)
+            session = LiggghtsSession(binary, run_dir, self.mpi_ranks, timeout=self.timeout)
+            try:
+                out = _Driver(sim, session, seed, Progress.make(progress, sim.stop.max_time)).run()
+                session.close()
+            except BaseException:
+                session.kill()
+                raise
             log = (run_dir / "log.liggghts").read_text() if (run_dir / "log.liggghts").exists() else ""
-            text = proc.stdout + proc.stderr + log
-            if proc.returncode != 0 or "ERROR" in text or not (run_dir / "dump.final").exists():
-                tail = "\n".join(text.strip().splitlines()[-15:])
-                raise BackendError(f"LIGGGHTS failed (exit {proc.returncode}) in {run_dir}:\n{tail}")
             # "Loop time of T on P procs for N steps": the time-stepping alone, without start-up
-            import re
-
-            loops = re.findall(r"Loop time of ([0-9.eE+-]+) on \d+ procs for (\d+) steps", log)
-            loop_time = float(loops[0][0]) if loops else None
-            frames = parse_dump(run_dir / "dump.traj") if every else []
+            loop_time = sum(float(t) for t in re.findall(r"Loop time of ([0-9.eE+-]+) on \d+ procs", log))
+            frames = parse_dump(run_dir / "dump.traj") if sim.record.every else []
             final_frames = parse_dump(run_dir / "dump.final")
         finally:
             if tmp is not None:
@@ -149,7 +144,97 @@ class LiggghtsBackend(BackendBase):
         final = {"ids": fin["ids"], "x": fin["x"], "v": fin["v"], "omega": fin["omega"],
                  "radius": fin["radius"], "mass": mass, "force": fin["force"],
                  "torque": np.full_like(fin["x"], np.nan), "material": names[fin["type"] - 1]}
-        return SimulationResult(backend=self.name, final=final, frames=frames, time=n_steps * sim.dt,
-                                steps=n_steps, dt=sim.dt, stop_reason="max_time",
-                                info={"mpi_ranks": self.mpi_ranks, "loop_time": loop_time,
-                                      "run_dir": str(run_dir) if tmp is None else None})
+        if out["removed"] and not sim.removals:
+            warnings.warn(f"liggghts backend: {out['removed']} particle(s) left the domain box and were "
+                          "lost (the reference keeps them); bound the scene with walls or add a Removal",
+                          RuntimeWarning, stacklevel=3)
+        return SimulationResult(
+            backend=self.name, final=final, frames=frames, time=out["step"] * sim.dt, steps=out["step"],
+            dt=sim.dt, inserted=out["inserted"], removed=out["removed"], stop_reason=out["reason"],
+            info={"mpi_ranks": self.mpi_ranks, "loop_time": loop_time or None, "pieces": out["pieces"],
+                  "insertion_finished_at": out["insertion_finished_at"],
+                  "run_dir": str(run_dir) if tmp is None else None})
+
+
+class _Driver:
+    """Runs a simulation in pieces and applies the stop rules between them.
+
+    Without state-dependent rules (insertion, removal, at rest) the whole run is one
+    ``run N``.  Otherwise it goes in pieces of ``StopRule.check_every`` steps (at rest) or
+    ``PIECE_STEPS``; after each piece: atoms outside the removal regions are deleted, each
+    insertion's stop conditions are checked (:class:`refdem.simulation.OverflowMonitor`, the
+    rule the reference uses), and the at-rest test is made.  The reference applies the same
+    rules every step (removal every ``Removal.every`` steps); here they act at the ends of
+    pieces, so a stop can come up to one piece later.  Each ``run`` re-does LIGGGHTS's set-up,
+    which evaluates forces once more at the same positions (contact history unchanged).
+    """
+
+    PIECE_STEPS = 200
+
+    def __init__(self, sim: Simulation, session: LiggghtsSession, seed: int, progress) -> None:
+        self.sim, self.session, self.progress = sim, session, progress
+        self.seed = seed
+
+    def run(self) -> dict:
+        sim, ses, stop = self.sim, self.session, self.sim.stop
+        every = sim.record.every
+        n_end = int(np.floor(stop.max_time / sim.dt + 1e-9))
+        if stop.max_steps is not None:
+            n_end = min(n_end, stop.max_steps)
+        step, atoms = ses.query(deck.setup_commands(sim, ses.run_dir, self.seed, every), deck.QUERY_STEP)
+        initial = int(atoms)
+        rules = bool(sim.insertions or sim.removals or stop.at_rest)
+        piece = stop.check_every if stop.at_rest else self.PIECE_STEPS
+        if not rules:
+            piece = max(n_end, 1)
+        active = list(range(len(sim.insertions)))
+        done_count = [0] * len(sim.insertions)
+        finished_at: list = [None] * len(sim.insertions)
+        monitors = [OverflowMonitor(ins) for ins in sim.insertions]
+        reason, rest_count, pieces, step = "max_time", 0, 0, 0
+        while step < n_end:
+            k = min(piece, n_end - step)
+            values = deck.QUERY_STATE + tuple(f"$(f_ins{i}[1])" for i in active)
+            got = ses.query([f"run {k}"], values)
+            pieces += 1
+            step, atoms, ke, erot = int(got[0]), int(got[1]), got[2], got[3]
+            for i, c in zip(active, got[4:]):
+                done_count[i] = int(c)
+            t = step * sim.dt
+            if sim.removals:
+                before = atoms
+                (step_, atoms) = ses.query([f"delete_atoms region outside{r} compress no"
+                                            for r in range(len(sim.removals))], deck.QUERY_STEP)
+                atoms = int(atoms)
+                if atoms != before and stop.at_rest:  # ke must count only the particles kept
+                    got = ses.query(["run 0 post no"], deck.QUERY_STATE)
+                    ke, erot = got[2], got[3]
+            removed = initial + sum(done_count) - atoms
+            for i in list(active):
+                ins = sim.insertions[i]
+                end = (t >= ins.stop_time or (ins.total is not None and done_count[i] >= ins.total)
+                       or (ins.stop_after_removed is not None and removed >= ins.stop_after_removed)
+                       or (ins.stop_on_overflow and monitors[i].update(t, done_count[i], removed)))
+                if end:
+                    ses.send(f"unfix ins{i}")
+                    active.remove(i)
+                    finished_at[i] = t
+            if self.progress:
+                self.progress.update(t, atoms, ke + erot)
+            if stop.at_rest and step % stop.check_every == 0 and t >= stop.min_time and not active \
+                    and atoms:
+                e = (ke + erot if stop.include_rotation else ke) / atoms
+                rest_count = rest_count + 1 if e < stop.kinetic_energy_per_particle else 0
+                if rest_count >= stop.rest_checks:
+                    reason = "at_rest"
+                    break
+        else:
+            if stop.max_steps is not None and step >= stop.max_steps and \
+                    stop.max_steps < int(np.floor(stop.max_time / sim.dt + 1e-9)):
+                reason = "max_steps"
+        step, atoms = ses.query(deck.final_commands(every), deck.QUERY_STEP)
+        if self.progress:
+            self.progress.finish(step * sim.dt, int(atoms), 0.0)
+        return {"step": int(step), "reason": reason, "inserted": sum(done_count),
+                "removed": initial + sum(done_count) - int(atoms), "pieces": pieces,
+                "insertion_finished_at": finished_at}

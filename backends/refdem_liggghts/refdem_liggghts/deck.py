@@ -9,11 +9,20 @@ Mapping (LIGGGHTS-PUBLIC 3.8.0):
 * ``pair_style gran model hertz tangential history [rolling_friction cdt|epsd]
   [limitForce on]``, the same models for ``fix wall/gran``;
 * an axis-aligned :class:`~refdem.walls.Plane` becomes a primitive wall
-  (``primitive type T xplane|yplane|zplane``); other walls are not translated yet;
-* particles come in through ``read_data`` (positions, diameters, densities, velocities
-  and spins);
+  (``primitive type T xplane|yplane|zplane``); a :class:`~refdem.walls.RevolvedSegment`
+  (disc, cylinder, cone) a generated STL mesh (:mod:`refdem_liggghts.mesh`; ``fix
+  mesh/surface`` + one ``fix wall/gran ... mesh``); tilted planes are refused;
+* given particles come in through ``read_data`` (positions, diameters, densities,
+  velocities and spins); an :class:`~refdem.simulation.Insertion` becomes ``fix
+  insert/rate/region`` with a ``particletemplate/sphere`` and a one-kind
+  ``particledistribution/discrete``; a :class:`~refdem.simulation.Removal` a ``side out``
+  region whose atoms are deleted between pieces of the run (and the box its bounding box);
 * gravity with ``fix gravity``; integration with ``fix nve/sphere``;
 * dumps of id, type, radius, x, v, ω and f every ``Record.every`` steps and at the end.
+
+The stop rules are not written in LIGGGHTS's script language: the backend runs the
+simulation in pieces and applies the rules shared with the reference between them
+(:mod:`refdem_liggghts.backend`).
 
 A rigid material (E = ∞) cannot be given to LIGGGHTS: it becomes 10⁴ × the stiffest
 particle's modulus, which changes E* by about 1e-4 of itself.  LIGGGHTS also needs
@@ -22,12 +31,15 @@ particle's modulus, which changes E* by about 1e-4 of itself.  LIGGGHTS also nee
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
 from refdem.errors import InvalidParameterError, UnsupportedModelError
+from refdem.regions import Box, CylinderRegion
 from refdem.simulation import Simulation
-from refdem.walls import Plane
+from refdem.walls import Plane, RevolvedSegment
+from refdem_liggghts import mesh
 
 DUMP_COLUMNS = ("id", "type", "radius", "x", "y", "z", "vx", "vy", "vz",
                 "omegax", "omegay", "omegaz", "fx", "fy", "fz")
@@ -81,26 +93,74 @@ def plane_primitive(wall: Plane) -> str:
     return f"{'xyz'[k]}plane {_fmt(wall.point[k])}"
 
 
+def liggghts_seeds(seed: int, k: int) -> list[int]:
+    """``k`` distinct primes above 10000 for LIGGGHTS's random generators (it rejects other
+    seeds), a fixed function of refdem's ``seed`` so that a seed always gives the same run."""
+    def is_prime(p):
+        if p % 2 == 0:
+            return False
+        f = 3
+        while f * f <= p:
+            if p % f == 0:
+                return False
+            f += 2
+        return True
+
+    out, p = [], 10007 + 104729 * (int(seed) % 10007)
+    while len(out) < k:
+        if is_prime(p):
+            out.append(p)
+        p += 1
+    return out
+
+
+def _run_time(sim: Simulation) -> float:
+    t = sim.stop.max_time
+    if sim.stop.max_steps is not None:
+        t = min(t, sim.stop.max_steps * sim.dt)
+    return t
+
+
+def _largest_radius(sim: Simulation) -> float:
+    return max(r for r, _ in sim.particle_kinds())
+
+
 def domain_box(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
     """A box that holds every particle for the whole run (``boundary f f f``), as small as
     that allows: LIGGGHTS bins the whole box, so a needlessly large one costs memory.
 
-    Each side reaches as far as the fastest particle could travel, plus the free fall in the
-    direction of gravity; a plane facing into the box bounds it on its side.
+    With removals, particles live inside the removal regions (``keep``), so their bounding
+    box, with the walls, is the domain: a particle leaving the box is lost there, which is
+    the removal a little earlier.  Without removals, each side reaches as far as the fastest
+    particle (given or inserted) could travel, plus the free fall along gravity.  Either way a
+    plane facing into the box bounds it on its side.
     """
+    rmax = _largest_radius(sim)
+    skin = sim.skin if sim.skin is not None else 0.3 * min(r for r, _ in sim.particle_kinds())
+    margin = 4.0 * rmax + skin + 1e-6
     p = sim.particles
-    t = sim.stop.max_time
-    if sim.stop.max_steps is not None:
-        t = min(t, sim.stop.max_steps * sim.dt)
-    if not len(p):
+    boxes = []  # (lo, hi) of everything that must lie inside
+    for w in sim.walls:
+        b = w.bounds()
+        if b is not None:
+            boxes.append(b)
+    if sim.removals:
+        boxes += [rem.keep.bounds() for rem in sim.removals]
+    else:
+        t = _run_time(sim)
+        speeds = [float(np.sqrt(np.max(np.sum(p.v**2, axis=1))))] if len(p) else []
+        speeds += [float(np.linalg.norm(ins.velocity)) for ins in sim.insertions]
+        vmax = max(speeds, default=0.0)
+        g = np.asarray(sim.gravity, float)
+        reach = vmax * t
+        fall_lo, fall_hi = np.minimum(0.5 * g * t * t, 0.0), np.maximum(0.5 * g * t * t, 0.0)
+        sources = [(p.x.min(axis=0), p.x.max(axis=0))] if len(p) else []
+        sources += [ins.region.bounds() for ins in sim.insertions]
+        boxes += [(lo - reach + fall_lo, hi + reach + fall_hi) for lo, hi in sources]
+    if not boxes:
         return -np.ones(3), np.ones(3)
-    rmax = float(p.radius.max())
-    margin = 4.0 * rmax + 1e-6
-    vmax = float(np.sqrt(np.max(np.sum(p.v**2, axis=1))))
-    g = np.asarray(sim.gravity, float)
-    travel = vmax * t + margin
-    lo = p.x.min(axis=0) - travel + np.minimum(0.5 * g * t * t, 0.0)
-    hi = p.x.max(axis=0) + travel + np.maximum(0.5 * g * t * t, 0.0)
+    lo = np.min([b[0] for b in boxes], axis=0) - margin
+    hi = np.max([b[1] for b in boxes], axis=0) + margin
     for w in sim.walls:  # particles stay on the inner side of each plane
         if isinstance(w, Plane):
             k = int(np.argmax(np.abs(w.normal)))
@@ -111,11 +171,25 @@ def domain_box(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def data_file(sim: Simulation) -> str:
+#: the most neighbour bins a domain may need before the backend refuses it (~ GBs of memory)
+MAX_BINS = 2e7
+
+
+def check_domain(sim: Simulation, lo: np.ndarray, hi: np.ndarray) -> None:
+    """Refuse a domain LIGGGHTS would need gigabytes to bin (an unbounded fall, say)."""
+    rmax = _largest_radius(sim)
+    skin = sim.skin if sim.skin is not None else 0.3 * rmax
+    bins = float(np.prod(np.maximum((hi - lo) / (2.0 * rmax + skin), 1.0)))
+    if bins > MAX_BINS:
+        raise UnsupportedModelError(
+            f"liggghts backend: the domain {lo} – {hi} m would need {bins:.3g} neighbour bins; "
+            "particles can travel too far (long fall without walls). Add walls or a Removal region")
+
+
+def data_file(sim: Simulation, lo: np.ndarray, hi: np.ndarray) -> str:
     """``read_data`` file: box, atom types, atoms (granular style) and velocities."""
     p = sim.particles
     index = {m.name: k + 1 for k, m in enumerate(sim.materials)}
-    lo, hi = domain_box(sim)
     lines = ["refdem particles", "", f"{len(p)} atoms", f"{len(sim.materials)} atom types", ""]
     for k, ax in enumerate("xyz"):
         lines.append(f"{_fmt(lo[k])} {_fmt(hi[k])} {ax}lo {ax}hi")
@@ -133,13 +207,91 @@ def data_file(sim: Simulation) -> str:
     return "\n".join(lines) + "\n"
 
 
-def input_deck(sim: Simulation, n_steps: int, dump_every: int) -> str:
+def region_command(name: str, region, side_out: bool = False) -> str:
+    """``region`` command for a refdem region (``side out``: everything outside it)."""
+    side = " side out" if side_out else ""
+    if isinstance(region, Box):
+        lo, hi = region.lo, region.hi
+        return (f"region {name} block {_fmt(lo[0])} {_fmt(hi[0])} {_fmt(lo[1])} {_fmt(hi[1])} "
+                f"{_fmt(lo[2])} {_fmt(hi[2])}{side} units box")
+    if isinstance(region, CylinderRegion):
+        c = region.center
+        return (f"region {name} cylinder z {_fmt(c[0])} {_fmt(c[1])} {_fmt(region.radius)} "
+                f"{_fmt(region.z_lo)} {_fmt(region.z_hi)}{side} units box")
+    raise UnsupportedModelError(f"liggghts backend: region {type(region).__name__} not translated")
+
+
+def wall_commands(sim: Simulation, run_dir: Path, model: str, keywords: str) -> list[str]:
+    """Primitive planes, and STL meshes (written into ``run_dir``) for revolved walls."""
+    index = {m.name: k + 1 for k, m in enumerate(sim.materials)}
+    out, meshes = [], []
+    tol = 0.01 * min(r for r, _ in sim.particle_kinds())
+    for k, w in enumerate(sim.walls):
+        if isinstance(w, Plane):
+            out.append(f"fix wall{k} all wall/gran {model} primitive type {index[w.material.name]} "
+                       f"{plane_primitive(w)} {keywords}".rstrip())
+        elif isinstance(w, RevolvedSegment):
+            name = f"mesh{k}"
+            n = mesh.facets_for(w, tol)
+            tris = mesh.revolved_triangles(w, n)
+            (run_dir / f"{name}.stl").write_text(mesh.stl_text(w.name or name, tris))
+            out.append(f"fix {name} all mesh/surface file {name}.stl type {index[w.material.name]} "
+                       f"curvature {mesh.curvature_deg(w, n, tris):.6g}")
+            meshes.append(name)
+        else:
+            raise UnsupportedModelError(f"liggghts backend: wall type {type(w).__name__} not translated")
+    if meshes:
+        out.append(f"fix meshwalls all wall/gran {model} mesh n_meshes {len(meshes)} meshes "
+                   f"{' '.join(meshes)} {keywords}".rstrip())
+    return out
+
+
+def insertion_commands(sim: Simulation, seeds: list[int]) -> list[str]:
+    """One ``fix insert/rate/region`` per :class:`~refdem.simulation.Insertion` (ids ins0, …).
+
+    The rate and the insertion interval are the reference's (``Insertion.interval_for``);
+    LIGGGHTS then places ``rate × interval`` particles per insertion at random without
+    overlap (``overlapcheck yes``, ``maxattempt``) wholly inside the region (``all_in yes``).
+    """
+    index = {m.name: k + 1 for k, m in enumerate(sim.materials)}
+    out = []
+    t_run = _run_time(sim)
+    for k, ins in enumerate(sim.insertions):
+        s_tmpl, s_dist, s_ins = seeds[3 * k:3 * k + 3]
+        every = max(1, int(round(ins.interval_for(sim.gravity, sim.dt) / sim.dt)))
+        if ins.total is not None:
+            n = int(ins.total)
+        else:  # LIGGGHTS wants a count; the run ends before this many are due
+            n = int(math.ceil(ins.rate * (min(ins.stop_time, t_run) - ins.start_time))) + 1
+        v = ins.velocity
+        start = max(int(math.ceil(ins.start_time / sim.dt - 1e-9)), 1)
+        out += [
+            f"fix tmpl{k} all particletemplate/sphere {s_tmpl} atom_type {index[ins.material]} "
+            f"density constant {_fmt(sim.material(ins.material).density)} radius constant {_fmt(ins.radius)}",
+            f"fix dist{k} all particledistribution/discrete {s_dist} 1 tmpl{k} 1.0",
+            region_command(f"insreg{k}", ins.region),
+            f"fix ins{k} all insert/rate/region seed {s_ins} distributiontemplate dist{k} "
+            f"nparticles {n} particlerate {_fmt(ins.rate)} insert_every {every} start {start} "
+            f"overlapcheck yes maxattempt {int(ins.max_attempts)} all_in yes "
+            f"vel constant {_fmt(v[0])} {_fmt(v[1])} {_fmt(v[2])} region insreg{k}",
+        ]
+    return out
+
+
+#: LIGGGHTS variables the backend reads back between pieces of a run
+QUERY_STEP = ("${refdem_step}", "${refdem_atoms}")
+QUERY_STATE = QUERY_STEP + ("${refdem_ke}", "${refdem_erot}")
+
+
+def setup_commands(sim: Simulation, run_dir: Path, seed: int, dump_every: int) -> list[str]:
+    """Everything before the first ``run``; writes the data file and meshes into ``run_dir``."""
     E = material_moduli(sim)
     nu = [m.poisson_ratio for m in sim.materials]
     n = len(sim.materials)
     skin = sim.skin if sim.skin is not None else 0.3 * min(r for r, _ in sim.particle_kinds())
+    lo, hi = domain_box(sim)
+    check_domain(sim, lo, hi)
     out = [
-        "# written by refdem (refdem_liggghts.deck)",
         "atom_style granular", "atom_modify map array", "boundary f f f", "newton off",
         "communicate single vel yes", "units si",
     ]
@@ -147,8 +299,13 @@ def input_deck(sim: Simulation, n_steps: int, dump_every: int) -> str:
         out.append("soft_particles yes")
     if max(E) > 1e9:
         out.append("hard_particles yes")
+    if len(sim.particles):
+        (run_dir / "data.refdem").write_text(data_file(sim, lo, hi))
+        out.append("read_data data.refdem")
+    else:
+        out += [f"region domain block {_fmt(lo[0])} {_fmt(hi[0])} {_fmt(lo[1])} {_fmt(hi[1])} "
+                f"{_fmt(lo[2])} {_fmt(hi[2])} units box", f"create_box {n} domain"]
     out += [
-        "read_data data.refdem",
         f"neighbor {_fmt(skin)} bin", "neigh_modify delay 0",
         f"fix m1 all property/global youngsModulus peratomtype {' '.join(map(_fmt, E))}",
         f"fix m2 all property/global poissonsRatio peratomtype {' '.join(map(_fmt, nu))}",
@@ -169,25 +326,36 @@ def input_deck(sim: Simulation, n_steps: int, dump_every: int) -> str:
                    + " ".join(map(_fmt, _pair_matrix(sim, "cohesion_energy_density", 0.0))))
     model, keywords = gran_model_args(sim)
     out += [f"pair_style gran {model} {keywords}".rstrip(), "pair_coeff * *", f"timestep {_fmt(sim.dt)}"]
-    index = {m.name: k + 1 for k, m in enumerate(sim.materials)}
-    for k, w in enumerate(sim.walls):
-        if not isinstance(w, Plane):
-            raise UnsupportedModelError(f"liggghts backend: wall type {type(w).__name__} not translated")
-        out.append(f"fix wall{k} all wall/gran {model} primitive type {index[w.material.name]} "
-                   f"{plane_primitive(w)} {keywords}".rstrip())
+    out += wall_commands(sim, run_dir, model, keywords)
     g = np.asarray(sim.gravity, float)
     gm = float(np.linalg.norm(g))
     if gm > 0:
         d = g / gm
         out.append(f"fix grav all gravity {_fmt(gm)} vector {_fmt(d[0])} {_fmt(d[1])} {_fmt(d[2])}")
     out.append("fix integr all nve/sphere")
-    cols = " ".join(DUMP_COLUMNS)
-    fmt = '"' + " ".join(["%d", "%d"] + ["%.17g"] * (len(DUMP_COLUMNS) - 2)) + '"'
+    out += insertion_commands(sim, liggghts_seeds(seed, 3 * len(sim.insertions)))
+    for k, rem in enumerate(sim.removals):
+        out.append(region_command(f"outside{k}", rem.keep, side_out=True))
+    out += [
+        "compute refdem_rot all erotate/sphere",
+        "thermo_style custom step atoms ke c_refdem_rot",
+        # lost ignore: with removals the box is the removal regions' bounding box (domain_box)
+        "thermo_modify lost ignore norm no",
+        "thermo 100000000",  # thermo prints at each run's end, which the queries need
+        "variable refdem_step equal step", "variable refdem_atoms equal atoms",
+        "variable refdem_ke equal ke", "variable refdem_erot equal c_refdem_rot",
+    ]
     if dump_every:
-        out += [f"dump traj all custom {dump_every} dump.traj {cols}", f"dump_modify traj sort id format {fmt}"]
-    out += ["thermo_style custom step atoms ke", f"thermo {max(n_steps // 10, 1)}",
-            f"run {n_steps}"]
-    if dump_every:
-        out.append("undump traj")
-    out += [f"dump fin all custom 1 dump.final {cols}", f"dump_modify fin sort id format {fmt}", "run 0"]
-    return "\n".join(out) + "\n"
+        out += [f"dump traj all custom {dump_every} dump.traj {' '.join(DUMP_COLUMNS)}",
+                f"dump_modify traj sort id format {DUMP_FORMAT}"]
+    return out
+
+
+DUMP_FORMAT = '"' + " ".join(["%d", "%d"] + ["%.17g"] * (len(DUMP_COLUMNS) - 2)) + '"'
+
+
+def final_commands(dump_every: int) -> list[str]:
+    """Dump the final state (``run 0`` writes a dump at its set-up)."""
+    out = ["undump traj"] if dump_every else []
+    return out + [f"dump fin all custom 1 dump.final {' '.join(DUMP_COLUMNS)}",
+                  f"dump_modify fin sort id format {DUMP_FORMAT}", "run 0", "undump fin"]
