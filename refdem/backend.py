@@ -101,6 +101,10 @@ class BackendBase:
     """Shared bookkeeping: capability checks, timing, the result's backend name."""
 
     name: str = "base"
+    #: particle-steps per second on one core on the dense 10,000-sphere bed of
+    #: ``refdem bench`` (measured on the 2-core development machine); ranks backends for
+    #: the "auto" choice (:func:`choose_backend`)
+    typical_speed: float = 0.0
 
     @classmethod
     def available(cls) -> tuple[bool, str]:
@@ -202,8 +206,37 @@ def list_backends(detail: bool = False):
     return infos if detail else [i.name for i in infos]
 
 
+AUTO = "auto"
+
+
+def choose_backend(simulation_for=None) -> BackendBase:
+    """The fastest installed backend (by ``typical_speed``) that can run the simulation.
+
+    ``simulation_for``: a :class:`Simulation`, or a callable ``backend -> Simulation`` (an
+    experiment builds its description in each backend's own conventions); None: the fastest
+    usable backend outright.  Raises :class:`UnsupportedModelError` listing every backend's
+    reason when none can run it.
+    """
+    classes = [c for c in _all_backend_classes().values() if c.available()[0]]
+    classes.sort(key=lambda c: -getattr(c, "typical_speed", 0.0))
+    reasons = []
+    for cls in classes:
+        be = cls()
+        if simulation_for is None:
+            return be
+        sim = simulation_for(be) if callable(simulation_for) else simulation_for
+        missing = be.supports(sim)
+        if not missing:
+            return be
+        reasons.append(f"{cls.name}: lacks " + "; ".join(missing))
+    raise UnsupportedModelError("no installed backend can run this simulation — " + " | ".join(reasons))
+
+
 def get_backend(backend="numpy") -> BackendBase:
-    """A backend instance from a name, a class or an instance."""
+    """A backend instance from a name, a class or an instance; ``"auto"``: the fastest
+    usable one (:func:`choose_backend`)."""
+    if backend == AUTO:
+        return choose_backend()
     if isinstance(backend, str):
         classes = _all_backend_classes()
         if backend not in classes:

@@ -96,10 +96,13 @@ def run_bed(backend: str, n: int, steps: int = 200, settle_steps: int = 100, wor
     if measure_memory:
         tracemalloc.stop()
     loop = res.info.get("loop_time")  # an external program's own time-stepping time, if it tells
+    # an external program's peak resident memory (all ranks), else the traced NumPy/Python peak
+    solver_peak = res.info.get("peak_memory_bytes") or peak
     return {"backend": backend, "workers": workers, "particles": n, "steps": res.steps,
             "wall_s": wall, "particle_steps_per_s": n * res.steps / wall,
             "loop_s": loop, "loop_particle_steps_per_s": n * res.steps / loop if loop else None,
-            "peak_python_memory_bytes": peak,
+            "peak_python_memory_bytes": peak, "peak_memory_bytes": solver_peak,
+            "memory_per_particle_bytes": solver_peak / n if solver_peak else None,
             "max_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
             "neighbour_builds": res.info.get("neighbour_builds"),
             "contacts_per_particle": (res.info["contacts"] / n) if "contacts" in res.info else None, "machine": platform.processor() or platform.machine()}
@@ -116,7 +119,7 @@ def main(backends: list[str], particles: list[int], workers: list[int], steps: i
                 r = run_bed(b, n, steps=steps, workers=w, measure_memory=measure_memory)
                 records.append(r)
                 cpp = r["contacts_per_particle"]
-                peak = r["peak_python_memory_bytes"]
+                peak = r["peak_memory_bytes"]
                 print(f"{r['backend']:>10s} {r['workers']:7d} {r['particles']:9d} {r['steps']:6d} "
                       f"{r['wall_s']:8.2f} {r['particle_steps_per_s']:17.4g} "
                       f"{'-' if r['loop_particle_steps_per_s'] is None else format(r['loop_particle_steps_per_s'], '.4g'):>12s} "

@@ -135,7 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", default="1")
     p.add_argument("--rate", type=float, default=None, help="particles/s (default: the paper's)")
     p.add_argument("--snapshot-every", type=int, default=0, help="steps between VTK snapshots (0: none)")
-    p.add_argument("--backend", default="numpy")
+    p.add_argument("--backend", default="auto", help="backend name, or 'auto' (default): the fastest "
+                   "installed one that supports the model")
     p.add_argument("--out", default="out/funnel")
     p.set_defaults(func=_cmd_funnel)
 
@@ -152,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("funnel-study", help="funnel test at the Table 5 levels, compared with the paper")
     p.add_argument("--sizes-mm", default="10,8")
     p.add_argument("--seeds", default="1,2,3")
-    p.add_argument("--backend", default="numpy")
+    p.add_argument("--backend", default="auto", help="backend name, or 'auto' (default)")
     p.add_argument("--out", default="out/funnel_study")
     p.set_defaults(func=_cmd_funnel_study)
 

@@ -38,7 +38,7 @@ def _size_label(d_mm: float) -> str:
     return f"{d_mm:g}mm"
 
 
-def steepest_climb(sizes_mm=(10.0, 8.0), seeds=(1, 2, 3), backend="numpy", out_dir=None,
+def steepest_climb(sizes_mm=(10.0, 8.0), seeds=(1, 2, 3), backend="auto", out_dir=None,
                    levels=(1, 2, 3, 4, 5), progress=False, **funnel_kw) -> list[dict]:
     """Run the funnel test at each Table 5 level, size and seed; return one dict per run."""
     tab = table5()

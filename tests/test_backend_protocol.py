@@ -73,3 +73,36 @@ def test_observables_carry_units_and_backend(backend, model_for):
     assert obs.info["backend"] == backend
     with pytest.raises(KeyError, match="available"):
         obs["no_such_observable"]
+
+
+def test_auto_picks_the_fastest_backend_that_supports_the_experiment():
+    """"auto" ranks the usable backends by typical_speed and takes the first that can run
+    the description; the observables say which one ran."""
+    from refdem.backend import _all_backend_classes, choose_backend
+    from refdem.experiments import BinaryImpact
+
+    usable = [c for c in _all_backend_classes().values() if c.available()[0]]
+    fastest = max(usable, key=lambda c: c.typical_speed)
+    assert choose_backend().name == fastest.name == refdem.get_backend("auto").name
+    # the reference's own conventions (Coulomb cap on the elastic force): LIGGGHTS cannot
+    imp = BinaryImpact(radius=0.005, material=refdem.BLACK_SOIL, speed=1.0, angle_deg=30.0,
+                       model=refdem.ContactModel())
+    chosen = imp.resolve_backend("auto")
+    assert chosen.supports(imp.simulation_for(chosen)) == []
+    for c in usable:
+        if c.typical_speed > chosen.typical_speed:
+            assert c().supports(imp.simulation_for(c())), c.name
+    obs = imp.run()
+    assert obs.info["backend"] == chosen.name
+
+
+def test_no_backend_for_a_model_nobody_supports_names_each_reason():
+    from refdem.backend import choose_backend
+
+    soil = refdem.BLACK_SOIL
+    sim = refdem.Simulation(materials=[soil], pairs={(soil.name, soil.name): refdem.PairProperties()},
+                            particles=refdem.Particles(x=[[0, 0, 0]], radius=0.005, material=soil.name),
+                            stop=refdem.StopRule(max_time=1e-3))
+    sim.features = lambda: {"wall:Teapot"}  # a wall no backend knows
+    with pytest.raises(refdem.UnsupportedModelError, match="numpy: lacks feature 'wall:Teapot'"):
+        choose_backend(sim)

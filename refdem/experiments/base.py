@@ -1,7 +1,7 @@
 """Base class of experiments."""
 from __future__ import annotations
 
-from refdem.backend import get_backend
+from refdem.backend import AUTO, choose_backend, get_backend
 from refdem.observables import Observables
 from refdem.simulation import Simulation, SimulationResult
 
@@ -54,9 +54,18 @@ class Experiment:
         be = get_backend(backend)
         return be.supports(self.simulation_for(be))
 
-    def run(self, backend="numpy", seed: int = 0, progress=None) -> Observables:
-        """Run on ``backend`` (name, class or instance) and return the observables."""
-        be = get_backend(backend)
+    def resolve_backend(self, backend="auto"):
+        """A backend instance; ``"auto"``: the fastest installed one that can run this
+        experiment as described (:func:`refdem.backend.choose_backend`)."""
+        if backend == AUTO:
+            return choose_backend(self.simulation_for)
+        return get_backend(backend)
+
+    def run(self, backend="auto", seed: int = 0, progress=None) -> Observables:
+        """Run on ``backend`` (name, class or instance; default ``"auto"``, the fastest
+        installed backend that supports the experiment) and return the observables;
+        ``info["backend"]`` names the one used."""
+        be = self.resolve_backend(backend)
         sim = self.simulation_for(be)
         result = be.run(sim, seed=seed, progress=progress)
         values = self.observables(result)

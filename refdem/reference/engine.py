@@ -69,6 +69,7 @@ class NumpyBackend(BackendBase):
     """The reference solver (``backend="numpy"``)."""
 
     name = "numpy"
+    typical_speed = 0.46e6  # refdem bench, 10,000 spheres, 1 core (README "Speed")
 
     @classmethod
     def capabilities(cls) -> Capabilities:

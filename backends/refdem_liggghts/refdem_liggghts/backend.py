@@ -59,6 +59,7 @@ class LiggghtsBackend(BackendBase):
     ``mpirun -np 2`` and keeps the run folder (deck, data, log, dumps) for inspection."""
 
     name = "liggghts"
+    typical_speed = 3.3e6  # refdem bench, 10,000 spheres, 1 rank, LIGGGHTS's loop time (README "Speed")
 
     def __init__(self, mpi_ranks: int = 1, keep_dir: str | os.PathLike | None = None,
                  timeout: float | None = None) -> None:
@@ -123,6 +124,7 @@ class LiggghtsBackend(BackendBase):
             session = LiggghtsSession(binary, run_dir, self.mpi_ranks, timeout=self.timeout)
             try:
                 out = _Driver(sim, session, seed, Progress.make(progress, sim.stop.max_time)).run()
+                peak_memory = session.peak_memory_bytes()
                 session.close()
             except BaseException:
                 session.kill()
@@ -152,6 +154,7 @@ class LiggghtsBackend(BackendBase):
             backend=self.name, final=final, frames=frames, time=out["step"] * sim.dt, steps=out["step"],
             dt=sim.dt, inserted=out["inserted"], removed=out["removed"], stop_reason=out["reason"],
             info={"mpi_ranks": self.mpi_ranks, "loop_time": loop_time or None, "pieces": out["pieces"],
+                  "peak_memory_bytes": peak_memory,
                   "insertion_finished_at": out["insertion_finished_at"],
                   "run_dir": str(run_dir) if tmp is None else None})
 

@@ -102,6 +102,40 @@ class LiggghtsSession:
                 time.sleep(0.2)  # let the rest of the message arrive
                 self._fail("LIGGGHTS reported an error")
 
+    # ------------------------------------------------------------------ memory
+    def peak_memory_bytes(self) -> int | None:
+        """Sum of the peak resident memory (VmHWM) of the LIGGGHTS processes (every MPI rank)
+        started by this session, read from /proc while they run; None where /proc is absent."""
+        proc = Path("/proc")
+        if not proc.is_dir():
+            return None
+        parent, name = {}, {}
+        for d in proc.iterdir():
+            if not d.name.isdigit():
+                continue
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            # "pid (comm) state ppid ...": comm may hold spaces, so split after the last ")"
+            name[int(d.name)] = stat[stat.index("(") + 1:stat.rindex(")")]
+            parent[int(d.name)] = int(stat[stat.rindex(")") + 2:].split()[1])
+        total = 0
+        for pid, comm in name.items():
+            p, chain = pid, set()
+            while p in parent and p not in chain and p != self.proc.pid:
+                chain.add(p)
+                p = parent[p]
+            if p != self.proc.pid or not ("liggghts" in comm or comm.startswith("lmp")):
+                continue
+            try:
+                for line in (proc / str(pid) / "status").read_text().splitlines():
+                    if line.startswith("VmHWM:"):
+                        total += int(line.split()[1]) * 1024
+            except OSError:
+                pass
+        return total or None
+
     # ------------------------------------------------------------------ ending
     def close(self) -> None:
         """Tell LIGGGHTS to quit and wait for it."""
