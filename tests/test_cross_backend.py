@@ -107,3 +107,18 @@ def test_revolved_wall_bounce_matches_reference(other, case):
     np.testing.assert_allclose(got.final["v"][0], v_ref, atol=5e-3 * speed)
     w_scale = speed / 0.005
     np.testing.assert_allclose(got.final["omega"][0], ref.final["omega"][0], atol=5e-3 * w_scale)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("other", OTHERS)
+@pytest.mark.parametrize("level", [None, 5])
+def test_funnel_10mm_agrees_within_replicate_spread(other, level):
+    """The 10 mm funnel test (paper optimum, and Table 5 level 5) on the reference and on
+    ``other`` with the same contact conventions and seeds: mean angles differ by no more than
+    the larger replicate standard deviation.  ``refdem funnel-compare`` runs the same study."""
+    from refdem.studies import compare_funnel
+
+    res = compare_funnel(backends=("numpy", other), d_mm=10.0, seeds=(1, 2, 3), level=level,
+                         conventions=other)
+    print(res["summary"], res["difference_deg"], res["spread_deg"])
+    assert res["agree"], res["summary"]

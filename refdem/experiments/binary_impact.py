@@ -52,7 +52,8 @@ class BinaryImpact(Experiment):
     wall_material : the wall's Material (default rigid: E = ∞).
     properties : PairProperties of the contact.
     spin, spin2 : initial angular velocity vectors of sphere 1 and 2, rad/s.
-    model : ContactModel (default Hertz + restitution dashpot + Mindlin, no rolling).
+    model : ContactModel (default Hertz + restitution dashpot + Mindlin, no rolling, in the
+        conventions of the backend that runs it).
     """
 
     MODEL_CHOICES = {}

@@ -70,9 +70,9 @@ class FunnelRepose(Experiment):
     """Pour monodisperse spheres through a funnel onto a disc; measure the pile's angle.
 
     Parameters (SI): ``particle_diameter`` (0.75–10 mm in the paper), ``soil_soil`` and
-    ``soil_wall`` pair properties, ``model`` (default Hertz–Mindlin + CDT rolling),
-    ``material``/``wall_material`` (paper Table 1), geometry as in the module docstring,
-    ``rate`` (particles/s; default the paper's rate for that size, or 40/s × (10 mm/d)³
+    ``soil_wall`` pair properties, ``model`` (default Hertz–Mindlin + CDT rolling, in the
+    running backend's conventions), ``material``/``wall_material`` (paper Table 1), geometry
+    as in the module docstring, ``rate`` (particles/s; default the paper's rate for that size, or 40/s × (10 mm/d)³
     otherwise), ``max_time`` (s), ``dt_fraction`` of the Rayleigh time (paper: 0.22),
     ``snapshot_every`` (steps; 0 = none) to keep frames for VTK output.
     """

@@ -26,13 +26,16 @@ def facets_for(wall: RevolvedSegment, r_min: float, n_min: int = 24, n_max: int 
     """Sectors for a wall met by spheres of radius ≥ ``r_min`` (m).
 
     * Every wall: the sagitta ρ_max (1 − cos(π/n)) at most 1 % of ``r_min``.
-    * A curved wall (a cone or cylinder, not a flat disc): sectors at most 0.1 ``r_min`` wide
-      at the narrow end.  Measured on the funnel's cone (``tests/test_cross_backend.py``):
-      a 10 mm sphere thrown at it rebounds within 3e-4 of its speed of the smooth cone's
-      answer with 300 sectors (0.5 mm wide at the outlet), but up to 0.7 % off with 87
-      (1.8 mm): LIGGGHTS's contact goes wrong while the contact patch, √(2Rδ) ≈ 1 mm
-      across, straddles a few facets' edges; on facets much narrower than the patch
-      (merged into one surface by :func:`curvature_deg`) it is right again.
+    * A curved wall (a cone or cylinder, not a flat disc): sectors at most 0.2 ``r_min`` wide
+      at the narrow end.  Measured on the funnel's cone (10 mm spheres thrown at it at nine
+      heights, ``tests/test_cross_backend.py``), the worst rebound error against the smooth
+      cone, as a fraction of the impact speed: 0.75 % with 48 sectors (6.5 mm wide at the
+      outlet), 0.7 % with 87, 4e-5 with 157 (1 mm, this rule's choice) but 0.21 % with 160
+      (where the edges fall matters), 4e-5 with 315 (0.5 mm).  LIGGGHTS's contact goes
+      wrong while the contact patch, √(2Rδ) ≈ 1 mm across, meets facet and band edges; on
+      facets as narrow as the patch or narrower (merged into one surface by
+      :func:`curvature_deg`) the error falls.  Finer costs time: a 10 mm funnel pour ran 21 s
+      with 87 sectors, 28 s with 160 and 69 s with 315; 0.2 R is the compromise.
     """
     rho_max = max(wall.rho0, wall.rho1)
     n = n_min
@@ -41,7 +44,7 @@ def facets_for(wall: RevolvedSegment, r_min: float, n_min: int = 24, n_max: int 
         n = max(n, math.ceil(math.pi / math.acos(1.0 - tol / rho_max)))
     if wall.z1 != wall.z0:  # curved
         rho_small = min(r for r in (wall.rho0, wall.rho1) if r > 0)
-        n = max(n, math.ceil(2.0 * math.pi * rho_small / (0.1 * r_min)))
+        n = max(n, math.ceil(2.0 * math.pi * rho_small / (0.2 * r_min)))
     return int(min(max(n, n_min), n_max))
 
 
