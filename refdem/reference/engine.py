@@ -381,27 +381,43 @@ class _Run:
             self._record()
             if self.progress and self.step % 50 == 0:
                 self.progress.update(self.t, len(s), sum(s.kinetic_energy()))
-            if stop.when is not None and stop.when(s):
-                reason = "when"
+            rest_count, why = self._stop_check(rest_count)
+            if why:
+                reason = why
                 break
-            if stop.at_rest and self.step % stop.check_every == 0 and self.t >= stop.min_time \
-                    and self._insertion_finished() and len(s):
-                kt, kr = s.kinetic_energy()
-                ke = (kt + kr if stop.include_rotation else kt) / len(s)
-                rest_count = rest_count + 1 if ke < stop.kinetic_energy_per_particle else 0
-                if rest_count >= stop.rest_checks:
-                    reason = "at_rest"
-                    break
         else:
             reason = "max_steps" if self.step >= max_steps and max_steps < n_end else "max_time"
+        return self._result(reason)
+
+    # ------------------------------------------------------------------ ending (shared with other backends)
+    def _stop_check(self, rest_count: int) -> tuple[int, str | None]:
+        """The stop rules after a step: (updated count of consecutive at-rest checks, the
+        reason to stop or None).  ``StopRule`` documents the rules."""
+        s, stop = self.state, self.sim.stop
+        if stop.when is not None and stop.when(s):
+            return rest_count, "when"
+        if stop.at_rest and self.step % stop.check_every == 0 and self.t >= stop.min_time \
+                and self._insertion_finished() and len(s):
+            kt, kr = s.kinetic_energy()
+            ke = (kt + kr if stop.include_rotation else kt) / len(s)
+            rest_count = rest_count + 1 if ke < stop.kinetic_energy_per_particle else 0
+            if rest_count >= stop.rest_checks:
+                return rest_count, "at_rest"
+        return rest_count, None
+
+    def _result(self, reason: str, backend: str = "numpy") -> SimulationResult:
+        s = self.state
         if self.progress:
             self.progress.finish(self.t, len(s), sum(s.kinetic_energy()))
         final = s.snapshot(("ids", "x", "v", "omega", "radius", "mass", "force", "torque"))
         final["material"] = np.array(self.tables.names, dtype=object)[s.mat]
         return SimulationResult(
-            backend="numpy", final=final, frames=self.frames,
+            backend=backend, final=final, frames=self.frames,
             energy={k: np.asarray(v) for k, v in self.energy.items()},
-            time=self.t, steps=self.step, dt=dt, inserted=self.inserted, removed=self.removed,
+            time=self.t, steps=self.step, dt=self.dt, inserted=self.inserted, removed=self.removed,
             stop_reason=reason, info={"neighbour_builds": self.nlist.builds, "skin": self.skin,
                                       "insertion_finished_at": [st.get("finished_at") for st in self.ins_state],
-                                      "contacts": int(self.nlist.active.sum())})
+                                      "contacts": self._contact_count()})
+
+    def _contact_count(self) -> int:
+        return int(self.nlist.active.sum())

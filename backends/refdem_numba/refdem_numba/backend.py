@@ -1,0 +1,404 @@
+"""The Numba backend (``backend="numba"``): the reference's physics, compiled and parallel.
+
+Design
+------
+* **The rare events are the reference's own code.**  :class:`_NumbaRun` subclasses the
+  reference's ``refdem.reference.engine._Run`` and inherits insertion (placement, rates,
+  overflow), removal, recording, progress and the stop rules unchanged, so both backends
+  agree on *when* things happen by construction.  Particle arrays stay in the reference's
+  :class:`~refdem.reference.state.ParticleState` (id order, float64, contiguous).
+* **The hot path is compiled** (:mod:`refdem_numba.loop`): the opening kick + drift + the
+  "moved more than skin/2?" test in one parallel kernel, the Verlet rebuild (cell list), the
+  contact loop and the gather + closing kick.  One time step is three compiled calls and a
+  few Python comparisons (≈ 20 µs), small beside the ≈ 2 ms a step takes at 10,000 particles.
+* **One contact law**: :func:`refdem_numba.kernels.contact_law`, a scalar transcription of
+  the reference's sub-models in their operation order; ``tests/test_numba_backend.py``
+  proves it equal to ``ContactModel.compute`` for every sub-model and option.
+* **Deterministic parallelism**: per-row then per-particle passes (see :mod:`refdem_numba.loop`),
+  so results do not depend on the number of threads.
+* **Compile time is reported apart**: the kernels are compiled (or loaded from Numba's
+  on-disk cache, ``cache=True``) by a warm-up on a tiny scene the first time a process runs
+  the backend; ``result.info["compile_s"]`` is that warm-up's time in this run (0 once warm),
+  ``result.info["run_s"]`` the simulation itself.
+"""
+from __future__ import annotations
+
+import importlib.util
+import math
+import time
+
+import numpy as np
+
+from refdem.backend import BackendBase, Capabilities
+from refdem.contact import kernels as K
+from refdem.errors import UnsupportedModelError
+from refdem.reference.engine import _NO_CONTACTS, MaterialTables, _Run
+from refdem.simulation import Simulation, SimulationResult
+from refdem.walls import Plane, RevolvedSegment
+
+INSTALL_HINT = "install it with: pip install numba"
+
+# Every sub-model and option value this backend implements (refdem_numba.kernels).  Kept
+# explicit, not copied from the reference's registry, so that a sub-model added to the
+# reference later is reported as missing here instead of silently ignored.
+SUBMODELS = {"normal": {"none", "hertz"}, "damping": {"none", "restitution"},
+             "tangential": {"none", "mindlin"}, "rolling": {"none", "cdt", "epsd"},
+             "cohesion": {"none", "sjkr"}}
+OPTIONS = {
+    ("damping", "restitution"): {"limit_force": {False, True}},
+    ("tangential", "mindlin"): {"coulomb_force": {"elastic", "total"}, "damping_when_sliding": {False, True},
+                                "restore_length": {False, True}},
+    ("rolling", "cdt"): {"omega": {"relative", "own"}, "normal_force": {"elastic", "total"},
+                         "lever": {"effective", "particle"}},
+    ("rolling", "epsd"): {"stiffness": {"tangent", "secant"}, "cap_force": {"elastic", "total"}},
+}
+FEATURES = frozenset({"wall:Plane", "wall:RevolvedSegment", "insertion:Box", "insertion:CylinderRegion",
+                      "removal", "stop:callable", "stop:at_rest", "record:contacts", "record:energy"})
+
+
+def encode_model(model) -> np.ndarray:
+    """The contact model as the integer codes of :data:`refdem_numba.kernels.OPT`."""
+    from refdem_numba.kernels import N_OPTS, OPT, ROLL_CDT, ROLL_EPSD, ROLL_NONE
+
+    sm = model.submodels
+    o = np.zeros(N_OPTS, np.int64)
+    o[OPT["normal"]] = {"none": 0, "hertz": 1}[sm["normal"].name]
+    o[OPT["damping"]] = {"none": 0, "restitution": 1}[sm["damping"].name]
+    o[OPT["limit_force"]] = int(bool(sm["damping"].opts.get("limit_force", False)))
+    t = sm["tangential"]
+    o[OPT["tangential"]] = {"none": 0, "mindlin": 1}[t.name]
+    if t.name == "mindlin":
+        o[OPT["coulomb_total"]] = int(t.opts["coulomb_force"] == "total")
+        o[OPT["damping_when_sliding"]] = int(bool(t.opts["damping_when_sliding"]))
+        o[OPT["restore_length"]] = int(bool(t.opts["restore_length"]))
+    r = sm["rolling"]
+    o[OPT["rolling"]] = {"none": ROLL_NONE, "cdt": ROLL_CDT, "epsd": ROLL_EPSD}[r.name]
+    if r.name == "cdt":
+        o[OPT["cdt_omega_own"]] = int(r.opts["omega"] == "own")
+        o[OPT["cdt_normal_total"]] = int(r.opts["normal_force"] == "total")
+        o[OPT["cdt_lever_particle"]] = int(r.opts["lever"] == "particle")
+    if r.name == "epsd":
+        o[OPT["epsd_secant"]] = int(r.opts["stiffness"] == "secant")
+        o[OPT["epsd_cap_total"]] = int(r.opts["cap_force"] == "total")
+    o[OPT["cohesion"]] = {"none": 0, "sjkr": 1}[sm["cohesion"].name]
+    return o
+
+
+def pair_table(tables: MaterialTables) -> np.ndarray:
+    """Per material pair constants, (N_TAB, n_mat²): E*, G*, β and the pair coefficients.
+
+    β = ln e/√(ln²e + π²) (paper Eq. 6) is computed here once per pair with the reference's
+    own kernel (refdem.contact.kernels.beta_from_restitution), not per contact."""
+    from refdem_numba.kernels import N_TAB, TAB
+
+    n2 = tables.n * tables.n
+    tab = np.zeros((N_TAB, n2))
+    tab[TAB["E_star"]] = tables.E_star
+    tab[TAB["G_star"]] = tables.G_star
+    if "restitution" in tables.coef:
+        with np.errstate(invalid="ignore"):
+            tab[TAB["beta"]] = K.beta_from_restitution(tables.coef["restitution"])
+    for name in ("friction", "rolling_friction", "rolling_damping", "cohesion_energy_density"):
+        if name in tables.coef:
+            tab[TAB[name]] = tables.coef[name]
+    return np.ascontiguousarray(tab)
+
+
+def pack_walls(walls) -> tuple[np.ndarray, np.ndarray]:
+    """Walls as (kind codes, parameter rows) for refdem_numba.loop.wall_contact."""
+    from refdem_numba.loop import PLANE, REVOLVED, WPAR
+
+    kind = np.zeros(len(walls), np.int64)
+    par = np.zeros((len(walls), WPAR))
+    for k, w in enumerate(walls):
+        if isinstance(w, Plane):
+            kind[k] = PLANE
+            par[k, 0:3] = w.point
+            par[k, 3:6] = w.normal
+        elif isinstance(w, RevolvedSegment):
+            kind[k] = REVOLVED
+            par[k, 0:3] = w.origin
+            par[k, 3:6] = w.axis
+            par[k, 6:9] = w._basis
+            par[k, 9:13] = (w.rho0, w.z0, w.rho1, w.z1)
+        else:
+            raise UnsupportedModelError(f"backend 'numba' has no geometry for wall type {type(w).__name__}")
+    return kind, par
+
+
+class NumbaNeighbours:
+    """Verlet list (pairs + wall candidates), its history, the CSR gather index and the
+    per-row buffers; the compiled counterpart of refdem.reference.neighbours.NeighbourList."""
+
+    def __init__(self, skin: float, want_rec: bool, epsd: bool) -> None:
+        from refdem_numba.loop import HIST_W, OUT_W, REC_W
+
+        self.skin = float(skin)
+        self.want_rec = want_rec
+        # EPSD keeps a spring torque besides ξ; without it 3 history columns suffice
+        HIST_W = HIST_W if epsd else 3
+        self.widths = (HIST_W, OUT_W, REC_W)
+        z = np.zeros(0, np.int64)
+        self.pi, self.pj, self.ww, self.wp, self.keys = z, z, z, z, z
+        self.hist = np.zeros((0, HIST_W))
+        self.touch = np.zeros(0, np.uint8)
+        self.out = np.zeros((0, OUT_W))
+        self.rec = np.zeros((0, REC_W))
+        self.rowc = np.zeros((0, 3))
+        self.off = np.zeros(1, np.int64)
+        self.ent = z
+        self.x_ref = np.zeros((0, 3))
+        self.builds = 0
+        self.n_touch = 0
+
+    @property
+    def n_pairs(self) -> int:
+        return self.pi.shape[0]
+
+    @property
+    def active(self) -> np.ndarray:
+        return self.touch.astype(bool)
+
+    def build(self, x, radius, mass, inertia, ids, wkind, wpar, k) -> None:
+        """Rebuild with the kernels ``k`` (refdem_numba.loop.PARALLEL or .SERIAL)."""
+        from refdem_numba import loop as L
+
+        HIST_W, OUT_W, REC_W = self.widths
+        N = x.shape[0]
+        if N > 1:
+            pi, pj = k.build_pairs(x, radius, self.skin)
+        else:
+            pi = pj = np.zeros(0, np.int64)
+        ww, wp = L.build_wall_rows(x, radius, wkind, wpar, self.skin)
+        keys = L.row_keys(ids, pi, pj, ww, wp)
+        rows = keys.shape[0]
+        hist = np.zeros((rows, HIST_W))
+        if self.keys.shape[0] and rows:
+            k.carry_history(self.keys, self.touch, self.hist, keys, hist)
+        # the force pass that always follows a build sets which rows touch (and clears the
+        # history of those that no longer do, as the reference's "ended" contacts)
+        touch = np.zeros(rows, np.uint8)
+        self.pi, self.pj, self.ww, self.wp, self.keys, self.hist, self.touch = pi, pj, ww, wp, keys, hist, touch
+        self.off, self.ent = L.build_csr(N, pi, pj, wp)
+        self.rowc = k.row_constants(radius, mass, inertia, pi, pj, wp)
+        self.out = np.zeros((rows, OUT_W))
+        self.rec = np.zeros((rows if self.want_rec else 0, REC_W))
+        self.x_ref = x.copy()
+        self.builds += 1
+
+
+# --------------------------------------------------------------------------- the run
+class _NumbaRun(_Run):
+    """One run: the reference's bookkeeping (inherited), the compiled hot path (here)."""
+
+    def __init__(self, sim: Simulation, seed: int, progress, serial_below: int = 1000) -> None:
+        super().__init__(sim, seed, progress)
+        self.serial_below = int(serial_below)
+        rec = sim.record
+        self.want_rec = bool(rec.contacts or rec.energy_every)
+        self.nlist = NumbaNeighbours(self.skin, self.want_rec, self.model["rolling"].name == "epsd")
+        self.opts = encode_model(self.model)
+        self.pairtab = pair_table(self.tables)
+        self.wkind, self.wpar = pack_walls(self.walls)
+        self.wall_mat = np.ascontiguousarray(self.wall_mat, dtype=np.int64)
+        self.gravity = np.ascontiguousarray(sim.gravity, dtype=np.float64)
+        self.contacts = _NO_CONTACTS
+        self.hertz = self.model["normal"].name == "hertz"
+
+    def _kernels(self):
+        """Parallel kernels, or their serial twins below ``serial_below`` particles (where
+        starting threads costs more than it saves; the numbers are the same either way)."""
+        from refdem_numba import loop as L
+
+        return L.PARALLEL if len(self.state) >= self.serial_below else L.SERIAL
+
+    def _rebuild(self) -> None:
+        s = self.state
+        self.nlist.build(s.x, s.radius, s.mass, s.inertia, s.ids, self.wkind, self.wpar, self._kernels())
+
+    def compute_forces(self, dt_hist: float, kick: bool = False) -> int:
+        """Forces and torques at the current positions and half-step velocities (the
+        reference's compute_forces), then with ``kick`` the closing half-kick.  Returns the
+        number of particles whose state is not finite."""
+        s, nl, rec = self.state, self.nlist, self.sim.record
+        N = len(s)
+        self.elastic_energy = 0.0
+        self.contacts = _NO_CONTACTS
+        if N == 0:
+            nl.n_touch = 0
+            return 0
+        want_contacts = bool(rec.contacts and rec.every and self.step % rec.every == 0)
+        want_energy = bool(rec.energy_every and self.step % rec.energy_every == 0 and self.hertz)
+        L = self._kernels()
+        nl.n_touch = L.contact_forces(
+            s.x, s.v, s.omega, s.radius, s.mat, nl.rowc, nl.pi, nl.pj, nl.ww, nl.wp,
+            self.wkind, self.wpar, self.wall_mat, self.tables.n, self.pairtab, self.opts, float(dt_hist),
+            nl.hist, nl.touch, nl.out, nl.rec, want_contacts, want_energy)
+        bad = L.gather_and_kick(nl.off, nl.ent, nl.touch, nl.out, s.mass, s.inertia, self.gravity,
+                                s.force, s.torque, s.x, s.v, s.omega, 0.5 * self.dt, kick)
+        if want_contacts or want_energy:
+            rows = np.flatnonzero(nl.touch)   # pairs in (i, j) order, then walls: the reference's order
+        if want_energy:
+            self.elastic_energy = float(nl.rec[rows, 6].sum())
+        if want_contacts:
+            P = nl.n_pairs
+            pr, wr = rows[rows < P], rows[rows >= P] - P
+            self.contacts = {
+                "i": np.concatenate([s.ids[nl.pi[pr]], s.ids[nl.wp[wr]]]),
+                "j": np.concatenate([s.ids[nl.pj[pr]], -1 - nl.ww[wr]]),
+                "delta": nl.rec[rows, 0].copy(), "normal_force": nl.rec[rows, 1].copy(),
+                "tangential_force": nl.rec[rows, 2:5].copy(), "sliding": nl.rec[rows, 5] > 0.5}
+        return bad
+
+    def execute(self) -> SimulationResult:
+        """The reference's loop (refdem.reference.engine._Run.execute) with the compiled steps."""
+        sim, stop = self.sim, self.sim.stop
+        self._insert()
+        s = self.state
+        if len(s):
+            self._rebuild()
+        if self.compute_forces(0.0):
+            self._check_finite()
+        self._record()
+        dt = self.dt
+        lim2 = (0.5 * self.skin) ** 2
+        rest_count = 0
+        reason = "max_time"
+        max_steps = stop.max_steps if stop.max_steps is not None else math.inf
+        n_end = int(math.floor(stop.max_time / dt + 1e-9))
+        while self.step < min(n_end, max_steps):
+            s = self.state
+            moved = 0
+            if len(s):  # opening kick, drift, and the Verlet-list test, in one pass
+                moved = self._kernels().kick_drift(s.x, s.v, s.omega, s.force, s.torque, s.mass, s.inertia, dt,
+                                     self.nlist.x_ref, lim2)
+            self.step += 1
+            self.t = self.step * dt
+            changed = self._remove() if sim.removals else False
+            if sim.insertions:
+                changed = self._insert() or changed
+            s = self.state
+            if len(s) and (changed or moved):
+                self._rebuild()
+            if self.compute_forces(dt, kick=True):  # forces and the closing kick
+                self._check_finite()
+            self._record()
+            if self.progress and self.step % 50 == 0:
+                self.progress.update(self.t, len(s), sum(s.kinetic_energy()))
+            rest_count, why = self._stop_check(rest_count)
+            if why:
+                reason = why
+                break
+        else:
+            reason = "max_steps" if self.step >= max_steps and max_steps < n_end else "max_time"
+        return self._result(reason, backend="numba")
+
+    def _contact_count(self) -> int:
+        return int(self.nlist.n_touch)
+
+
+# --------------------------------------------------------------------------- compile / warm-up
+_warm = {"done": False, "first_compile_s": None}
+
+
+def _warm_up() -> float:
+    """Compile (or load from cache) every kernel by running a tiny scene through the same
+    code path, once per process; returns the seconds it took (0 when already warm).
+
+    The scene has a touching pair, a Plane and a RevolvedSegment contact, rolling, contact
+    and energy recording, so every compiled function sees the argument types a real run
+    passes (Numba compiles one version per type signature)."""
+    if _warm["done"]:
+        return 0.0
+    import refdem
+    from refdem.simulation import Particles, Record, StopRule
+
+    t0 = time.perf_counter()
+    soil, steel = refdem.BLACK_SOIL, refdem.STAINLESS_STEEL
+    r = 0.003
+    x = np.array([[0.0, 0.0, r * 0.999], [0.0, 2 * r * 0.999, r * 0.999], [0.02, 0.0, 0.5 * r]])
+    sim = Simulation(
+        materials=[soil, steel],
+        pairs={(soil.name, soil.name): refdem.PairProperties(restitution=0.5, friction=0.5),
+               (soil.name, steel.name): refdem.PairProperties(restitution=0.5, friction=0.5)},
+        model=refdem.ContactModel(rolling="cdt"), particles=Particles(x=x, radius=r, material=soil.name),
+        walls=[Plane(material=steel), refdem.Disc(steel, center=(0.02, 0.0, 0.0), radius=0.01)],
+        stop=StopRule(max_time=1.0, max_steps=3), record=Record(every=1, contacts=True, energy_every=1),
+        allow_initial_overlap=0.6 * r, check_timestep=False)
+    for serial_below in (0, 10**9):  # the parallel kernels and their serial twins
+        _NumbaRun(sim, 0, None, serial_below=serial_below).execute()
+    dt = time.perf_counter() - t0
+    _warm["done"] = True
+    _warm["first_compile_s"] = dt
+    return dt
+
+
+class NumbaBackend(BackendBase):
+    """``backend="numba"``: the reference's physics compiled with Numba, parallel over threads.
+
+    ``NumbaBackend(workers=2)`` or :meth:`set_workers` picks the thread count (default:
+    Numba's, i.e. every core).  Results do not depend on it.  Below ``serial_below``
+    particles the kernels run on one thread (starting threads would cost more than it saves).
+
+    Numba's threading layer is left to Numba (TBB where installed).  Measured on the 2-core
+    development VM: starting a parallel region costs ≈ 6 µs with OpenMP against 30–120 µs
+    with TBB, so ``NUMBA_THREADING_LAYER=omp`` is a few per cent faster on an idle machine;
+    but when another program holds a core, OpenMP's spinning threads collapse (10,000
+    particles, 2 threads: 0.5 M particle-steps/s with OpenMP, 3.4 M with TBB), so the
+    robust choice stays the default.
+    """
+
+    name = "numba"
+    typical_speed = 3.8e6  # refdem bench, 10,000 spheres, 1 thread (README "Speed")
+
+    def __init__(self, workers: int | None = None, serial_below: int = 1000) -> None:
+        self.workers = workers
+        self.serial_below = int(serial_below)
+
+    def set_workers(self, n: int) -> None:
+        """Use ``n`` threads (≤ NUMBA_NUM_THREADS, which defaults to the number of cores)."""
+        import numba
+
+        n = int(n)
+        if not 1 <= n <= numba.config.NUMBA_NUM_THREADS:
+            raise ValueError(f"numba backend: workers must lie in 1..{numba.config.NUMBA_NUM_THREADS} "
+                             f"(set NUMBA_NUM_THREADS before starting Python for more), got {n}")
+        self.workers = n
+        numba.set_num_threads(n)
+
+    @classmethod
+    def available(cls) -> tuple[bool, str]:
+        if importlib.util.find_spec("numba") is None:
+            return False, f"the numba package is not installed; {INSTALL_HINT}"
+        return True, ""
+
+    @classmethod
+    def capabilities(cls) -> Capabilities:
+        return Capabilities(submodels={k: set(v) for k, v in SUBMODELS.items()}, features=FEATURES,
+                            options={k: {o: set(v) for o, v in d.items()} for k, d in OPTIONS.items()},
+                            notes="Numba-compiled reference physics, float64, cell-list Verlet list, "
+                                  "prange force loop with deterministic (thread-count independent) sums")
+
+    def _extra_problems(self, simulation: Simulation) -> list[str]:
+        # an option the reference has but this backend does not know would otherwise pass
+        out = []
+        for slot, sm in simulation.model.submodels.items():
+            known = OPTIONS.get((slot, sm.name), {})
+            for opt in sm.opts:
+                if opt not in known:
+                    out.append(f"{slot} model {sm.name!r} option {opt!r} (not implemented in refdem_numba)")
+        return out
+
+    def _run(self, sim: Simulation, *, seed: int, progress) -> SimulationResult:
+        import numba
+
+        if self.workers is not None:
+            numba.set_num_threads(int(self.workers))
+        compile_s = _warm_up()
+        t0 = time.perf_counter()
+        result = _NumbaRun(sim, seed, progress, serial_below=self.serial_below).execute()
+        result.info["run_s"] = time.perf_counter() - t0
+        result.info["compile_s"] = compile_s
+        result.info["first_compile_s"] = _warm["first_compile_s"]
+        result.info["threads"] = numba.get_num_threads()
+        return result

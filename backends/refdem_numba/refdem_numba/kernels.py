@@ -1,0 +1,308 @@
+"""The contact law for ONE contact, as scalar Numba functions.
+
+This is the same physics as the reference's :mod:`refdem.contact.kernels` and
+:mod:`refdem.contact.submodels` (paper Eqs. 2–12; Ai et al. 2011; LIGGGHTS ``sjkr``), written
+for one contact at a time so that a compiled loop can evaluate every contact without
+temporary arrays.  Each line names the reference function it mirrors.  The arithmetic is
+written in the *same order of operations* as the reference (e.g. ``(2/3 · S_n) · δ``, not
+``2/3 · (S_n · δ)``): IEEE arithmetic is not associative, and keeping the order lets the two
+backends agree to the last bit wherever the reference does not call BLAS.  The test
+``tests/test_numba_backend.py::test_kernels_match_reference`` proves the equality (1e-12
+relative) for every sub-model and option, for particle pairs and wall contacts.
+
+Vectors are 3-tuples of floats (they live in registers; no allocation).  A wall is a body
+with R_j = m_j = I_j = ∞, ω_j = 0 and arm_j = 0 (DESIGN.md), exactly as in the reference's
+batch, so one code path serves both kinds of contact.
+
+The sub-model choices arrive as integer codes in ``opts`` (see :data:`OPT`), encoded by
+:func:`refdem_numba.backend.encode_model`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+SQRT_5_6 = math.sqrt(5.0 / 6.0)  # bit-identical to the reference's np.sqrt(5/6)
+PI = math.pi
+
+#: positions in the ``opts`` integer array
+OPT = dict(normal=0, damping=1, limit_force=2, tangential=3, coulomb_total=4, damping_when_sliding=5,
+           restore_length=6, rolling=7, cdt_omega_own=8, cdt_normal_total=9, cdt_lever_particle=10,
+           epsd_secant=11, epsd_cap_total=12, cohesion=13)
+N_OPTS = 14
+ROLL_NONE, ROLL_CDT, ROLL_EPSD = 0, 1, 2
+
+#: rows of the per-material-pair constant table (``pairtab[k, pair]``)
+TAB = dict(E_star=0, G_star=1, beta=2, friction=3, rolling_friction=4, rolling_damping=5,
+           cohesion_energy_density=6)
+N_TAB = 7
+
+#: what :func:`contact_law` returns, in order (for the batch evaluator and the tests)
+OUT_SCALARS = ("F_n_elastic", "S_n", "F_n", "F_cohesion", "sliding")
+
+
+# --------------------------------------------------------------------------- vector helpers
+@njit(cache=True, error_model="numpy")
+def dot(a, b):
+    """a·b summed as (a0 b0 + a2 b2) + a1 b1: the order numpy.einsum("ij,ij->i") uses
+    (refdem.contact.kernels.dot), so a dot product here equals the reference's bit for bit."""
+    return (a[0] * b[0] + a[2] * b[2]) + a[1] * b[1]
+
+
+@njit(cache=True, error_model="numpy")
+def cross(a, b):
+    """a × b (refdem.contact.kernels.cross)."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@njit(cache=True, error_model="numpy")
+def scale(s, a):
+    return (s * a[0], s * a[1], s * a[2])
+
+
+@njit(cache=True, error_model="numpy")
+def add(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@njit(cache=True, error_model="numpy")
+def sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+@njit(cache=True, error_model="numpy")
+def neg(a):
+    return (-a[0], -a[1], -a[2])
+
+
+@njit(cache=True, error_model="numpy")
+def tangential_part(a, n):
+    """a − (a·n) n: a with its component along the unit normal removed."""
+    return sub(a, scale(dot(a, n), n))
+
+
+ZERO3 = (0.0, 0.0, 0.0)
+
+
+# --------------------------------------------------------------------------- pieces of the law
+@njit(cache=True, error_model="numpy")
+def dashpot_coefficient(beta, stiffness, m_star):
+    """c = −2 √(5/6) β √(S m*), paper Eqs. (5) and (11) (kernels.dashpot_coefficient)."""
+    return -2.0 * SQRT_5_6 * beta * math.sqrt(stiffness * m_star)
+
+
+@njit(cache=True, error_model="numpy")
+def unit_or_zero(w):
+    """w/|w| as w · (1/|w|), or 0 for w = 0 (kernels.unit_or_zero)."""
+    mag = math.sqrt(dot(w, w))
+    inv = 1.0 / mag if mag > 0.0 else 0.0
+    return scale(inv, w)
+
+
+@njit(cache=True, error_model="numpy")
+def cdt_torque(mu_r, F_n, lever, w):
+    """Constant directional torque T = −μ_r F_n R ω̂, paper Eq. (12) (kernels.cdt_torque)."""
+    return scale(-(mu_r * F_n * lever), unit_or_zero(w))
+
+
+@njit(cache=True, error_model="numpy")
+def coulomb_cap(F, mu, F_n_for_limit):
+    """Coulomb's limit |F_t| ≤ μ|F_n| (paper Eq. 9; kernels.coulomb_limit): returns the
+    capped force and whether the contact slides."""
+    cap = mu * abs(F_n_for_limit)
+    mag2 = dot(F, F)
+    if mag2 > cap * cap:
+        return scale(cap / math.sqrt(mag2), F), True
+    return F, False
+
+
+# --------------------------------------------------------------------------- the whole law
+@njit(cache=True, error_model="numpy")
+def pair_constants(R_i, R_j, m_i, m_j, I_i, I_j):
+    """Constants of a pair that do not change while it is in the Verlet list:
+    R* from Eq. (4) 1/R* = 1/R_i + 1/R_j, m* from Eq. (8) 1/m* = 1/m_i + 1/m_j
+    (ContactBatch.R_star, .m_star), and EPSD's rolling inertia
+    I_r = [1/(I_i + m_i R_i²) + 1/(I_j + m_j R_j²)]⁻¹ (Ai et al. 2011; EPSDRolling).
+    For a wall R_j = m_j = I_j = ∞ and 1/∞ = 0 leaves R* = R_i, m* = m_i, I_r = 1.4 m R².
+    The loop computes them once per neighbour build instead of every step (six divisions
+    per contact saved; the same expressions, so the same numbers)."""
+    R_star = 1.0 / (1.0 / R_i + 1.0 / R_j)
+    m_star = 1.0 / (1.0 / m_i + 1.0 / m_j)
+    I_ri = I_i + m_i * (R_i * R_i)
+    I_rj = I_j + m_j * (R_j * R_j)
+    I_r = 1.0 / (1.0 / I_ri + 1.0 / I_rj)
+    return R_star, m_star, I_r
+
+
+# inline="always": Numba pastes the law into the contact loop, so the ten-odd results stay
+# in registers instead of travelling through a returned struct (≈ 15 % of the loop's time)
+@njit(cache=True, error_model="numpy", inline="always")
+def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i, w_j, arm_i, arm_j,
+                is_wall, E_star, G_star, beta, mu, mu_r, eta_r, k_c, dt, xi_old, M_old):
+    """Forces of one contact, sub-models in the slot order normal → damping → tangential →
+    rolling → cohesion (refdem.contact.model.ContactModel.compute).
+
+    ``n`` unit normal from j to i; ``v_rel`` velocity of i's contact point relative to j's;
+    ``xi_old``, ``M_old`` the stored tangential displacement and EPSD spring torque;
+    ``R_star``, ``m_star``, ``I_r`` from :func:`pair_constants`.
+    Returns (F_n_elastic, S_n, F_n, F_cohesion, F_t, T_i, T_j, sliding, xi_new, M_new):
+    the ContactForces fields of the reference and the new history.
+    """
+
+    # ---- normal: Hertz, paper Eq. (2) F_n = 4/3 E* √R* δ^{3/2}, Eq. (7) S_n = 2E*√(R*δ)
+    #      (kernels.hertz_normal; F_n written as 2/3 S_n δ, the same number)
+    F_el = 0.0
+    S_n = 0.0
+    F_n = 0.0
+    if opts[0] == 1:
+        root = math.sqrt(R_star * delta)
+        S_n = 2.0 * E_star * root
+        F_el = (2.0 / 3.0) * S_n * delta
+        F_n = F_el
+
+    # ---- damping: paper Eqs. (5)–(8), F_n^d = −c_n v_n (submodels.RestitutionDamping);
+    #      β = ln e/√(ln²e + π²) (Eq. 6) arrives precomputed per material pair
+    v_n = dot(v_rel, n)  # < 0 while approaching
+    if opts[1] == 1:
+        gamma_n = dashpot_coefficient(beta, S_n, m_star)
+        F_n = F_n - gamma_n * v_n
+        if opts[2] == 1 and F_n < 0.0:  # limit_force: no attraction (NaN passes, as np.maximum)
+            F_n = 0.0
+
+    # ---- tangential: Mindlin no-slip, paper Eqs. (9)–(11) (submodels.MindlinTangential)
+    F_t = ZERO3
+    sliding = False
+    xi = ZERO3
+    if opts[3] == 1:
+        v_t = sub(v_rel, scale(v_n, n))
+        # rotate ξ into the current tangent plane (kernels.project_shear)
+        xi = tangential_part(xi_old, n)
+        if opts[6] == 1:  # restore_length (Luding 2008 §2.4)
+            old = math.sqrt(dot(xi_old, xi_old))
+            new = math.sqrt(dot(xi, xi))
+            s = old / new if new > 0.0 else 1.0
+            xi = scale(s, xi)
+        xi = add(xi, scale(dt, v_t))                       # ξ += v_t Δt
+        S_t = 8.0 * G_star * math.sqrt(R_star * delta)     # Eq. (10), kernels.mindlin_stiffness
+        gamma_t = dashpot_coefficient(beta, S_t, m_star)  # Eq. (11)
+        F_spring = scale(-S_t, xi)                         # Eq. (9) F_t = −S_t ξ
+        F_damp = scale(-gamma_t, v_t)
+        F_lim = F_n if opts[4] == 1 else F_el              # coulomb_force total | elastic
+        S_safe = S_t if S_t > 0.0 else 1.0
+        if opts[5] == 1:  # damping_when_sliding: the dashpot is inside the capped force
+            F_cap, sliding = coulomb_cap(add(F_spring, F_damp), mu, F_lim)
+            if sliding:  # keep the spring consistent with the capped force, dashpot removed
+                xi = (-(F_cap[0] - F_damp[0]) / S_safe, -(F_cap[1] - F_damp[1]) / S_safe,
+                      -(F_cap[2] - F_damp[2]) / S_safe)
+            F_t = F_cap
+        else:             # LIGGGHTS: cap the spring; no dashpot while sliding
+            F_cap, sliding = coulomb_cap(F_spring, mu, F_lim)
+            if sliding:   # reset ξ so that −S_t ξ is the capped force (kernels.coulomb_limit)
+                xi = (-F_cap[0] / S_safe, -F_cap[1] / S_safe, -F_cap[2] / S_safe)
+                F_damp = ZERO3
+            F_t = add(F_cap, F_damp)
+
+    # ---- rolling resistance
+    T_i = ZERO3
+    T_j = ZERO3
+    M_new = ZERO3
+    if opts[7] == ROLL_CDT:
+        # constant directional torque, paper Eq. (12) (submodels.CDTRolling)
+        F_roll = F_el                     # normal_force elastic (LIGGGHTS k_n δ)
+        if opts[9] == 1:                  # total, clipped at 0 as np.maximum(F_n, 0)
+            F_roll = 0.0 if F_n < 0.0 else F_n
+        if opts[8] == 0:  # ω relative, torsion removed (submodels._rolling_omega)
+            w = tangential_part(sub(w_i, w_j), n)
+            wi_dir = w
+            wj_dir = neg(w)
+        else:             # each particle's own ω
+            wi_dir = w_i
+            wj_dir = w_j
+        if opts[10] == 0:
+            lever_i = R_star
+            lever_j = R_star
+        else:
+            lever_i = arm_i
+            lever_j = arm_j
+        T_i = cdt_torque(mu_r, F_roll, lever_i, wi_dir)
+        if opts[8] == 0 and opts[10] == 0:
+            T_j = neg(T_i)  # equal and opposite: conserves angular momentum
+        else:
+            T_j = cdt_torque(mu_r, F_roll, lever_j, wj_dir)
+    elif opts[7] == ROLL_EPSD:
+        # elastic–plastic spring–dashpot, Ai et al. 2011 §2.3 model C (submodels.EPSDRolling,
+        # kernels.epsd_stiffness, kernels.epsd_torque)
+        w_r = tangential_part(sub(w_i, w_j), n)
+        M = tangential_part(M_old, n)
+        k_n = S_n if opts[11] == 0 else (2.0 / 3.0) * S_n          # tangent | secant
+        k_r = 2.25 * k_n * (mu_r * mu_r) * (R_star * R_star)       # k_r = 2.25 k_n μ_r² R*²
+        F_cap_r = F_el if opts[12] == 0 else F_n
+        M_try = sub(M, scale(k_r, scale(dt, w_r)))                 # ΔM = −k_r ω_r Δt
+        M_max = mu_r * R_star * abs(F_cap_r)                       # full mobilisation
+        mag = math.sqrt(dot(M_try, M_try))
+        full = mag > M_max
+        s = M_max / (mag if mag > 0.0 else 1.0) if full else 1.0
+        M_new = scale(s, M_try)
+        C_r = 2.0 * eta_r * math.sqrt(I_r * k_r)                   # C_r = 2 η_r √(I_r k_r)
+        M_damp = ZERO3 if full else scale(-C_r, w_r)              # no damping when full
+        T = add(M_new, M_damp)
+        T_i = T
+        T_j = neg(T)
+
+    # ---- cohesion: simplified JKR, F_c = k_c A (submodels.SJKRCohesion)
+    F_coh = 0.0
+    if opts[13] == 1:
+        if is_wall:  # kernels.contact_area_wall: π(R² − (R − δ)²)
+            a2 = R_i * R_i - (R_i - delta) * (R_i - delta)
+        else:        # kernels.contact_area_pair: exact lens of two spheres
+            xl = (dist * dist + R_i * R_i - R_j * R_j) / (2.0 * dist)
+            a2 = R_i * R_i - xl * xl
+        area = PI * (a2 if a2 > 0.0 else 0.0)
+        F_coh = k_c * area
+    return F_el, S_n, F_n, F_coh, F_t, T_i, T_j, sliding, xi, M_new
+
+
+@njit(cache=True, error_model="numpy")
+def hertz_energy(E_star, R_i, R_j, delta):
+    """Elastic energy 8/15 E* √R* δ^{5/2} of a Hertz contact (kernels.hertz_normal_energy)."""
+    R_star = 1.0 / (1.0 / R_i + 1.0 / R_j)
+    return (8.0 / 15.0) * E_star * math.sqrt(R_star) * delta ** 2.5
+
+
+# --------------------------------------------------------------------------- a batch, for tests
+@njit(cache=True, error_model="numpy")
+def evaluate_batch(opts, n, delta, dist, R_i, R_j, m_i, m_j, I_i, I_j, v_rel, omega_i, omega_j,
+                   arm_i, arm_j, is_wall, E_star, G_star, beta, mu, mu_r, eta_r, k_c, dt, shear, rolling):
+    """:func:`contact_law` on M contacts given as arrays (the reference's ContactBatch
+    fields); ``shear`` and ``rolling`` (M, 3) histories are updated in place.  Returns
+    (scalars (M, 5) in the order of :data:`OUT_SCALARS`, F_t, T_i, T_j)."""
+    M = delta.shape[0]
+    sc = np.empty((M, 5))
+    Ft = np.empty((M, 3))
+    Ti = np.empty((M, 3))
+    Tj = np.empty((M, 3))
+    for k in range(M):
+        nk = (n[k, 0], n[k, 1], n[k, 2])
+        R_star, m_star, I_r = pair_constants(R_i[k], R_j[k], m_i[k], m_j[k], I_i[k], I_j[k])
+        r = contact_law(opts, nk, delta[k], dist[k], R_i[k], R_j[k], R_star, m_star, I_r,
+                        (v_rel[k, 0], v_rel[k, 1], v_rel[k, 2]),
+                        (omega_i[k, 0], omega_i[k, 1], omega_i[k, 2]),
+                        (omega_j[k, 0], omega_j[k, 1], omega_j[k, 2]),
+                        arm_i[k], arm_j[k], is_wall[k], E_star[k], G_star[k], beta[k], mu[k], mu_r[k],
+                        eta_r[k], k_c[k], dt,
+                        (shear[k, 0], shear[k, 1], shear[k, 2]),
+                        (rolling[k, 0], rolling[k, 1], rolling[k, 2]))
+        sc[k, 0] = r[0]
+        sc[k, 1] = r[1]
+        sc[k, 2] = r[2]
+        sc[k, 3] = r[3]
+        sc[k, 4] = 1.0 if r[7] else 0.0
+        for c in range(3):
+            Ft[k, c] = r[4][c]
+            Ti[k, c] = r[5][c]
+            Tj[k, c] = r[6][c]
+            shear[k, c] = r[8][c]
+            rolling[k, c] = r[9][c]
+    return sc, Ft, Ti, Tj

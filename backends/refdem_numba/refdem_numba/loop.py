@@ -1,0 +1,520 @@
+"""The hot path, compiled: wall geometry, the cell-list Verlet build, contact history carried
+over rebuilds, the parallel force loop and the velocity-Verlet integration.
+
+Race-free parallel accumulation (the reason for the two-pass layout):
+a contact adds a force to two particles, so a loop over contacts that adds into the
+particles' force arrays would have threads writing the same particle at once.  Instead
+
+1. :func:`contact_forces` — ``prange`` over the Verlet list's rows: each row writes only its
+   own slots (force on i, torque on i, torque on j, new history);
+2. :func:`gather_and_kick` — ``prange`` over particles: each particle reads the rows it
+   belongs to through a CSR index (``offsets``, ``entries``) and writes only its own force.
+
+No two threads write the same memory, and every particle sums its contacts in a fixed order
+(the order the reference's ``np.bincount`` uses: the pairs where it is i, then its wall
+contacts, then the pairs where it is j), so the result does not depend on the thread count.
+
+Rows 0..P−1 are particle pairs (i < j, sorted by (i, j)); rows P..P+Q−1 are wall candidates
+(sorted by wall, then particle), as in :class:`refdem.reference.neighbours.NeighbourList`.
+"""
+from __future__ import annotations
+
+import math
+import types
+from types import SimpleNamespace
+
+import numpy as np
+from numba import njit, prange
+
+from refdem_numba.kernels import contact_law, dot, hertz_energy, pair_constants
+
+# wall kinds and the layout of a wall's parameter row (see backend.pack_walls)
+PLANE, REVOLVED = 0, 1
+WPAR = 16
+_SHIFT = np.int64(1) << np.int64(32)
+
+#: columns of the per-row output: force on i (0:3), torque on i (3:6), torque on j (6:9)
+OUT_W = 9
+#: columns of the per-row record: δ, F_n − F_c, F_t (3), sliding, elastic energy
+REC_W = 7
+#: history columns: tangential displacement ξ (0:3), EPSD spring torque (3:6, EPSD only)
+HIST_W = 6
+
+
+# --------------------------------------------------------------------------- walls
+@njit(cache=True, error_model="numpy")
+def wall_contact(kind, p, x0, x1, x2, r):
+    """(δ, n) of a sphere (centre x, radius r) and one wall; mirrors refdem.walls.
+
+    Plane: δ = r − (x − point)·n̂ (Plane.contact).
+    RevolvedSegment: δ = r − distance from the centre's meridian point (ρ, z) to the
+    segment (ρ0, z0)–(ρ1, z1), n from the closest point towards the centre
+    (RevolvedSegment.contact).
+    """
+    if kind == PLANE:
+        d = (x0 - p[0], x1 - p[1], x2 - p[2])
+        nrm = (p[3], p[4], p[5])
+        return r - dot(d, nrm), nrm
+    rel = (x0 - p[0], x1 - p[1], x2 - p[2])
+    axis = (p[3], p[4], p[5])
+    z = dot(rel, axis)
+    radial = (rel[0] - z * axis[0], rel[1] - z * axis[1], rel[2] - z * axis[2])
+    rho = math.sqrt(dot(radial, radial))
+    if rho < 1e-300:                     # centre on the axis: any radial direction will do
+        e_rho = (p[6], p[7], p[8])
+    else:
+        e_rho = (radial[0] / rho, radial[1] / rho, radial[2] / rho)
+    rho0, z0, rho1, z1 = p[9], p[10], p[11], p[12]
+    dr = rho1 - rho0
+    dz = z1 - z0
+    t = ((rho - rho0) * dr + (z - z0) * dz) / (dr * dr + dz * dz)
+    t = min(max(t, 0.0), 1.0)            # clip to the segment: rims come out right
+    p_rho = rho - (rho0 + t * dr)
+    p_z = z - (z0 + t * dz)
+    dist = math.hypot(p_rho, p_z)
+    safe = dist if dist > 0.0 else 1.0
+    a = p_rho / safe
+    b = p_z / safe
+    n = (a * e_rho[0] + b * axis[0], a * e_rho[1] + b * axis[1], a * e_rho[2] + b * axis[2])
+    return r - dist, n
+
+
+# --------------------------------------------------------------------------- neighbour build
+@njit(cache=True, error_model="numpy")
+def _cell_of(x, lo, inv_cell, nc, p):
+    c = np.empty(3, np.int64)
+    for k in range(3):
+        q = int((x[p, k] - lo[k]) * inv_cell)
+        c[k] = min(max(q, 0), nc[k] - 1)
+    return c
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def build_pairs(x, radius, skin):
+    """Verlet pairs (i < j with |x_i − x_j| < R_i + R_j + skin) from a cell list.
+
+    Cells have edge ≥ 2 R_max + skin, so every candidate of a particle lies in its own cell or
+    one of the 26 around it (Allen & Tildesley 2017, §5.3.2).  In a sparse system (a tall pour)
+    the edge grows until there are at most ~4 cells per particle, which keeps memory bounded
+    and is still correct.  Two passes over the particles (count, then fill) give each
+    particle its own slice of the output, so the build is parallel and deterministic; each
+    slice is then sorted by j, giving the (i, j) order the reference's list has.
+    """
+    N = x.shape[0]
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for k in range(3):
+        lo[k] = x[:, k].min()
+        hi[k] = x[:, k].max()
+    cutoff = 2.0 * radius.max() + skin
+    cell = cutoff
+    nc = np.empty(3, np.int64)
+    limit = max(4 * N, 64)
+    while True:
+        total = 1
+        for k in range(3):
+            nc[k] = int((hi[k] - lo[k]) / cell) + 1
+            total *= nc[k]
+        if total <= limit:
+            break
+        cell *= 1.26
+    inv_cell = 1.0 / cell
+    # counting sort of particles by cell
+    cid = np.empty(N, np.int64)
+    for p in range(N):
+        c = _cell_of(x, lo, inv_cell, nc, p)
+        cid[p] = (c[2] * nc[1] + c[1]) * nc[0] + c[0]
+    start = np.zeros(total + 1, np.int64)
+    for p in range(N):
+        start[cid[p] + 1] += 1
+    for c in range(total):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    members = np.empty(N, np.int64)
+    for p in range(N):
+        members[fill[cid[p]]] = p
+        fill[cid[p]] += 1
+
+    counts = np.zeros(N + 1, np.int64)
+    nothing = np.empty(0, np.int64)
+    for i in prange(N):
+        counts[i + 1] = _scan(x, radius, skin, lo, inv_cell, nc, start, members, i, 0, nothing, False)
+    for i in range(N):
+        counts[i + 1] += counts[i]
+    P = counts[N]
+    pi = np.empty(P, np.int64)
+    pj = np.empty(P, np.int64)
+    for i in prange(N):
+        _scan(x, radius, skin, lo, inv_cell, nc, start, members, i, counts[i], pj, True)
+        a, b = counts[i], counts[i + 1]
+        for k in range(a, b):          # insertion sort of i's slice by j (a dozen entries)
+            pi[k] = i
+            v = pj[k]
+            m = k - 1
+            while m >= a and pj[m] > v:
+                pj[m + 1] = pj[m]
+                m -= 1
+            pj[m + 1] = v
+    return pi, pj
+
+
+@njit(cache=True, error_model="numpy")
+def _scan(x, radius, skin, lo, inv_cell, nc, start, members, i, base, out, write):
+    """Candidates j > i of particle i in the 27 cells around it: count them, and with
+    ``write`` store them in ``out[base:]``."""
+    c = _cell_of(x, lo, inv_cell, nc, i)
+    n = 0
+    for dz in range(-1, 2):
+        cz = c[2] + dz
+        if cz < 0 or cz >= nc[2]:
+            continue
+        for dy in range(-1, 2):
+            cy = c[1] + dy
+            if cy < 0 or cy >= nc[1]:
+                continue
+            for dx in range(-1, 2):
+                cx = c[0] + dx
+                if cx < 0 or cx >= nc[0]:
+                    continue
+                cell = (cz * nc[1] + cy) * nc[0] + cx
+                for k in range(start[cell], start[cell + 1]):
+                    j = members[k]
+                    if j <= i:
+                        continue
+                    d = (x[i, 0] - x[j, 0], x[i, 1] - x[j, 1], x[i, 2] - x[j, 2])
+                    reach = radius[i] + radius[j] + skin
+                    if dot(d, d) < reach * reach:
+                        if write:
+                            out[base + n] = j
+                        n += 1
+    return n
+
+
+@njit(cache=True, error_model="numpy")
+def build_wall_rows(x, radius, wkind, wpar, skin):
+    """Wall candidates (wall w, particle p) with δ > −skin, sorted by wall then particle."""
+    N = x.shape[0]
+    W = wkind.shape[0]
+    flag = np.zeros((W, N), np.bool_)
+    Q = 0
+    for w in range(W):
+        for p in range(N):
+            d, _ = wall_contact(wkind[w], wpar[w], x[p, 0], x[p, 1], x[p, 2], radius[p])
+            if d > -skin:
+                flag[w, p] = True
+                Q += 1
+    ww = np.empty(Q, np.int64)
+    wp = np.empty(Q, np.int64)
+    q = 0
+    for w in range(W):
+        for p in range(N):
+            if flag[w, p]:
+                ww[q] = w
+                wp[q] = p
+                q += 1
+    return ww, wp
+
+
+@njit(cache=True, error_model="numpy")
+def row_keys(ids, pi, pj, ww, wp):
+    """Permanent keys of the rows (refdem.reference.neighbours.pair_keys / wall_keys):
+    id_i·2³² + id_j for pairs, −(w+1)·2³² − id_p − 1 for wall contacts."""
+    P = pi.shape[0]
+    Q = ww.shape[0]
+    keys = np.empty(P + Q, np.int64)
+    for r in range(P):
+        keys[r] = ids[pi[r]] * _SHIFT + ids[pj[r]]
+    for q in range(Q):
+        keys[P + q] = -(ww[q] + 1) * _SHIFT - ids[wp[q]] - 1
+    return keys
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def carry_history(old_keys, old_touch, old_hist, new_keys, new_hist):
+    """Copy the history of every contact that was touching at the last force evaluation to
+    its row in the new list, matched by permanent key (so it survives rebuilds, insertions
+    and removals, as in NeighbourList.build).  Returns how many were carried."""
+    n_act = 0
+    for r in range(old_keys.shape[0]):
+        if old_touch[r]:
+            n_act += 1
+    act = np.empty(n_act, np.int64)
+    k = 0
+    for r in range(old_keys.shape[0]):
+        if old_touch[r]:
+            act[k] = r
+            k += 1
+    ak = old_keys[act]
+    order = np.argsort(ak)
+    sk = ak[order]
+    found = 0
+    for r in prange(new_keys.shape[0]):
+        if n_act == 0:
+            continue
+        pos = np.searchsorted(sk, new_keys[r])
+        if pos < n_act and sk[pos] == new_keys[r]:
+            src = act[order[pos]]
+            for c in range(new_hist.shape[1]):
+                new_hist[r, c] = old_hist[src, c]
+            found += 1
+    return found
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def row_constants(radius, mass, inertia, pi, pj, wp):
+    """R*, m*, I_r of every row (kernels.pair_constants), once per neighbour build."""
+    P = pi.shape[0]
+    R = P + wp.shape[0]
+    rc = np.empty((R, 3))
+    inf = np.inf
+    for r in prange(R):
+        if r < P:
+            i = pi[r]
+            j = pj[r]
+            a, b, c = pair_constants(radius[i], radius[j], mass[i], mass[j], inertia[i], inertia[j])
+        else:
+            i = wp[r - P]
+            a, b, c = pair_constants(radius[i], inf, mass[i], inf, inertia[i], inf)
+        rc[r, 0] = a
+        rc[r, 1] = b
+        rc[r, 2] = c
+    return rc
+
+
+@njit(cache=True, error_model="numpy")
+def build_csr(N, pi, pj, wp):
+    """Particle → rows index.  Entry ≥ 0: a row where the particle is i (pairs first, then
+    its wall contacts); entry −(r+1): pair row r where it is j.  This is the order in which
+    the reference's ``np.bincount`` adds the contributions, so the sums agree bit for bit."""
+    P = pi.shape[0]
+    Q = wp.shape[0]
+    off = np.zeros(N + 1, np.int64)
+    for r in range(P):
+        off[pi[r] + 1] += 1
+        off[pj[r] + 1] += 1
+    for q in range(Q):
+        off[wp[q] + 1] += 1
+    for p in range(N):
+        off[p + 1] += off[p]
+    fill = off[:-1].copy()
+    ent = np.empty(off[N], np.int64)
+    for r in range(P):
+        ent[fill[pi[r]]] = r
+        fill[pi[r]] += 1
+    for q in range(Q):
+        ent[fill[wp[q]]] = P + q
+        fill[wp[q]] += 1
+    for r in range(P):
+        ent[fill[pj[r]]] = -(r + 1)
+        fill[pj[r]] += 1
+    return off, ent
+
+
+# --------------------------------------------------------------------------- forces
+@njit(cache=True, parallel=True, error_model="numpy")
+def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, wall_mat,
+                   n_mat, pairtab, opts, dt_hist, hist, touch, out, rec, want_rec, want_energy):
+    """Pass 1: every Verlet row, in parallel; each row writes only its own slots.
+
+    Geometry as in the reference's compute_forces: a pair touches when |d|² < (R_i + R_j)²,
+    n = d/|d|, δ = R_i + R_j − |d|; lever arms R − δ/2 (ContactBatch.arm_i); the contact
+    point's relative velocity v_i − v_j − (arm_i ω_i + arm_j ω_j) × n.  A row that does not
+    touch loses its history (the contact ended).  Returns the number of touching rows.
+    """
+    P = pi.shape[0]
+    R = P + ww.shape[0]
+    inf = np.inf
+    hw = hist.shape[1]
+    n_touch = 0
+    for r in prange(R):
+        # defaults, overwritten below (every variable needs a value on every path)
+        dist = 0.0
+        delta = 0.0
+        n = (0.0, 0.0, 1.0)
+        R_j = inf
+        v_j = (0.0, 0.0, 0.0)
+        w_j = (0.0, 0.0, 0.0)
+        arm_j = 0.0
+        mj = 0
+        is_wall = True
+        if r < P:
+            i = pi[r]
+            j = pj[r]
+            d = (x[i, 0] - x[j, 0], x[i, 1] - x[j, 1], x[i, 2] - x[j, 2])
+            d2 = dot(d, d)
+            rsum = radius[i] + radius[j]
+            ok = d2 < rsum * rsum
+            if ok:
+                dist = math.sqrt(d2)
+                n = (d[0] / dist, d[1] / dist, d[2] / dist)
+                delta = rsum - dist
+                R_j = radius[j]
+                v_j = (v[j, 0], v[j, 1], v[j, 2])
+                w_j = (omega[j, 0], omega[j, 1], omega[j, 2])
+                arm_j = R_j - 0.5 * delta
+                mj = mat[j]
+                is_wall = False
+        else:
+            q = r - P
+            i = wp[q]
+            delta, n = wall_contact(wkind[ww[q]], wpar[ww[q]], x[i, 0], x[i, 1], x[i, 2], radius[i])
+            ok = delta > 0.0
+            dist = radius[i] - delta      # ContactBatch.dist of a wall contact: R_i − δ
+            mj = wall_mat[ww[q]]          # R_j = ∞, v_j = ω_j = 0, arm_j = 0
+        if not ok:
+            touch[r] = 0
+            for c in range(hw):
+                hist[r, c] = 0.0
+            continue
+        touch[r] = 1
+        n_touch += 1
+        R_i = radius[i]
+        arm_i = R_i - 0.5 * delta
+        w_i = (omega[i, 0], omega[i, 1], omega[i, 2])
+        lever = (arm_i * w_i[0] + arm_j * w_j[0], arm_i * w_i[1] + arm_j * w_j[1],
+                 arm_i * w_i[2] + arm_j * w_j[2])
+        # cross(lever, n), written out (kernels.cross)
+        cx = (lever[1] * n[2] - lever[2] * n[1], lever[2] * n[0] - lever[0] * n[2],
+              lever[0] * n[1] - lever[1] * n[0])
+        v_rel = ((v[i, 0] - v_j[0]) - cx[0], (v[i, 1] - v_j[1]) - cx[1], (v[i, 2] - v_j[2]) - cx[2])
+        pm = mat[i] * n_mat + mj
+        M_old = (hist[r, 3], hist[r, 4], hist[r, 5]) if hw == 6 else (0.0, 0.0, 0.0)
+        res = contact_law(opts, n, delta, dist, R_i, R_j, rowc[r, 0], rowc[r, 1], rowc[r, 2], v_rel, w_i, w_j,
+                          arm_i, arm_j, is_wall, pairtab[0, pm], pairtab[1, pm], pairtab[2, pm],
+                          pairtab[3, pm], pairtab[4, pm], pairtab[5, pm], pairtab[6, pm], dt_hist,
+                          (hist[r, 0], hist[r, 1], hist[r, 2]), M_old)
+        F_el, S_n, F_n, F_coh, F_t, T_i, T_j, sliding, xi, M = res
+        # total force on i: (F_n − F_c) n + F_t (ContactForces.force_on_i)
+        fnet = F_n - F_coh
+        F = (fnet * n[0] + F_t[0], fnet * n[1] + F_t[1], fnet * n[2] + F_t[2])
+        # torque of F_t about each centre: r_c × F_t, r_c = −arm_i n (i), +arm_j n (j):
+        # T_i − arm_i (n × F_t), T_j − arm_j (n × F_t) (reference compute_forces)
+        nxF = (n[1] * F_t[2] - n[2] * F_t[1], n[2] * F_t[0] - n[0] * F_t[2], n[0] * F_t[1] - n[1] * F_t[0])
+        for c in range(3):
+            out[r, c] = F[c]
+            out[r, 3 + c] = (0.0 + T_i[c]) - arm_i * nxF[c]
+            out[r, 6 + c] = (0.0 + T_j[c]) - arm_j * nxF[c]
+            hist[r, c] = xi[c]
+            if hw == 6:
+                hist[r, 3 + c] = M[c]
+        if want_rec:
+            rec[r, 0] = delta
+            rec[r, 1] = fnet
+            rec[r, 2] = F_t[0]
+            rec[r, 3] = F_t[1]
+            rec[r, 4] = F_t[2]
+            rec[r, 5] = 1.0 if sliding else 0.0
+        if want_energy:
+            rec[r, 6] = hertz_energy(pairtab[0, pm], R_i, R_j, delta)
+    return n_touch
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def gather_and_kick(off, ent, touch, out, mass, inertia, gravity, force, torque, x, v, omega, half_dt, kick):
+    """Pass 2: every particle, in parallel, sums its rows (CSR) into F = m g + Σ and T = Σ,
+    then (``kick``) the closing half-kick of velocity Verlet:
+    v += ½Δt F/m, ω += ½Δt T/I (reference engine, Allen & Tildesley §3.2.1).
+    Returns the number of particles with a non-finite x, v, ω, F or T."""
+    N = mass.shape[0]
+    bad = 0
+    for p in prange(N):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        t0 = 0.0
+        t1 = 0.0
+        t2 = 0.0
+        for k in range(off[p], off[p + 1]):
+            e = ent[k]
+            if e >= 0:
+                if touch[e]:
+                    s0 += out[e, 0]
+                    s1 += out[e, 1]
+                    s2 += out[e, 2]
+                    t0 += out[e, 3]
+                    t1 += out[e, 4]
+                    t2 += out[e, 5]
+            else:
+                r = -e - 1
+                if touch[r]:             # j receives −F and its own torque
+                    s0 -= out[r, 0]
+                    s1 -= out[r, 1]
+                    s2 -= out[r, 2]
+                    t0 += out[r, 6]
+                    t1 += out[r, 7]
+                    t2 += out[r, 8]
+        m = mass[p]
+        force[p, 0] = m * gravity[0] + s0
+        force[p, 1] = m * gravity[1] + s1
+        force[p, 2] = m * gravity[2] + s2
+        torque[p, 0] = t0
+        torque[p, 1] = t1
+        torque[p, 2] = t2
+        fin = True
+        for c in range(3):
+            fin = fin and math.isfinite(force[p, c]) and math.isfinite(torque[p, c]) \
+                and math.isfinite(x[p, c]) and math.isfinite(v[p, c]) and math.isfinite(omega[p, c])
+        if not fin:
+            bad += 1
+        elif kick:
+            for c in range(3):
+                v[p, c] = v[p, c] + half_dt * force[p, c] / m
+                omega[p, c] = omega[p, c] + half_dt * torque[p, c] / inertia[p]
+    return bad
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def kick_drift(x, v, omega, force, torque, mass, inertia, dt, x_ref, lim2):
+    """Opening half-kick and drift of velocity Verlet: v += ½Δt F/m, ω += ½Δt T/I,
+    x += Δt v.  Returns how many particles moved more than √lim2 (= skin/2) since the last
+    neighbour build (NeighbourList.needs_rebuild)."""
+    N = mass.shape[0]
+    h = 0.5 * dt
+    moved = 0
+    for p in prange(N):
+        m = mass[p]
+        I = inertia[p]
+        for c in range(3):
+            v[p, c] = v[p, c] + h * force[p, c] / m
+            omega[p, c] = omega[p, c] + h * torque[p, c] / I
+            x[p, c] = x[p, c] + dt * v[p, c]
+        d = (x[p, 0] - x_ref[p, 0], x[p, 1] - x_ref[p, 1], x[p, 2] - x_ref[p, 2])
+        if dot(d, d) > lim2:
+            moved += 1
+    return moved
+
+
+@njit(cache=True, error_model="numpy")
+def wall_contacts(kind, par, x, r):
+    """:func:`wall_contact` for many spheres (for tests): (δ (N,), n (N, 3))."""
+    N = x.shape[0]
+    delta = np.empty(N)
+    n = np.empty((N, 3))
+    for p in range(N):
+        d, nn = wall_contact(kind, par, x[p, 0], x[p, 1], x[p, 2], r[p])
+        delta[p] = d
+        n[p, 0] = nn[0]
+        n[p, 1] = nn[1]
+        n[p, 2] = nn[2]
+    return delta, n
+
+
+# --------------------------------------------------------------------------- serial twins
+def _serial_twin(dispatcher):
+    """The same function compiled without ``parallel`` (``prange`` then runs as ``range``).
+
+    Starting a parallel region costs 5–100 µs (thread wake-up; most with TBB on a virtual
+    machine), which dominates below about a thousand particles, so small systems use these.
+    The arithmetic is identical, so the results are the same bits either way.  A renamed copy
+    of the Python function keeps Numba's on-disk cache entries of the two versions apart."""
+    f = dispatcher.py_func
+    g = types.FunctionType(f.__code__, f.__globals__, f.__name__ + "_serial", f.__defaults__, f.__closure__)
+    g.__qualname__ = f.__qualname__ + "_serial"
+    g.__doc__ = f.__doc__
+    return njit(cache=True, error_model="numpy")(g)
+
+
+PARALLEL_KERNELS = ("build_pairs", "carry_history", "row_constants", "contact_forces", "gather_and_kick",
+                    "kick_drift")
+SERIAL = SimpleNamespace(**{name: _serial_twin(globals()[name]) for name in PARALLEL_KERNELS})
+PARALLEL = SimpleNamespace(**{name: globals()[name] for name in PARALLEL_KERNELS})
