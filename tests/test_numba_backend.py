@@ -366,3 +366,20 @@ def test_compile_time_reported_apart_from_run_time():
 def test_bad_worker_count_is_explained():
     with pytest.raises(ValueError, match="NUMBA_NUM_THREADS"):
         nb.NumbaBackend().set_workers(10_000)
+
+
+@needs_numba
+def test_the_first_seconds_of_a_funnel_pour_match_the_reference():
+    """The funnel test (cone, disc, insertion, removal) on both: the same particles at the
+    same places after 3 s of pouring, so the funnel angles agree by construction wherever the
+    trajectories do (the 10 mm and 6 mm comparisons of issue 6)."""
+    from refdem.experiments import FunnelRepose
+
+    ex = FunnelRepose(0.010, max_time=3.0)
+    ref, got = ex.run(backend="numpy", seed=2), ex.run(backend="numba", seed=2)
+    assert got.info["backend"] == "numba"
+    assert (got["inserted"], got["removed"], got["steps"]) == (ref["inserted"], ref["removed"], ref["steps"])
+    assert ref["inserted"] > 50
+    np.testing.assert_array_equal(got.result.final["ids"], ref.result.final["ids"])
+    for k in ("x", "v"):
+        assert _rel_err(got.result.final[k], ref.result.final[k]) <= TRAJECTORY_RTOL, k
