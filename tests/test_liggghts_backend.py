@@ -93,7 +93,7 @@ def test_meshes_are_fine_enough_and_merged_into_one_surface():
     r = 0.005
     n = mesh.facets_for(cone, r)
     tris = mesh.revolved_triangles(cone, n)
-    assert 2 * math.pi * 0.025 / n <= 0.2 * r + 1e-12          # sectors ≤ 0.2 R wide at the outlet
+    assert n == 720 or 2 * math.pi * 0.025 / n <= mesh.SECTOR_WIDTH * r + 1e-12  # narrow sectors
     assert 0.075 * (1 - math.cos(math.pi / n)) <= 0.01 * r      # sagitta ≤ 1 % of R
     # every vertex lies on the true cone
     v = tris.reshape(-1, 3)

@@ -14,7 +14,7 @@ from refdem.backend import BackendBase, Capabilities
 from refdem.errors import BackendError
 from refdem.progress import Progress
 from refdem.simulation import OverflowMonitor, Simulation, SimulationResult
-from refdem_liggghts import deck
+from refdem_liggghts import deck, mesh
 from refdem_liggghts.session import LiggghtsSession
 
 INSTALL_HINT = "install it with: apt-get install -y liggghts (Debian's LIGGGHTS-PUBLIC 3.8.0)"
@@ -56,13 +56,16 @@ def parse_dump(path: Path) -> list[dict]:
 
 class LiggghtsBackend(BackendBase):
     """``backend="liggghts"``.  ``LiggghtsBackend(mpi_ranks=2, keep_dir="run/")`` runs under
-    ``mpirun -np 2`` and keeps the run folder (deck, data, log, dumps) for inspection."""
+    ``mpirun -np 2`` and keeps the run folder (deck, data, log, dumps) for inspection;
+    ``mesh_sector_width`` (a fraction of the smallest radius) sets how finely discs, cylinders
+    and cones are cut into triangles (:func:`refdem_liggghts.mesh.facets_for`)."""
 
     name = "liggghts"
     typical_speed = 3.3e6  # refdem bench, 10,000 spheres, 1 rank, LIGGGHTS's loop time (README "Speed")
 
     def __init__(self, mpi_ranks: int = 1, keep_dir: str | os.PathLike | None = None,
-                 timeout: float | None = None) -> None:
+                 timeout: float | None = None, mesh_sector_width: float | None = None) -> None:
+        self.mesh_sector_width = mesh_sector_width  # None: refdem_liggghts.mesh.SECTOR_WIDTH
         self.mpi_ranks = int(mpi_ranks)
         self.keep_dir = keep_dir
         self.timeout = timeout
@@ -123,7 +126,8 @@ class LiggghtsBackend(BackendBase):
         try:
             session = LiggghtsSession(binary, run_dir, self.mpi_ranks, timeout=self.timeout)
             try:
-                out = _Driver(sim, session, seed, Progress.make(progress, sim.stop.max_time)).run()
+                out = _Driver(sim, session, seed, Progress.make(progress, sim.stop.max_time),
+                              self.mesh_sector_width).run()
                 peak_memory = session.peak_memory_bytes()
                 session.close()
             except BaseException:
@@ -174,9 +178,11 @@ class _Driver:
 
     PIECE_STEPS = 200
 
-    def __init__(self, sim: Simulation, session: LiggghtsSession, seed: int, progress) -> None:
+    def __init__(self, sim: Simulation, session: LiggghtsSession, seed: int, progress,
+                 sector_width: float | None = None) -> None:
         self.sim, self.session, self.progress = sim, session, progress
         self.seed = seed
+        self.sector_width = mesh.SECTOR_WIDTH if sector_width is None else float(sector_width)
 
     def run(self) -> dict:
         sim, ses, stop = self.sim, self.session, self.sim.stop
@@ -184,7 +190,8 @@ class _Driver:
         n_end = int(np.floor(stop.max_time / sim.dt + 1e-9))
         if stop.max_steps is not None:
             n_end = min(n_end, stop.max_steps)
-        step, atoms = ses.query(deck.setup_commands(sim, ses.run_dir, self.seed, every), deck.QUERY_STEP)
+        setup = deck.setup_commands(sim, ses.run_dir, self.seed, every, self.sector_width)
+        step, atoms = ses.query(setup, deck.QUERY_STEP)
         initial = int(atoms)
         rules = bool(sim.insertions or sim.removals or stop.at_rest)
         piece = stop.check_every if stop.at_rest else self.PIECE_STEPS

@@ -221,18 +221,19 @@ def region_command(name: str, region, side_out: bool = False) -> str:
     raise UnsupportedModelError(f"liggghts backend: region {type(region).__name__} not translated")
 
 
-def wall_commands(sim: Simulation, run_dir: Path, model: str, keywords: str) -> list[str]:
+def wall_commands(sim: Simulation, run_dir: Path, model: str, keywords: str,
+                  sector_width: float = mesh.SECTOR_WIDTH) -> list[str]:
     """Primitive planes, and STL meshes (written into ``run_dir``) for revolved walls."""
     index = {m.name: k + 1 for k, m in enumerate(sim.materials)}
     out, meshes = [], []
-    tol = 0.01 * min(r for r, _ in sim.particle_kinds())
+    r_min = min(r for r, _ in sim.particle_kinds())
     for k, w in enumerate(sim.walls):
         if isinstance(w, Plane):
             out.append(f"fix wall{k} all wall/gran {model} primitive type {index[w.material.name]} "
                        f"{plane_primitive(w)} {keywords}".rstrip())
         elif isinstance(w, RevolvedSegment):
             name = f"mesh{k}"
-            n = mesh.facets_for(w, tol)
+            n = mesh.facets_for(w, r_min, sector_width)
             tris = mesh.revolved_triangles(w, n)
             (run_dir / f"{name}.stl").write_text(mesh.stl_text(w.name or name, tris))
             out.append(f"fix {name} all mesh/surface file {name}.stl type {index[w.material.name]} "
@@ -283,7 +284,8 @@ QUERY_STEP = ("${refdem_step}", "${refdem_atoms}")
 QUERY_STATE = QUERY_STEP + ("${refdem_ke}", "${refdem_erot}")
 
 
-def setup_commands(sim: Simulation, run_dir: Path, seed: int, dump_every: int) -> list[str]:
+def setup_commands(sim: Simulation, run_dir: Path, seed: int, dump_every: int,
+                   sector_width: float = mesh.SECTOR_WIDTH) -> list[str]:
     """Everything before the first ``run``; writes the data file and meshes into ``run_dir``."""
     E = material_moduli(sim)
     nu = [m.poisson_ratio for m in sim.materials]
@@ -326,7 +328,7 @@ def setup_commands(sim: Simulation, run_dir: Path, seed: int, dump_every: int) -
                    + " ".join(map(_fmt, _pair_matrix(sim, "cohesion_energy_density", 0.0))))
     model, keywords = gran_model_args(sim)
     out += [f"pair_style gran {model} {keywords}".rstrip(), "pair_coeff * *", f"timestep {_fmt(sim.dt)}"]
-    out += wall_commands(sim, run_dir, model, keywords)
+    out += wall_commands(sim, run_dir, model, keywords, sector_width)
     g = np.asarray(sim.gravity, float)
     gm = float(np.linalg.norm(g))
     if gm > 0:

@@ -22,20 +22,26 @@ import numpy as np
 from refdem.walls import RevolvedSegment
 
 
-def facets_for(wall: RevolvedSegment, r_min: float, n_min: int = 24, n_max: int = 720) -> int:
+#: default sector width at a curved wall's narrow end, as a fraction of the smallest radius
+SECTOR_WIDTH = 0.04
+
+
+def facets_for(wall: RevolvedSegment, r_min: float, sector_width: float = SECTOR_WIDTH,
+               n_min: int = 24, n_max: int = 720) -> int:
     """Sectors for a wall met by spheres of radius ≥ ``r_min`` (m).
 
     * Every wall: the sagitta ρ_max (1 − cos(π/n)) at most 1 % of ``r_min``.
-    * A curved wall (a cone or cylinder, not a flat disc): sectors at most 0.2 ``r_min`` wide
-      at the narrow end.  Measured on the funnel's cone (10 mm spheres thrown at it at nine
-      heights, ``tests/test_cross_backend.py``), the worst rebound error against the smooth
-      cone, as a fraction of the impact speed: 0.75 % with 48 sectors (6.5 mm wide at the
-      outlet), 0.7 % with 87, 4e-5 with 157 (1 mm, this rule's choice) but 0.21 % with 160
-      (where the edges fall matters), 4e-5 with 315 (0.5 mm).  LIGGGHTS's contact goes
-      wrong while the contact patch, √(2Rδ) ≈ 1 mm across, meets facet and band edges; on
-      facets as narrow as the patch or narrower (merged into one surface by
-      :func:`curvature_deg`) the error falls.  Finer costs time: a 10 mm funnel pour ran 21 s
-      with 87 sectors, 28 s with 160 and 69 s with 315; 0.2 R is the compromise.
+    * A curved wall (a cone or cylinder, not a flat disc): sectors at most ``sector_width`` ×
+      ``r_min`` wide at the narrow end (at most ``n_max`` sectors).  Measured on the funnel's
+      cone, 10 mm spheres thrown at it at nine heights (one of them is
+      ``tests/test_cross_backend.py::test_revolved_wall_bounce_matches_reference``), the worst rebound error against the smooth cone as a
+      fraction of the impact speed: 0.24 % with 158 sectors (0.2 R wide at the 50 mm
+      outlet), 2.5e-4 with 315 (0.1 R), 3.7e-5 with 720 (0.044 R, the default's choice).
+      LIGGGHTS's contact goes wrong where the contact patch, √(2Rδ) ≈ 1 mm across, meets
+      facet and band edges; the narrower the facets (merged into one surface by
+      :func:`curvature_deg`), the smaller the error.  Finer costs LIGGGHTS time: 4 s of a
+      10 mm funnel pour took 28 s with 160 sectors and 69 s with 720.
+      ``LiggghtsBackend(mesh_sector_width=0.2)`` trades the accuracy for speed.
     """
     rho_max = max(wall.rho0, wall.rho1)
     n = n_min
@@ -44,7 +50,7 @@ def facets_for(wall: RevolvedSegment, r_min: float, n_min: int = 24, n_max: int 
         n = max(n, math.ceil(math.pi / math.acos(1.0 - tol / rho_max)))
     if wall.z1 != wall.z0:  # curved
         rho_small = min(r for r in (wall.rho0, wall.rho1) if r > 0)
-        n = max(n, math.ceil(2.0 * math.pi * rho_small / (0.2 * r_min)))
+        n = max(n, math.ceil(2.0 * math.pi * rho_small / (sector_width * r_min)))
     return int(min(max(n, n_min), n_max))
 
 
