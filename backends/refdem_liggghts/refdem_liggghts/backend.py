@@ -213,8 +213,8 @@ class _Driver:
             t = step * sim.dt
             if sim.removals:
                 before = atoms
-                (step_, atoms) = ses.query([f"delete_atoms region outside{r} compress no"
-                                            for r in range(len(sim.removals))], deck.QUERY_STEP)
+                _, atoms = ses.query([f"delete_atoms region outside{r} compress no"
+                                      for r in range(len(sim.removals))], deck.QUERY_STEP)
                 atoms = int(atoms)
                 if atoms != before and stop.at_rest:  # ke must count only the particles kept
                     got = ses.query(["run 0 post no"], deck.QUERY_STATE)

@@ -45,7 +45,6 @@ class LiggghtsSession:
                                      stderr=subprocess.STDOUT, bufsize=0)
         self.output = bytearray()   # everything LIGGGHTS wrote, kept for error messages
         self._pending = bytearray()
-        self._last_block = ""
 
     # ------------------------------------------------------------------ talking
     def send(self, commands) -> None:
@@ -68,10 +67,6 @@ class LiggghtsSession:
             self._fail(f"could not read back {values} from {line!r}")
         return [float(w) for w in words]
 
-    def text_since_last(self) -> str:
-        """Output written before the last marker (e.g. ``Deleted N atoms``)."""
-        return self._last_block
-
     def _wait_for_marker(self) -> str:
         fd = self.proc.stdout.fileno()
         deadline = None if self.timeout is None else time.monotonic() + self.timeout
@@ -79,7 +74,6 @@ class LiggghtsSession:
             k = self._pending.find(MARKER.encode())
             if k >= 0 and self._pending.find(b"\n", k) >= 0:
                 end = self._pending.find(b"\n", k)
-                self._last_block = self._pending[:k].decode(errors="replace")
                 line = self._pending[k:end].decode(errors="replace")
                 del self._pending[:end + 1]
                 return line
