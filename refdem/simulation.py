@@ -282,6 +282,12 @@ class Simulation:
         kinds |= {(float(i.radius), i.material) for i in self.insertions}
         return sorted(kinds)
 
+    def verlet_skin(self) -> float:
+        """The Verlet skin, m: ``skin``, or by default 0.3 × the smallest particle radius."""
+        if self.skin is not None:
+            return float(self.skin)
+        return 0.3 * min(r for r, _ in self.particle_kinds())
+
     def rayleigh_time(self) -> float:
         """Smallest Rayleigh time over every particle kind, s (see refdem.timestep)."""
         from refdem.timestep import rayleigh_time

@@ -103,8 +103,7 @@ class _Run:
             mat = np.array([self.tables.index[m] for m in p.material], dtype=np.intp)
             self.state.add(p.x.copy(), p.v.copy(), p.omega.copy(), p.radius.copy(), mat,
                            self.tables.density[mat])
-        rmin = min(r for r, _ in sim.particle_kinds())
-        self.skin = sim.skin if sim.skin is not None else 0.3 * rmin
+        self.skin = sim.verlet_skin()
         self.nlist = NeighbourList(self.model.history, self.skin)
         self.dt = sim.dt
         self.t = 0.0
@@ -378,10 +377,7 @@ class _Run:
             if len(s):
                 s.v += (0.5 * dt) * s.force / s.mass[:, None]
                 s.omega += (0.5 * dt) * s.torque / s.inertia[:, None]
-            self._record()
-            if self.progress and self.step % 50 == 0:
-                self.progress.update(self.t, len(s), sum(s.kinetic_energy()))
-            rest_count, why = self._stop_check(rest_count)
+            rest_count, why = self._end_of_step(rest_count)
             if why:
                 reason = why
                 break
@@ -390,6 +386,14 @@ class _Run:
         return self._result(reason)
 
     # ------------------------------------------------------------------ ending (shared with other backends)
+    def _end_of_step(self, rest_count: int) -> tuple[int, str | None]:
+        """After a completed step: record, report progress, apply the stop rules."""
+        self._record()
+        if self.progress and self.step % 50 == 0:
+            s = self.state
+            self.progress.update(self.t, len(s), sum(s.kinetic_energy()))
+        return self._stop_check(rest_count)
+
     def _stop_check(self, rest_count: int) -> tuple[int, str | None]:
         """The stop rules after a step: (updated count of consecutive at-rest checks, the
         reason to stop or None).  ``StopRule`` documents the rules."""

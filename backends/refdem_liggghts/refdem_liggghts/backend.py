@@ -187,9 +187,8 @@ class _Driver:
     def run(self) -> dict:
         sim, ses, stop = self.sim, self.session, self.sim.stop
         every = sim.record.every
-        n_end = int(np.floor(stop.max_time / sim.dt + 1e-9))
-        if stop.max_steps is not None:
-            n_end = min(n_end, stop.max_steps)
+        n_time = int(np.floor(stop.max_time / sim.dt + 1e-9))
+        n_end = n_time if stop.max_steps is None else min(n_time, stop.max_steps)
         setup = deck.setup_commands(sim, ses.run_dir, self.seed, every, self.sector_width)
         step, atoms = ses.query(setup, deck.QUERY_STEP)
         initial = int(atoms)
@@ -239,8 +238,7 @@ class _Driver:
                     reason = "at_rest"
                     break
         else:
-            if stop.max_steps is not None and step >= stop.max_steps and \
-                    stop.max_steps < int(np.floor(stop.max_time / sim.dt + 1e-9)):
+            if stop.max_steps is not None and step >= stop.max_steps and stop.max_steps < n_time:
                 reason = "max_steps"
         step, atoms = ses.query(deck.final_commands(every), deck.QUERY_STEP)
         if self.progress:

@@ -136,7 +136,7 @@ def domain_box(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
     plane facing into the box bounds it on its side.
     """
     rmax = _largest_radius(sim)
-    skin = sim.skin if sim.skin is not None else 0.3 * min(r for r, _ in sim.particle_kinds())
+    skin = sim.verlet_skin()
     margin = 4.0 * rmax + skin + 1e-6
     p = sim.particles
     boxes = []  # (lo, hi) of everything that must lie inside
@@ -178,7 +178,7 @@ MAX_BINS = 2e7
 def check_domain(sim: Simulation, lo: np.ndarray, hi: np.ndarray) -> None:
     """Refuse a domain LIGGGHTS would need gigabytes to bin (an unbounded fall, say)."""
     rmax = _largest_radius(sim)
-    skin = sim.skin if sim.skin is not None else 0.3 * rmax
+    skin = sim.verlet_skin()
     bins = float(np.prod(np.maximum((hi - lo) / (2.0 * rmax + skin), 1.0)))
     if bins > MAX_BINS:
         raise UnsupportedModelError(
@@ -290,7 +290,7 @@ def setup_commands(sim: Simulation, run_dir: Path, seed: int, dump_every: int,
     E = material_moduli(sim)
     nu = [m.poisson_ratio for m in sim.materials]
     n = len(sim.materials)
-    skin = sim.skin if sim.skin is not None else 0.3 * min(r for r, _ in sim.particle_kinds())
+    skin = sim.verlet_skin()
     lo, hi = domain_box(sim)
     check_domain(sim, lo, hi)
     out = [

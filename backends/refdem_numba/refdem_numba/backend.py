@@ -282,10 +282,7 @@ class _NumbaRun(_Run):
                 self._rebuild()
             if self.compute_forces(dt, kick=True):  # forces and the closing kick
                 self._check_finite()
-            self._record()
-            if self.progress and self.step % 50 == 0:
-                self.progress.update(self.t, len(s), sum(s.kinetic_energy()))
-            rest_count, why = self._stop_check(rest_count)
+            rest_count, why = self._end_of_step(rest_count)
             if why:
                 reason = why
                 break
