@@ -185,6 +185,32 @@ class StopRule:
 
 
 @dataclass
+class Phase:
+    """A stage of a run after the first: its own stop rule, and wall motions switched at its start.
+
+    A run is phase 0 — :attr:`Simulation.stop`, with the walls' own motions — followed by each
+    ``Phase`` of :attr:`Simulation.phases` in order.  Each phase ends by its ``stop`` rule (its
+    ``max_time``, ``max_steps`` and ``min_time`` count from the phase's start), and the next
+    begins.  ``motions`` maps wall names to :class:`refdem.kinematics.WallMotion` objects that
+    replace those walls' motions at the phase start, their ``start``/``stop`` times relative to
+    it; a wall keeps where it has moved to.  Example, "lift the cylinder once the fill rests"::
+
+        Simulation(..., stop=StopRule(max_time=3, at_rest=True),
+                   phases=[Phase(StopRule(max_time=1.0), {"cylinder": WallMotion((0, 0, 0.05), stop=0.5)},
+                                 name="lift")])
+    """
+
+    stop: StopRule
+    motions: dict = field(default_factory=dict)
+    name: str = ""
+
+    def __post_init__(self):
+        if not isinstance(self.stop, StopRule):
+            raise InvalidParameterError("Phase.stop must be a refdem.StopRule")
+        self.motions = dict(self.motions)
+
+
+@dataclass
 class Record:
     """What to keep during a run.
 
@@ -234,6 +260,7 @@ class Simulation:
     dt: float | None = None
     dt_fraction: float = 0.2
     stop: StopRule = field(default_factory=StopRule)
+    phases: list[Phase] = field(default_factory=list)
     record: Record = field(default_factory=Record)
     skin: float | None = None
     allow_initial_overlap: float | None = None
@@ -261,6 +288,16 @@ class Simulation:
             if w.material.name not in names:
                 raise InvalidParameterError(
                     f"wall {w.name!r} material {w.material.name!r} is not in materials {names}")
+        self.phases = list(self.phases)
+        wall_names = [w.name for w in self.walls]
+        for k, ph in enumerate(self.phases):
+            if not isinstance(ph, Phase):
+                raise InvalidParameterError(f"Simulation.phases[{k}] must be a refdem.Phase, got {ph!r}")
+            for name in ph.motions:
+                if wall_names.count(name) != 1:
+                    raise InvalidParameterError(
+                        f"phase {ph.name or k!r} moves wall {name!r}, but the walls are named {wall_names} "
+                        f"(a moved wall's name must be unique)")
         if self.dt is None:
             self.dt = self.dt_fraction * self.rayleigh_time()
         self.dt = float(self.dt)
@@ -355,10 +392,13 @@ class Simulation:
             feats |= {f"insertion:{type(i.region).__name__}" for i in self.insertions}
         if self.removals:
             feats.add("removal")
-        if self.stop.when is not None:
+        stops = [self.stop] + [ph.stop for ph in self.phases]
+        if any(st.when is not None for st in stops):
             feats.add("stop:callable")
-        if self.stop.at_rest:
+        if any(st.at_rest for st in stops):
             feats.add("stop:at_rest")
+        if any(ph.motions for ph in self.phases):
+            feats.add("wall:moving")
         if self.record.contacts:
             feats.add("record:contacts")
         if self.record.energy_every:

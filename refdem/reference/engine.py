@@ -24,16 +24,13 @@ from refdem.backend import BackendBase, Capabilities
 from refdem.contact import kernels as K
 from refdem.contact.batch import ContactBatch
 from refdem.contact.submodels import REGISTRY, SLOTS
-from refdem.errors import InvalidParameterError, NonFiniteStateError
-from refdem.progress import Progress
+from refdem.driver import NO_CONTACTS, Driver, check_finite
+from refdem.errors import InvalidParameterError
 from refdem.reference.neighbours import NeighbourList
 from refdem.reference.state import ParticleState
-from refdem.simulation import OverflowMonitor, Simulation, SimulationResult
+from refdem.simulation import Simulation, SimulationResult
 
-
-_NO_CONTACTS = {"i": np.zeros(0, np.int64), "j": np.zeros(0, np.int64), "delta": np.zeros(0),
-                "normal_force": np.zeros(0), "tangential_force": np.zeros((0, 3)),
-                "sliding": np.zeros(0, bool)}
+_NO_CONTACTS = NO_CONTACTS
 
 
 class MaterialTables:
@@ -84,38 +81,69 @@ class NumpyBackend(BackendBase):
         from refdem.reference import _malloc
 
         _malloc.tune()
-        return _Run(sim, seed, progress).execute()
+        return Driver(sim, NumpyEngine(sim), seed, progress, backend=self.name).run()
 
 
-class _Run:
-    """State and loop of one run (kept apart from the backend class so a run is re-entrant)."""
+class NumpyEngine:
+    """The reference's physics behind the run driver's hooks (:class:`refdem.driver.StepEngine`):
+    particle state, Verlet list with contact history, forces, velocity-Verlet integration.
+    The driver does everything else (insertion, removal, phases, stop rules, recording)."""
 
-    def __init__(self, sim: Simulation, seed: int, progress) -> None:
+    def __init__(self, sim: Simulation) -> None:
         self.sim = sim
-        self.rng = np.random.default_rng(seed)
         self.model = sim.model
         self.tables = MaterialTables(sim, self.model.coefficients)
+        self.material_names = self.tables.names
         self.walls = list(sim.walls)
         self.wall_mat = np.array([self.tables.index[w.material.name] for w in self.walls], dtype=np.intp)
         self.state = ParticleState()
-        p = sim.particles
-        if len(p):
-            mat = np.array([self.tables.index[m] for m in p.material], dtype=np.intp)
-            self.state.add(p.x.copy(), p.v.copy(), p.omega.copy(), p.radius.copy(), mat,
-                           self.tables.density[mat])
         self.skin = sim.verlet_skin()
         self.nlist = NeighbourList(self.model.history, self.skin)
         self.dt = sim.dt
-        self.t = 0.0
+        self.t = 0.0      # set by the driver: time and step number of the state
         self.step = 0
-        self.inserted = 0
-        self.removed = 0
-        self.ins_state = [dict(done=0, next_t=ins.start_time, finished=False, overflow=OverflowMonitor(ins))
-                          for ins in sim.insertions]
-        self.frames: list = []
-        self.energy: dict = {k: [] for k in ("t", "kinetic_translational", "kinetic_rotational", "elastic")}
+        self.contacts = _NO_CONTACTS
         self.elastic_energy = 0.0
-        self.progress = Progress.make(progress, sim.stop.max_time)
+
+    # ------------------------------------------------------------------ hooks: particles and walls
+    def add_particles(self, x, v, omega, radius, material) -> None:
+        """Append particles; ``material`` one name or one per particle."""
+        k = x.shape[0]
+        names = [material] * k if isinstance(material, str) else list(material)
+        mat = np.array([self.tables.index[m] for m in names], dtype=np.intp)
+        self.state.add(x, v, omega, radius, mat, self.tables.density[mat])
+
+    def remove_particles(self, mask) -> int:
+        return self.state.remove(mask)
+
+    def set_walls(self, walls) -> None:
+        self.walls = list(walls)
+
+    # ------------------------------------------------------------------ hooks: the step
+    def rebuild(self) -> None:
+        s = self.state
+        self.nlist.build(s.x, s.radius, s.ids, self.walls)
+
+    def kick_drift(self, dt: float) -> bool:
+        """Opening half-kick and drift of velocity Verlet (module docstring)."""
+        s = self.state
+        s.v += (0.5 * dt) * s.force / s.mass[:, None]
+        s.omega += (0.5 * dt) * s.torque / s.inertia[:, None]
+        s.x += dt * s.v
+        return self.nlist.needs_rebuild(s.x)
+
+    def forces(self, dt_hist: float, kick: bool) -> None:
+        """Forces at the new positions, then the closing half-kick."""
+        self.compute_forces(dt_hist)
+        s = self.state
+        check_finite(s, self.step, self.t, self.dt)
+        if kick and len(s):
+            s.v += (0.5 * self.dt) * s.force / s.mass[:, None]
+            s.omega += (0.5 * self.dt) * s.torque / s.inertia[:, None]
+
+    def run_info(self) -> dict:
+        return {"neighbour_builds": self.nlist.builds, "skin": self.skin,
+                "contacts": int(self.nlist.active.sum())}
 
     # ------------------------------------------------------------------ forces
     def compute_forces(self, dt_hist: float) -> None:
@@ -230,198 +258,3 @@ class _Run:
         if self.sim.record.energy_every:
             self.elastic_energy = float(K.hertz_normal_energy(batch.E_star, batch.R_star, delta).sum()) \
                 if self.model["normal"].name == "hertz" else 0.0
-
-    def _check_finite(self) -> None:
-        s = self.state
-        # one sum per array is cheap and turns NaN/inf anywhere into a non-finite total
-        if all(math.isfinite(float(a.sum())) for a in (s.force, s.torque, s.x, s.v, s.omega)):
-            return
-        ok = np.ones(len(s), bool)
-        for a in (s.force, s.torque, s.x, s.v, s.omega):
-            ok &= np.isfinite(a).all(axis=1)
-        bad = np.flatnonzero(~ok)
-        k = bad[0]
-        raise NonFiniteStateError(
-            f"NaN or inf in the state at step {self.step} (t = {self.t:.6g} s) on {bad.size} particle(s), "
-            f"first: id {s.ids[k]} at x = {s.x[k]}, v = {s.v[k]}. Usually the time step is too large "
-            f"for the stiffest contact (dt = {self.dt:.3g} s) or a particle passed through a wall")
-
-    # ------------------------------------------------------------------ insertion / removal
-    def _insert(self) -> bool:
-        """Run due insertions; True when particles were added."""
-        added = False
-        for ins, st in zip(self.sim.insertions, self.ins_state):
-            if st["finished"] or self.t + 1e-15 < st["next_t"]:
-                continue
-            if (self.t >= ins.stop_time or (ins.total is not None and st["done"] >= ins.total)
-                    or (ins.stop_after_removed is not None and self.removed >= ins.stop_after_removed)
-                    or (ins.stop_on_overflow and self._overflowing(ins, st))):
-                st["finished"] = True
-                st["finished_at"] = self.t
-                continue
-            interval = ins.interval_for(self.sim.gravity, self.dt)
-            st["next_t"] = self.t + interval
-            want = int(math.floor(ins.rate * (self.t - ins.start_time + interval))) - st["done"]
-            if ins.total is not None:
-                want = min(want, ins.total - st["done"])
-            if want <= 0:
-                continue
-            pos = self._place(ins, want)
-            if pos.shape[0] == 0:
-                continue
-            k = pos.shape[0]
-            mat = self.tables.index[ins.material]
-            self.state.add(pos, np.tile(ins.velocity, (k, 1)), np.zeros((k, 3)), np.full(k, ins.radius),
-                           np.full(k, mat), np.full(k, self.tables.density[mat]))
-            st["done"] += k
-            self.inserted += k
-            added = True
-        return added
-
-    def _overflowing(self, ins, st) -> bool:
-        """Removed ≥ overflow_fraction × inserted over the last overflow_window seconds
-        (:class:`refdem.simulation.OverflowMonitor`, the rule every backend shares)."""
-        return st["overflow"].update(self.t, st["done"], self.removed)
-
-    def _place(self, ins, want: int) -> np.ndarray:
-        """Random non-overlapping positions in the insertion region (greedy acceptance)."""
-        from scipy.spatial import cKDTree
-
-        r = ins.radius
-        cand = ins.region.sample(self.rng, want * ins.max_attempts, margin=r)
-        s = self.state
-        ok = np.ones(cand.shape[0], dtype=bool)
-        if len(s):
-            tree = cKDTree(s.x)
-            reach = r + float(s.radius.max())
-            dmin, _ = tree.query(cand, k=1, distance_upper_bound=reach)
-            ok &= dmin >= reach
-        for wall in self.walls:
-            delta, _ = wall.contact(cand, np.full(cand.shape[0], r))
-            ok &= delta < 0
-        cand = cand[ok]
-        if cand.shape[0] == 0:
-            return cand
-        conflicts = cKDTree(cand).query_pairs(2.0 * r, output_type="ndarray")
-        taken = np.ones(cand.shape[0], dtype=bool)
-        if conflicts.size:
-            partners: dict[int, list[int]] = {}
-            for a, b in conflicts:
-                partners.setdefault(int(max(a, b)), []).append(int(min(a, b)))
-            for b in range(cand.shape[0]):
-                if any(taken[a] for a in partners.get(b, ())):
-                    taken[b] = False
-        return cand[taken][:want]
-
-    def _remove(self) -> bool:
-        removed = False
-        for rem in self.sim.removals:
-            if self.step % rem.every:
-                continue
-            out = ~rem.keep.contains(self.state.x)
-            if out.any():
-                self.removed += self.state.remove(out)
-                removed = True
-        return removed
-
-    def _insertion_finished(self) -> bool:
-        return all(st["finished"] or (ins.total is not None and st["done"] >= ins.total)
-                   for ins, st in zip(self.sim.insertions, self.ins_state))
-
-    # ------------------------------------------------------------------ recording
-    def _record(self) -> None:
-        rec = self.sim.record
-        if rec.every and self.step % rec.every == 0:
-            frame = {"t": self.t, "ids": self.state.ids.copy()}
-            for name in rec.fields:
-                frame[name] = getattr(self.state, name).copy()
-            if rec.contacts:
-                frame["contacts"] = self.contacts
-            self.frames.append(frame)
-        if rec.energy_every and self.step % rec.energy_every == 0:
-            kt, kr = self.state.kinetic_energy()
-            self.energy["t"].append(self.t)
-            self.energy["kinetic_translational"].append(kt)
-            self.energy["kinetic_rotational"].append(kr)
-            self.energy["elastic"].append(self.elastic_energy)
-
-    # ------------------------------------------------------------------ the loop
-    def execute(self) -> SimulationResult:
-        sim, s, stop = self.sim, self.state, self.sim.stop
-        self._insert()
-        self.nlist.build(s.x, s.radius, s.ids, self.walls) if len(s) else None
-        self.compute_forces(0.0)
-        self._check_finite()
-        self._record()
-        dt = self.dt
-        rest_count = 0
-        reason = "max_time"
-        max_steps = stop.max_steps if stop.max_steps is not None else math.inf
-        n_end = int(math.floor(stop.max_time / dt + 1e-9))
-        while self.step < min(n_end, max_steps):
-            # kick, drift
-            if len(s):
-                s.v += (0.5 * dt) * s.force / s.mass[:, None]
-                s.omega += (0.5 * dt) * s.torque / s.inertia[:, None]
-                s.x += dt * s.v
-            self.step += 1
-            self.t = self.step * dt
-            changed = self._remove() if sim.removals else False
-            if sim.insertions:
-                changed = self._insert() or changed
-            if len(s) and (changed or self.nlist.needs_rebuild(s.x)):
-                self.nlist.build(s.x, s.radius, s.ids, self.walls)
-            self.compute_forces(dt)
-            self._check_finite()
-            # kick
-            if len(s):
-                s.v += (0.5 * dt) * s.force / s.mass[:, None]
-                s.omega += (0.5 * dt) * s.torque / s.inertia[:, None]
-            rest_count, why = self._end_of_step(rest_count)
-            if why:
-                reason = why
-                break
-        else:
-            reason = "max_steps" if self.step >= max_steps and max_steps < n_end else "max_time"
-        return self._result(reason)
-
-    # ------------------------------------------------------------------ ending (shared with other backends)
-    def _end_of_step(self, rest_count: int) -> tuple[int, str | None]:
-        """After a completed step: record, report progress, apply the stop rules."""
-        self._record()
-        if self.progress and self.step % 50 == 0:
-            s = self.state
-            self.progress.update(self.t, len(s), sum(s.kinetic_energy()))
-        return self._stop_check(rest_count)
-
-    def _stop_check(self, rest_count: int) -> tuple[int, str | None]:
-        """The stop rules after a step: (updated count of consecutive at-rest checks, the
-        reason to stop or None).  ``StopRule`` documents the rules."""
-        s, stop = self.state, self.sim.stop
-        if stop.when is not None and stop.when(s):
-            return rest_count, "when"
-        if stop.at_rest and self.step % stop.check_every == 0 and self.t >= stop.min_time \
-                and self._insertion_finished() and len(s):
-            kt, kr = s.kinetic_energy()
-            ke = (kt + kr if stop.include_rotation else kt) / len(s)
-            rest_count = rest_count + 1 if ke < stop.kinetic_energy_per_particle else 0
-            if rest_count >= stop.rest_checks:
-                return rest_count, "at_rest"
-        return rest_count, None
-
-    def _result(self, reason: str, backend: str = "numpy") -> SimulationResult:
-        s = self.state
-        if self.progress:
-            self.progress.finish(self.t, len(s), sum(s.kinetic_energy()))
-        final = s.snapshot(("ids", "x", "v", "omega", "radius", "mass", "force", "torque"))
-        final["material"] = np.array(self.tables.names, dtype=object)[s.mat]
-        return SimulationResult(
-            backend=backend, final=final, frames=self.frames,
-            energy={k: np.asarray(v) for k, v in self.energy.items()},
-            time=self.t, steps=self.step, dt=self.dt, inserted=self.inserted, removed=self.removed,
-            stop_reason=reason, info={"neighbour_builds": self.nlist.builds, "skin": self.skin,
-                                      "insertion_finished_at": [st.get("finished_at") for st in self.ins_state],
-                                      "contacts": self._contact_count()})
-
-    def _contact_count(self) -> int:
-        return int(self.nlist.active.sum())

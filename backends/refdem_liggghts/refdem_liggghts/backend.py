@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 
 from refdem.backend import BackendBase, Capabilities
-from refdem.errors import BackendError
-from refdem.progress import Progress
-from refdem.simulation import OverflowMonitor, Simulation, SimulationResult
+from refdem.driver import Driver
+from refdem.errors import BackendError, UnsupportedModelError
+from refdem.simulation import Simulation, SimulationResult
 from refdem_liggghts import deck, mesh
 from refdem_liggghts.session import LiggghtsSession
 
@@ -126,8 +126,8 @@ class LiggghtsBackend(BackendBase):
         try:
             session = LiggghtsSession(binary, run_dir, self.mpi_ranks, timeout=self.timeout)
             try:
-                out = _Driver(sim, session, seed, Progress.make(progress, sim.stop.max_time),
-                              self.mesh_sector_width).run()
+                engine = LiggghtsEngine(sim, session, seed, self.mesh_sector_width)
+                out = Driver(sim, engine, seed, progress, backend=self.name).run()
                 peak_memory = session.peak_memory_bytes()
                 session.close()
             except BaseException:
@@ -159,90 +159,56 @@ class LiggghtsBackend(BackendBase):
             dt=sim.dt, inserted=out["inserted"], removed=out["removed"], stop_reason=out["reason"],
             info={"mpi_ranks": self.mpi_ranks, "loop_time": loop_time or None, "pieces": out["pieces"],
                   "peak_memory_bytes": peak_memory,
-                  "insertion_finished_at": out["insertion_finished_at"],
+                  "insertion_finished_at": out["insertion_finished_at"], "phases": out["phases"],
                   "run_dir": str(run_dir) if tmp is None else None})
 
 
-class _Driver:
-    """Runs a simulation in pieces and applies the stop rules between them.
+class LiggghtsEngine:
+    """LIGGGHTS behind the run driver's piece hooks (:class:`refdem.driver.PieceEngine`).
 
-    Without state-dependent rules (insertion, removal, at rest) the whole run is one
-    ``run N``.  Otherwise it goes in pieces of ``StopRule.check_every`` steps (at rest) or
-    ``PIECE_STEPS``; after each piece: atoms outside the removal regions are deleted, each
-    insertion's stop conditions are checked (:class:`refdem.simulation.OverflowMonitor`, the
-    rule the reference uses), and the at-rest test is made.  The reference applies the same
-    rules every step (removal every ``Removal.every`` steps); here they act at the ends of
-    pieces, so a stop can come up to one piece later.  Each ``run`` re-does LIGGGHTS's set-up,
-    which evaluates forces once more at the same positions (contact history unchanged).
+    The shared driver (:mod:`refdem.driver`) plans the pieces and applies the stop rules
+    between them; this class turns each hook into LIGGGHTS commands.  Each ``run`` re-does
+    LIGGGHTS's set-up, which evaluates forces once more at the same positions (contact history
+    unchanged).  Removal: atoms outside the removal regions are deleted after each piece.
     """
 
-    PIECE_STEPS = 200
-
-    def __init__(self, sim: Simulation, session: LiggghtsSession, seed: int, progress,
+    def __init__(self, sim: Simulation, session: LiggghtsSession, seed: int,
                  sector_width: float | None = None) -> None:
-        self.sim, self.session, self.progress = sim, session, progress
+        self.sim, self.session = sim, session
         self.seed = seed
         self.sector_width = mesh.SECTOR_WIDTH if sector_width is None else float(sector_width)
 
-    def run(self) -> dict:
-        sim, ses, stop = self.sim, self.session, self.sim.stop
-        every = sim.record.every
-        n_time = int(np.floor(stop.max_time / sim.dt + 1e-9))
-        n_end = n_time if stop.max_steps is None else min(n_time, stop.max_steps)
-        setup = deck.setup_commands(sim, ses.run_dir, self.seed, every, self.sector_width)
-        step, atoms = ses.query(setup, deck.QUERY_STEP)
-        initial = int(atoms)
-        rules = bool(sim.insertions or sim.removals or stop.at_rest)
-        piece = stop.check_every if stop.at_rest else self.PIECE_STEPS
-        if not rules:
-            piece = max(n_end, 1)
-        active = list(range(len(sim.insertions)))
-        done_count = [0] * len(sim.insertions)
-        finished_at: list = [None] * len(sim.insertions)
-        monitors = [OverflowMonitor(ins) for ins in sim.insertions]
-        reason, rest_count, pieces, step = "max_time", 0, 0, 0
-        while step < n_end:
-            k = min(piece, n_end - step)
-            values = deck.QUERY_STATE + tuple(f"$(f_ins{i}[1])" for i in active)
-            got = ses.query([f"run {k}"], values)
-            pieces += 1
-            step, atoms, ke, erot = int(got[0]), int(got[1]), got[2], got[3]
-            for i, c in zip(active, got[4:]):
-                done_count[i] = int(c)
-            t = step * sim.dt
-            if sim.removals:
-                before = atoms
-                _, atoms = ses.query([f"delete_atoms region outside{r} compress no"
-                                      for r in range(len(sim.removals))], deck.QUERY_STEP)
-                atoms = int(atoms)
-                if atoms != before and stop.at_rest:  # ke must count only the particles kept
-                    got = ses.query(["run 0 post no"], deck.QUERY_STATE)
-                    ke, erot = got[2], got[3]
-            removed = initial + sum(done_count) - atoms
-            for i in list(active):
-                ins = sim.insertions[i]
-                end = (t >= ins.stop_time or (ins.total is not None and done_count[i] >= ins.total)
-                       or (ins.stop_after_removed is not None and removed >= ins.stop_after_removed)
-                       or (ins.stop_on_overflow and monitors[i].update(t, done_count[i], removed)))
-                if end:
-                    ses.send(f"unfix ins{i}")
-                    active.remove(i)
-                    finished_at[i] = t
-            if self.progress:
-                self.progress.update(t, atoms, ke + erot)
-            if stop.at_rest and step % stop.check_every == 0 and t >= stop.min_time and not active \
-                    and atoms:
-                e = (ke + erot if stop.include_rotation else ke) / atoms
-                rest_count = rest_count + 1 if e < stop.kinetic_energy_per_particle else 0
-                if rest_count >= stop.rest_checks:
-                    reason = "at_rest"
-                    break
-        else:
-            if stop.max_steps is not None and step >= stop.max_steps and stop.max_steps < n_time:
-                reason = "max_steps"
-        step, atoms = ses.query(deck.final_commands(every), deck.QUERY_STEP)
-        if self.progress:
-            self.progress.finish(step * sim.dt, int(atoms), 0.0)
-        return {"step": int(step), "reason": reason, "inserted": sum(done_count),
-                "removed": initial + sum(done_count) - int(atoms), "pieces": pieces,
-                "insertion_finished_at": finished_at}
+    def start(self) -> int:
+        setup = deck.setup_commands(self.sim, self.session.run_dir, self.seed, self.sim.record.every,
+                                    self.sector_width)
+        _, atoms = self.session.query(setup, deck.QUERY_STEP)
+        return int(atoms)
+
+    def advance(self, n_steps: int, insertions: list[int]) -> dict:
+        values = deck.QUERY_STATE + tuple(f"$(f_ins{i}[1])" for i in insertions)
+        got = self.session.query([f"run {n_steps}"], values)
+        self.last = {"step": int(got[0]), "atoms": int(got[1]), "ke": got[2], "erot": got[3],
+                     "inserted": [int(c) for c in got[4:]]}
+        return self.last
+
+    def apply_removals(self) -> dict:
+        ses = self.session
+        _, atoms = ses.query([f"delete_atoms region outside{r} compress no"
+                              for r in range(len(self.sim.removals))], deck.QUERY_STEP)
+        if int(atoms) == self.last["atoms"]:
+            return self.last
+        # the kinetic energy must count only the particles kept: evaluate it again
+        got = ses.query(["run 0 post no"], deck.QUERY_STATE)
+        self.last = {**self.last, "atoms": int(got[1]), "ke": got[2], "erot": got[3]}
+        return self.last
+
+    def stop_insertion(self, index: int) -> None:
+        self.session.send(f"unfix ins{index}")
+
+    def set_walls(self, walls, t: float) -> None:
+        raise UnsupportedModelError("backend 'liggghts': changing wall motions during a run is not "
+                                    "translated yet")
+
+    def finish(self) -> dict:
+        step, atoms = self.session.query(deck.final_commands(self.sim.record.every), deck.QUERY_STEP)
+        return {"step": int(step), "atoms": int(atoms)}

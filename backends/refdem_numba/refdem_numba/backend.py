@@ -2,11 +2,11 @@
 
 Design
 ------
-* **The rare events are the reference's own code.**  :class:`_NumbaRun` subclasses the
-  reference's ``refdem.reference.engine._Run`` and inherits insertion (placement, rates,
-  overflow), removal, recording, progress and the stop rules unchanged, so both backends
-  agree on *when* things happen by construction.  Particle arrays stay in the reference's
-  :class:`~refdem.reference.state.ParticleState` (id order, float64, contiguous).
+* **The rare events are the run driver's** (:mod:`refdem.driver`, shared by every backend):
+  insertion (placement, rates, overflow), removal, phases, recording, progress and the stop
+  rules, so this backend and the reference agree on *when* things happen by construction.
+  :class:`NumbaEngine` provides only the driver's hooks.  Particle arrays live in the
+  reference's :class:`~refdem.reference.state.ParticleState` (id order, float64, contiguous).
 * **The hot path is compiled** (:mod:`refdem_numba.loop`): the opening kick + drift + the
   "moved more than skin/2?" test in one parallel kernel, the Verlet rebuild (cell list), the
   contact loop and the gather + closing kick.  One time step is three compiled calls and a
@@ -24,7 +24,6 @@ Design
 from __future__ import annotations
 
 import importlib.util
-import math
 import time
 
 import numpy as np
@@ -32,7 +31,9 @@ import numpy as np
 from refdem.backend import BackendBase, Capabilities
 from refdem.contact import kernels as K
 from refdem.errors import UnsupportedModelError
-from refdem.reference.engine import _NO_CONTACTS, MaterialTables, _Run
+from refdem.driver import NO_CONTACTS, Driver, check_finite
+from refdem.reference.engine import MaterialTables
+from refdem.reference.state import ParticleState
 from refdem.simulation import Simulation, SimulationResult
 from refdem.walls import Plane, RevolvedSegment
 
@@ -187,23 +188,36 @@ class NumbaNeighbours:
         self.builds += 1
 
 
-# --------------------------------------------------------------------------- the run
-class _NumbaRun(_Run):
-    """One run: the reference's bookkeeping (inherited), the compiled hot path (here)."""
+# --------------------------------------------------------------------------- the engine
+class NumbaEngine:
+    """The compiled physics behind the run driver's hooks (:class:`refdem.driver.StepEngine`).
 
-    def __init__(self, sim: Simulation, seed: int, progress, serial_below: int = 1000) -> None:
-        super().__init__(sim, seed, progress)
+    Insertion, removal, phases, recording and the stop rules are the driver's
+    (:mod:`refdem.driver`), the same code the reference runs, so both backends agree on *when*
+    things happen by construction."""
+
+    def __init__(self, sim: Simulation, serial_below: int = 1000) -> None:
+        self.sim = sim
+        self.model = sim.model
+        self.tables = MaterialTables(sim, self.model.coefficients)
+        self.material_names = self.tables.names
+        self.state = ParticleState()
+        self.skin = sim.verlet_skin()
+        self.dt = sim.dt
+        self.t = 0.0      # set by the driver
+        self.step = 0
         self.serial_below = int(serial_below)
         rec = sim.record
         self.want_rec = bool(rec.contacts or rec.energy_every)
         self.nlist = NumbaNeighbours(self.skin, self.want_rec, self.model["rolling"].name == "epsd")
         self.opts = encode_model(self.model)
         self.pairtab = pair_table(self.tables)
-        self.wkind, self.wpar = pack_walls(self.walls)
-        self.wall_mat = np.ascontiguousarray(self.wall_mat, dtype=np.int64)
+        self.set_walls(sim.walls)
         self.gravity = np.ascontiguousarray(sim.gravity, dtype=np.float64)
-        self.contacts = _NO_CONTACTS
+        self.contacts = NO_CONTACTS
+        self.elastic_energy = 0.0
         self.hertz = self.model["normal"].name == "hertz"
+        self.lim2 = (0.5 * self.skin) ** 2
 
     def _kernels(self):
         """Parallel kernels, or their serial twins below ``serial_below`` particles (where
@@ -212,21 +226,42 @@ class _NumbaRun(_Run):
 
         return L.PARALLEL if len(self.state) >= self.serial_below else L.SERIAL
 
-    def _rebuild(self) -> None:
+    # ------------------------------------------------------------------ hooks: particles and walls
+    def add_particles(self, x, v, omega, radius, material) -> None:
+        k = x.shape[0]
+        names = [material] * k if isinstance(material, str) else list(material)
+        mat = np.array([self.tables.index[m] for m in names], dtype=np.intp)
+        self.state.add(x, v, omega, radius, mat, self.tables.density[mat])
+
+    def remove_particles(self, mask) -> int:
+        return self.state.remove(mask)
+
+    def set_walls(self, walls) -> None:
+        self.walls = list(walls)
+        self.wkind, self.wpar = pack_walls(self.walls)
+        self.wall_mat = np.array([self.tables.index[w.material.name] for w in self.walls], dtype=np.int64)
+
+    # ------------------------------------------------------------------ hooks: the step
+    def rebuild(self) -> None:
         s = self.state
         self.nlist.build(s.x, s.radius, s.mass, s.inertia, s.ids, self.wkind, self.wpar, self._kernels())
 
-    def compute_forces(self, dt_hist: float, kick: bool = False) -> int:
-        """Forces and torques at the current positions and half-step velocities (the
-        reference's compute_forces), then with ``kick`` the closing half-kick.  Returns the
-        number of particles whose state is not finite."""
+    def kick_drift(self, dt: float) -> bool:
+        """Opening kick, drift and the Verlet-list test, in one compiled pass."""
+        s = self.state
+        return bool(self._kernels().kick_drift(s.x, s.v, s.omega, s.force, s.torque, s.mass, s.inertia, dt,
+                                               self.nlist.x_ref, self.lim2))
+
+    def forces(self, dt_hist: float, kick: bool) -> None:
+        """Forces and torques at the current positions and half-step velocities, then with
+        ``kick`` the closing half-kick (fused into the per-particle gather)."""
         s, nl, rec = self.state, self.nlist, self.sim.record
         N = len(s)
         self.elastic_energy = 0.0
-        self.contacts = _NO_CONTACTS
+        self.contacts = NO_CONTACTS
         if N == 0:
             nl.n_touch = 0
-            return 0
+            return
         want_contacts = bool(rec.contacts and rec.every and self.step % rec.every == 0)
         want_energy = bool(rec.energy_every and self.step % rec.energy_every == 0 and self.hertz)
         L = self._kernels()
@@ -236,6 +271,8 @@ class _NumbaRun(_Run):
             nl.hist, nl.touch, nl.out, nl.rec, want_contacts, want_energy)
         bad = L.gather_and_kick(nl.off, nl.ent, nl.touch, nl.out, s.mass, s.inertia, self.gravity,
                                 s.force, s.torque, s.x, s.v, s.omega, 0.5 * self.dt, kick)
+        if bad:
+            check_finite(s, self.step, self.t, self.dt)
         if want_contacts or want_energy:
             rows = np.flatnonzero(nl.touch)   # pairs in (i, j) order, then walls: the reference's order
         if want_energy:
@@ -248,50 +285,13 @@ class _NumbaRun(_Run):
                 "j": np.concatenate([s.ids[nl.pj[pr]], -1 - nl.ww[wr]]),
                 "delta": nl.rec[rows, 0].copy(), "normal_force": nl.rec[rows, 1].copy(),
                 "tangential_force": nl.rec[rows, 2:5].copy(), "sliding": nl.rec[rows, 5] > 0.5}
-        return bad
 
-    def execute(self) -> SimulationResult:
-        """The reference's loop (refdem.reference.engine._Run.execute) with the compiled steps."""
-        sim, stop = self.sim, self.sim.stop
-        self._insert()
-        s = self.state
-        if len(s):
-            self._rebuild()
-        if self.compute_forces(0.0):
-            self._check_finite()
-        self._record()
-        dt = self.dt
-        lim2 = (0.5 * self.skin) ** 2
-        rest_count = 0
-        reason = "max_time"
-        max_steps = stop.max_steps if stop.max_steps is not None else math.inf
-        n_end = int(math.floor(stop.max_time / dt + 1e-9))
-        while self.step < min(n_end, max_steps):
-            s = self.state
-            moved = 0
-            if len(s):  # opening kick, drift, and the Verlet-list test, in one pass
-                moved = self._kernels().kick_drift(s.x, s.v, s.omega, s.force, s.torque, s.mass, s.inertia, dt,
-                                     self.nlist.x_ref, lim2)
-            self.step += 1
-            self.t = self.step * dt
-            changed = self._remove() if sim.removals else False
-            if sim.insertions:
-                changed = self._insert() or changed
-            s = self.state
-            if len(s) and (changed or moved):
-                self._rebuild()
-            if self.compute_forces(dt, kick=True):  # forces and the closing kick
-                self._check_finite()
-            rest_count, why = self._end_of_step(rest_count)
-            if why:
-                reason = why
-                break
-        else:
-            reason = "max_steps" if self.step >= max_steps and max_steps < n_end else "max_time"
-        return self._result(reason, backend="numba")
+    def run_info(self) -> dict:
+        return {"neighbour_builds": self.nlist.builds, "skin": self.skin, "contacts": int(self.nlist.n_touch)}
 
-    def _contact_count(self) -> int:
-        return int(self.nlist.n_touch)
+
+def _run(sim: Simulation, seed: int, progress, serial_below: int) -> SimulationResult:
+    return Driver(sim, NumbaEngine(sim, serial_below=serial_below), seed, progress, backend="numba").run()
 
 
 # --------------------------------------------------------------------------- compile / warm-up
@@ -323,7 +323,7 @@ def _warm_up() -> float:
         stop=StopRule(max_time=1.0, max_steps=3), record=Record(every=1, contacts=True, energy_every=1),
         allow_initial_overlap=0.6 * r, check_timestep=False)
     for serial_below in (0, 10**9):  # the parallel kernels and their serial twins
-        _NumbaRun(sim, 0, None, serial_below=serial_below).execute()
+        _run(sim, 0, None, serial_below)
     dt = time.perf_counter() - t0
     _warm["done"] = True
     _warm["first_compile_s"] = dt
@@ -393,7 +393,7 @@ class NumbaBackend(BackendBase):
             numba.set_num_threads(int(self.workers))
         compile_s = _warm_up()
         t0 = time.perf_counter()
-        result = _NumbaRun(sim, seed, progress, serial_below=self.serial_below).execute()
+        result = _run(sim, seed, progress, self.serial_below)
         result.info["run_s"] = time.perf_counter() - t0
         result.info["compile_s"] = compile_s
         result.info["first_compile_s"] = _warm["first_compile_s"]

@@ -1,0 +1,482 @@
+"""The one run driver: everything about a run that is not contact physics, written once.
+
+A backend brings the physics — forces, integration, neighbour lists — through a small set
+of hooks (an *engine*).  The driver owns the schedule, the same for every backend:
+
+* **insertion** — when each :class:`~refdem.simulation.Insertion` is due, how many particles
+  it owes, where they go (:mod:`refdem.placement`), when it stops (total, time, removed count,
+  overflow: :class:`~refdem.simulation.OverflowMonitor`);
+* **removal** — particles whose centres leave a :class:`~refdem.simulation.Removal` region;
+* **phases** — a run is phase 0 (``Simulation.stop``) followed by each
+  :class:`~refdem.simulation.Phase`; a phase may switch wall motions on or off at its start
+  ("lift the cylinder once the fill is at rest");
+* **stop rules** — ``max_time``, ``max_steps``, ``at_rest``, ``when``
+  (:class:`~refdem.simulation.StopRule`), per phase;
+* **recording**, **progress**, **step counting** and the :class:`SimulationResult`.
+
+Two kinds of engine, because two kinds of solver exist:
+
+* a :class:`StepEngine` (the NumPy reference, Numba) exposes one velocity-Verlet step in
+  pieces, and the driver runs the loop (the form LIGGGHTS' ``fix nve/sphere`` uses;
+  Allen & Tildesley 2017, §3.2.1)::
+
+      kick_drift      v += ½Δt F/m, ω += ½Δt T/I, x += Δt v     (→ "moved more than skin/2?")
+      t += Δt;  removal, insertion (the driver; through add/remove_particles)
+      rebuild         when particles or walls moved too far, or particles came or went
+      forces          F(t+Δt), T(t+Δt) and the closing kick v += ½Δt F/m, ω += ½Δt T/I
+      record, progress, stop rules (the driver)
+
+* a :class:`PieceEngine` (LIGGGHTS, a separate program) runs n steps at a time and inserts
+  and removes by itself; the driver plans pieces so that each ends where a rule must be
+  applied (a stop check, a motion window edge, the end of a phase) and applies the same
+  rules between pieces, so a stop can come up to one piece later than on a step engine.
+
+Units: SI; ``t`` in s; steps count from 0 at the start of the run.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from refdem.errors import NonFiniteStateError
+from refdem.progress import Progress
+from refdem.simulation import OverflowMonitor, Phase, Simulation, SimulationResult, StopRule
+
+#: contact record of a force pass with no contacts (Record.contacts)
+NO_CONTACTS = {"i": np.zeros(0, np.int64), "j": np.zeros(0, np.int64), "delta": np.zeros(0),
+               "normal_force": np.zeros(0), "tangential_force": np.zeros((0, 3)),
+               "sliding": np.zeros(0, bool)}
+
+#: steps between progress reports of a step engine
+PROGRESS_EVERY = 50
+
+
+# --------------------------------------------------------------------------- the hooks
+class StepEngine(Protocol):
+    """What a stepping backend provides to the driver (the reference and numba do).
+
+    Attributes the driver reads: ``state`` (a :class:`refdem.reference.state.ParticleState`
+    or anything with its fields and methods), ``contacts`` (the contact record of the last
+    force pass, :data:`NO_CONTACTS` when not recorded) and ``elastic_energy`` (J, when
+    ``Record.energy_every``).  Attributes the driver sets before each hook call: ``t`` (s)
+    and ``step``, the time and step number of the state.
+    """
+
+    def add_particles(self, x, v, omega, radius, material) -> None:
+        """Append particles (arrays (k, 3), (k,); ``material`` a name or k names)."""
+
+    def remove_particles(self, mask) -> int:
+        """Remove the particles where ``mask`` is True (index order kept); return how many."""
+
+    def set_walls(self, walls) -> None:
+        """Replace the walls (same count and order; a phase changed motions)."""
+
+    def rebuild(self) -> None:
+        """Rebuild neighbour and wall candidate lists, carrying contact history over."""
+
+    def kick_drift(self, dt: float) -> bool:
+        """Opening half-kick and drift; True when the lists must be rebuilt (a particle or a
+        wall moved more than half the skin since the last build)."""
+
+    def forces(self, dt_hist: float, kick: bool) -> None:
+        """Forces and torques at the current positions (contact history grown over
+        ``dt_hist``), then with ``kick`` the closing half-kick.  Raises
+        :class:`NonFiniteStateError` (see :func:`check_finite`) when the state is not finite."""
+
+    def run_info(self) -> dict:
+        """Backend facts for ``SimulationResult.info`` (neighbour builds, contacts, ...)."""
+
+
+class PieceEngine(Protocol):
+    """What a program that runs pieces of many steps provides (LIGGGHTS does).
+
+    Insertion and removal happen inside the program; the driver asks for counts and energies
+    and tells it when to stop an insertion, apply the removals, or change wall motions.
+    """
+
+    def start(self) -> int:
+        """Set the simulation up; return the number of particles present at step 0."""
+
+    def advance(self, n_steps: int, insertions: list[int]) -> dict:
+        """Run ``n_steps``; return ``step``, ``atoms``, ``ke`` and ``erot`` (J) and
+        ``inserted`` (a list: the count generated so far by each insertion in ``insertions``)."""
+
+    def apply_removals(self) -> dict:
+        """Delete particles outside the removal regions; return ``atoms``, ``ke``, ``erot``."""
+
+    def stop_insertion(self, index: int) -> None:
+        """Stop insertion ``index`` (its count stays as it is)."""
+
+    def set_walls(self, walls, t: float) -> None:
+        """Walls (same order) whose motions may have changed at time ``t`` (s); the engine
+        starts or stops its own motion commands to match."""
+
+    def finish(self) -> dict:
+        """Write the final state; return ``step`` and ``atoms``."""
+
+
+def check_finite(state, step: int, t: float, dt: float) -> None:
+    """Raise :class:`NonFiniteStateError` naming the first particle whose force, torque,
+    position or velocity is NaN or infinite (one sum per array is cheap and turns any NaN or
+    inf into a non-finite total, so the search runs only when something is wrong)."""
+    arrays = (state.force, state.torque, state.x, state.v, state.omega)
+    if all(math.isfinite(float(a.sum())) for a in arrays):
+        return
+    ok = np.ones(len(state), bool)
+    for a in arrays:
+        ok &= np.isfinite(a).all(axis=1)
+    bad = np.flatnonzero(~ok)
+    k = bad[0]
+    raise NonFiniteStateError(
+        f"NaN or inf in the state at step {step} (t = {t:.6g} s) on {bad.size} particle(s), "
+        f"first: id {state.ids[k]} at x = {state.x[k]}, v = {state.v[k]}. Usually the time step is "
+        f"too large for the stiffest contact (dt = {dt:.3g} s) or a particle passed through a wall")
+
+
+# --------------------------------------------------------------------------- insertion bookkeeping
+class InsertionClock:
+    """One :class:`~refdem.simulation.Insertion`'s bookkeeping: how many it has generated,
+    when it is next due, and whether (and when) it has finished."""
+
+    def __init__(self, insertion, gravity, dt: float) -> None:
+        self.ins = insertion
+        self.done = 0
+        self.next_t = insertion.start_time
+        self.finished = False
+        self.finished_at: float | None = None
+        self.interval = insertion.interval_for(gravity, dt)
+        self.overflow = OverflowMonitor(insertion)
+
+    def ends(self, t: float, removed: int) -> bool:
+        """Whether one of the insertion's stop conditions holds at time ``t``: its stop time,
+        its total, the removed count, or the overflow test (checked when asked, i.e. at the
+        insertion's own times on a step engine and at piece ends on a piece engine)."""
+        ins = self.ins
+        return (t >= ins.stop_time or (ins.total is not None and self.done >= ins.total)
+                or (ins.stop_after_removed is not None and removed >= ins.stop_after_removed)
+                or (ins.stop_on_overflow and self.overflow.update(t, self.done, removed)))
+
+    def finish(self, t: float) -> None:
+        self.finished = True
+        self.finished_at = t
+
+    def complete(self) -> bool:
+        ins = self.ins
+        return self.finished or (ins.total is not None and self.done >= ins.total)
+
+    def owed(self, t: float) -> int:
+        """Particles owed at ``t``: the rate times the time to the end of this interval, less
+        those already generated (so a deficit from a crowded region carries over)."""
+        ins = self.ins
+        want = int(math.floor(ins.rate * (t - ins.start_time + self.interval))) - self.done
+        if ins.total is not None:
+            want = min(want, ins.total - self.done)
+        return want
+
+
+# --------------------------------------------------------------------------- the driver
+@dataclass
+class PhaseRecord:
+    """How one phase of a run ended (``SimulationResult.info["phases"]``)."""
+
+    name: str
+    reason: str
+    start_time: float
+    end_time: float
+    steps: int
+
+    def as_dict(self) -> dict:
+        return dict(name=self.name, reason=self.reason, start_time=self.start_time,
+                    end_time=self.end_time, steps=self.steps)
+
+
+class Driver:
+    """Runs one :class:`Simulation` on one engine.  ``Driver(sim, engine, seed, progress).run()``.
+
+    The random generator (insertion placement) belongs to the driver, so the same seed gives
+    the same particles on every step engine.
+    """
+
+    def __init__(self, sim: Simulation, engine, seed: int = 0, progress=None, backend: str = "") -> None:
+        self.sim = sim
+        self.engine = engine
+        self.backend = backend
+        self.rng = np.random.default_rng(seed)
+        self.dt = sim.dt
+        self.t = 0.0
+        self.step = 0
+        self.inserted = 0
+        self.removed = 0
+        self.walls = list(sim.walls)
+        self.clocks = [InsertionClock(ins, sim.gravity, sim.dt) for ins in sim.insertions]
+        self.phases: list[Phase] = [Phase(stop=sim.stop, name="main")] + list(sim.phases)
+        self.phase_log: list[PhaseRecord] = []
+        self.frames: list = []
+        self.energy: dict = {k: [] for k in ("t", "kinetic_translational", "kinetic_rotational", "elastic")}
+        total = sum(p.stop.max_time for p in self.phases)
+        self.progress = Progress.make(progress, total)
+
+    # ------------------------------------------------------------------ shared pieces
+    def _stepping(self) -> bool:
+        return hasattr(self.engine, "kick_drift")
+
+    def _insertion_finished(self) -> bool:
+        return all(c.complete() for c in self.clocks)
+
+    def _begin_phase(self, phase: Phase) -> None:
+        """Switch the phase's wall motions on: each named wall keeps where it is now (its
+        displacement so far is baked into its geometry) and gets the new motion, whose times
+        are relative to the phase start."""
+        if not phase.motions:
+            return
+        from dataclasses import replace
+
+        names = [w.name for w in self.walls]
+        for name, motion in phase.motions.items():
+            k = names.index(name)  # Simulation checked that the name exists
+            shifted = replace(motion, start=self.t + motion.start, stop=self.t + motion.stop)
+            self.walls[k] = self.walls[k].at_time(self.t).with_motion(shifted)
+        self.engine.set_walls(list(self.walls)) if self._stepping() else self.engine.set_walls(list(self.walls), self.t)
+        if self._stepping() and len(self.engine.state):
+            self.engine.rebuild()
+
+    def _motion_edges(self) -> list[float]:
+        """Times (s) where some wall starts or stops moving (a piece engine must end a piece there)."""
+        edges = []
+        for w in self.walls:
+            m = getattr(w, "motion", None)
+            if m is not None:
+                edges += [t for t in (m.start, m.stop) if math.isfinite(t)]
+        return sorted(edges)
+
+    def _at_rest_check(self, stop: StopRule, phase_step: int, phase_t: float, n: int, ke_t: float,
+                       ke_r: float, count: int) -> int:
+        """The at-rest rule after a check: the updated count of consecutive quiet checks."""
+        if not (stop.at_rest and phase_step % stop.check_every == 0 and phase_t >= stop.min_time
+                and self._insertion_finished() and n):
+            return count
+        ke = (ke_t + ke_r if stop.include_rotation else ke_t) / n
+        return count + 1 if ke < stop.kinetic_energy_per_particle else 0
+
+    # ------------------------------------------------------------------ entry point
+    def run(self) -> SimulationResult | dict:
+        """Run every phase.  A step engine gives a :class:`SimulationResult`; a piece engine
+        a dict of counts for its backend to complete (its final state lives in its files)."""
+        return self._run_steps() if self._stepping() else self._run_pieces()
+
+    # ================================================================== step engines
+    def _run_steps(self) -> SimulationResult:
+        e, sim = self.engine, self.sim
+        p = sim.particles
+        if len(p):
+            e.add_particles(p.x.copy(), p.v.copy(), p.omega.copy(), p.radius.copy(), p.material)
+        e.t, e.step = self.t, self.step
+        self._insert()
+        if len(e.state):
+            e.rebuild()
+        e.forces(0.0, False)
+        self._record()
+        reason = "max_time"
+        for phase in self.phases:
+            self._begin_phase(phase)
+            start_t, start_step = self.t, self.step
+            reason = self._run_phase_steps(phase.stop)
+            self.phase_log.append(PhaseRecord(phase.name, reason, start_t, self.t, self.step - start_step))
+        return self._result(reason)
+
+    def _run_phase_steps(self, stop: StopRule) -> str:
+        e, sim, dt = self.engine, self.sim, self.dt
+        s0 = self.step
+        t0 = s0 * dt
+        n_end = s0 + int(math.floor(stop.max_time / dt + 1e-9))
+        max_steps = s0 + stop.max_steps if stop.max_steps is not None else math.inf
+        rest = 0
+        while self.step < min(n_end, max_steps):
+            moved = e.kick_drift(dt) if len(e.state) else False
+            self.step += 1
+            self.t = self.step * dt
+            e.t, e.step = self.t, self.step
+            changed = self._remove() if sim.removals else False
+            if sim.insertions:
+                changed = self._insert() or changed
+            if len(e.state) and (changed or moved):
+                e.rebuild()
+            e.forces(dt, True)
+            self._record()
+            s = e.state
+            if self.progress and self.step % PROGRESS_EVERY == 0:
+                self.progress.update(self.t, len(s), sum(s.kinetic_energy()))
+            if stop.when is not None and stop.when(s):
+                return "when"
+            if stop.at_rest:
+                kt, kr = s.kinetic_energy() if (self.step - s0) % stop.check_every == 0 else (0.0, 0.0)
+                rest = self._at_rest_check(stop, self.step - s0, self.t - t0, len(s), kt, kr, rest)
+                if rest >= stop.rest_checks:
+                    return "at_rest"
+        if self.step >= max_steps and max_steps < n_end:
+            return "max_steps"
+        return "max_time"
+
+    # ------------------------------------------------------------------ insertion / removal
+    def _insert(self) -> bool:
+        """Run due insertions; True when particles were added."""
+        from refdem.placement import place_particles
+
+        e, added = self.engine, False
+        for c in self.clocks:
+            if c.finished or self.t + 1e-15 < c.next_t:
+                continue
+            if c.ends(self.t, self.removed):
+                c.finish(self.t)
+                continue
+            c.next_t = self.t + c.interval
+            want = c.owed(self.t)
+            if want <= 0:
+                continue
+            s = e.state
+            dist = getattr(c.ins, "distribution", None)
+            radii = dist.sample(self.rng, want) if dist is not None else np.full(want, float(c.ins.radius))
+            pos, radii = place_particles(self.rng, c.ins.region, radii, s.x, s.radius, self.walls, self.t,
+                                         c.ins.max_attempts)
+            k = pos.shape[0]
+            if k == 0:
+                continue
+            e.add_particles(pos, np.tile(c.ins.velocity, (k, 1)), np.zeros((k, 3)), radii, c.ins.material)
+            c.done += k
+            self.inserted += k
+            added = True
+        return added
+
+    def _remove(self) -> bool:
+        removed = False
+        for rem in self.sim.removals:
+            if self.step % rem.every:
+                continue
+            out = ~rem.keep.contains(self.engine.state.x)
+            if out.any():
+                self.removed += self.engine.remove_particles(out)
+                removed = True
+        return removed
+
+    # ------------------------------------------------------------------ recording / result
+    def _record(self) -> None:
+        rec, e = self.sim.record, self.engine
+        if rec.every and self.step % rec.every == 0:
+            frame = {"t": self.t, "ids": e.state.ids.copy()}
+            for name in rec.fields:
+                frame[name] = getattr(e.state, name).copy()
+            if rec.contacts:
+                frame["contacts"] = e.contacts
+            self.frames.append(frame)
+        if rec.energy_every and self.step % rec.energy_every == 0:
+            kt, kr = e.state.kinetic_energy()
+            self.energy["t"].append(self.t)
+            self.energy["kinetic_translational"].append(kt)
+            self.energy["kinetic_rotational"].append(kr)
+            self.energy["elastic"].append(e.elastic_energy)
+
+    def _result(self, reason: str) -> SimulationResult:
+        e = self.engine
+        s = e.state
+        if self.progress:
+            self.progress.finish(self.t, len(s), sum(s.kinetic_energy()))
+        final = s.snapshot(("ids", "x", "v", "omega", "radius", "mass", "force", "torque"))
+        final["material"] = np.array(e.material_names, dtype=object)[s.mat]
+        info = {"insertion_finished_at": [c.finished_at for c in self.clocks],
+                "phases": [p.as_dict() for p in self.phase_log]}
+        info.update(e.run_info())
+        return SimulationResult(
+            backend=self.backend, final=final, frames=self.frames,
+            energy={k: np.asarray(v) for k, v in self.energy.items()},
+            time=self.t, steps=self.step, dt=self.dt, inserted=self.inserted, removed=self.removed,
+            stop_reason=reason, info=info)
+
+    # ================================================================== piece engines
+    #: piece length when no rule asks for a shorter one
+    PIECE_STEPS = 200
+
+    def _run_pieces(self) -> dict:
+        """Run a piece engine: pieces of ``StopRule.check_every`` (at rest) or
+        :attr:`PIECE_STEPS` steps, cut at motion window edges and at the end of each phase;
+        after each piece the removals, the insertions' stop conditions and the at-rest rule
+        are applied, exactly the rules of the step loop."""
+        e, sim = self.engine, self.sim
+        initial = e.start()
+        atoms = initial
+        self.pieces = 0
+        active = list(range(len(self.clocks)))
+        reason = "max_time"
+        for phase in self.phases:
+            self._begin_phase(phase)
+            start_t, start_step = self.t, self.step
+            reason, atoms = self._run_phase_pieces(phase.stop, active, initial, atoms)
+            self.phase_log.append(PhaseRecord(phase.name, reason, start_t, self.t, self.step - start_step))
+        done = e.finish()
+        self.step, atoms = int(done["step"]), int(done["atoms"])
+        self.t = self.step * self.dt
+        if self.progress:
+            self.progress.finish(self.t, atoms, 0.0)
+        return {"step": self.step, "reason": reason, "inserted": sum(c.done for c in self.clocks),
+                "removed": initial + sum(c.done for c in self.clocks) - atoms, "pieces": self.pieces,
+                "insertion_finished_at": [c.finished_at for c in self.clocks],
+                "phases": [p.as_dict() for p in self.phase_log]}
+
+    def _run_phase_pieces(self, stop: StopRule, active: list[int], initial: int, atoms: int):
+        e, sim, dt = self.engine, self.sim, self.dt
+        s0 = self.step
+        t0 = s0 * dt
+        n_end = s0 + int(math.floor(stop.max_time / dt + 1e-9))
+        if stop.max_steps is not None:
+            n_end = min(n_end, s0 + stop.max_steps)
+        rules = bool(sim.insertions or sim.removals or stop.at_rest)
+        piece = stop.check_every if stop.at_rest else self.PIECE_STEPS
+        rest = 0
+        moving = self._moving_now()
+        while self.step < n_end:
+            k = n_end - self.step if not rules else min(piece, n_end - self.step)
+            # end the piece at the next motion window edge, where the engine switches motions
+            for edge in self._motion_edges():
+                edge_step = int(round(edge / dt))
+                if self.step < edge_step < self.step + k:
+                    k = edge_step - self.step
+                    break
+            got = e.advance(k, list(active))
+            self.pieces += 1
+            self.step = int(got["step"])
+            self.t = self.step * dt
+            atoms, ke, erot = int(got["atoms"]), got["ke"], got["erot"]
+            for i, count in zip(active, got["inserted"]):
+                self.clocks[i].done = int(count)
+            if self._moving_now() != moving:
+                moving = self._moving_now()
+                e.set_walls(list(self.walls), self.t)
+            if sim.removals:
+                after = e.apply_removals()
+                atoms, ke, erot = int(after["atoms"]), after["ke"], after["erot"]
+            self.removed = initial + sum(c.done for c in self.clocks) - atoms
+            for i in list(active):
+                c = self.clocks[i]
+                if c.ends(self.t, self.removed):
+                    e.stop_insertion(i)
+                    active.remove(i)
+                    c.finish(self.t)
+            if self.progress:
+                self.progress.update(self.t, atoms, ke + erot)
+            rest = self._at_rest_check(stop, self.step - s0, self.t - t0, atoms, ke, erot, rest)
+            if stop.at_rest and rest >= stop.rest_checks:
+                return "at_rest", atoms
+        if stop.max_steps is not None and self.step - s0 >= stop.max_steps \
+                and stop.max_steps < int(math.floor(stop.max_time / dt + 1e-9)):
+            return "max_steps", atoms
+        return "max_time", atoms
+
+    def _moving_now(self) -> tuple:
+        """Which walls move at the current time (changes mark where a piece engine must act)."""
+        out = []
+        for w in self.walls:
+            m = getattr(w, "motion", None)
+            out.append(m is not None and m.start <= self.t < m.stop)
+        return tuple(out)
