@@ -13,6 +13,7 @@ from refdem.contact import ContactModel, available_choices
 from refdem.errors import (BackendError, BackendNotFoundError, InvalidParameterError,
                            NonFiniteStateError, OverlapError, RefdemError, TimeStepTooLargeError,
                            UnknownChoiceError, UnsupportedModelError, WallPenetrationError)
+from refdem.kinematics import WallMotion
 from refdem.materials import BLACK_SOIL, STAINLESS_STEEL, Material, PairProperties, PairTable
 from refdem.regions import Box, CylinderRegion
 from refdem.simulation import (Insertion, Particles, Record, Removal, Simulation,
@@ -32,5 +33,5 @@ __all__ = [
     "Box", "CylinderRegion",
     "Insertion", "Particles", "Record", "Removal", "Simulation", "SimulationResult", "StopRule",
     "TimeStepWarning", "rayleigh_time",
-    "Cone", "Cylinder", "Disc", "Plane", "RevolvedSegment", "box_walls",
+    "Cone", "Cylinder", "Disc", "Plane", "RevolvedSegment", "WallMotion", "box_walls",
 ]

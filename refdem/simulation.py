@@ -351,6 +351,10 @@ class Simulation:
     def features(self) -> set[str]:
         """Names of the capabilities this description needs from a backend."""
         feats = {f"wall:{type(w).__name__}" for w in self.walls}
+        # a prescribed wall motion, set on the wall itself or by a later run phase
+        if any(w.motion is not None for w in self.walls) \
+                or any(getattr(ph, "motions", None) for ph in getattr(self, "phases", ())):
+            feats.add("wall:moving")
         if self.insertions:
             feats |= {f"insertion:{type(i.region).__name__}" for i in self.insertions}
         if self.removals:

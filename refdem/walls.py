@@ -18,15 +18,22 @@ Two kinds suffice for the paper's geometry:
 
 Every wall answers :meth:`Wall.contact`: for particle centres x (N, 3) and radii r (N,),
 the overlap δ = r − distance and the unit normal pointing from the wall towards the centre.
-Walls are at rest (velocity 0).
+
+A wall is at rest unless it carries a :class:`~refdem.kinematics.WallMotion` (``motion``):
+a translation during a time window, and for a surface of revolution a spin about its own
+axis.  ``contact(x, r, t)`` then uses the geometry at time t (translated by
+``motion.displacement(t)``), :meth:`Wall.surface_velocity` gives the velocity of the wall's
+material at points of its surface (the rigid-body field V + Ω â × (p − a(t))) and
+:meth:`Wall.angular_velocity_vector` its angular velocity Ω â.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from refdem.errors import InvalidParameterError
+from refdem.kinematics import WallMotion
 from refdem.materials import Material
 
 
@@ -40,17 +47,46 @@ def _unit(v, what: str) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Wall:
-    """Base class: a named surface with a material."""
+    """Base class: a named surface with a material and an optional prescribed motion."""
 
     material: Material
     name: str = ""
+    # keyword-only so that the subclasses' geometry fields keep their positions
+    motion: WallMotion | None = field(default=None, kw_only=True)
 
-    def contact(self, x: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Return (δ, n): overlap (m, positive in contact) and unit normal towards x."""
+    def _check_motion(self) -> None:
+        if self.motion is not None and not isinstance(self.motion, WallMotion):
+            raise InvalidParameterError(
+                f"wall {self.name!r}: motion must be a refdem.WallMotion or None, got {self.motion!r}")
+
+    def contact(self, x: np.ndarray, r: np.ndarray, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Return (δ, n) at time t (s): overlap (m, positive in contact) and unit normal towards x."""
         raise NotImplementedError
 
+    def displacement(self, t: float) -> np.ndarray:
+        """(3,) how far the wall has moved from its stated position by time t (m)."""
+        return np.zeros(3) if self.motion is None else self.motion.displacement(t)
+
+    def surface_velocity(self, points: np.ndarray, t: float) -> np.ndarray:
+        """(M, 3) velocity (m/s) of the wall's material at ``points`` (on its surface) at time t."""
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        v = np.zeros(3) if self.motion is None else self.motion.translation_velocity(t)
+        return np.broadcast_to(v, points.shape).copy()
+
+    def angular_velocity_vector(self, t: float) -> np.ndarray:
+        """(3,) angular velocity of the wall at time t (rad/s)."""
+        return np.zeros(3)
+
+    def at_time(self, t: float) -> "Wall":
+        """A copy whose geometry is where this wall is at time t (the motion is kept as it is)."""
+        raise NotImplementedError
+
+    def with_motion(self, motion: WallMotion | None) -> "Wall":
+        """A copy with another motion (None: at rest)."""
+        return replace(self, motion=motion)
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """Axis-aligned bounding box (lo, hi), or None when unbounded."""
+        """Axis-aligned bounding box (lo, hi) at its stated position, or None when unbounded."""
         return None
 
 
@@ -64,11 +100,22 @@ class Plane(Wall):
     def __post_init__(self):
         object.__setattr__(self, "point", np.asarray(self.point, dtype=float).reshape(3))
         object.__setattr__(self, "normal", _unit(self.normal, "Plane normal"))
+        self._check_motion()
+        if self.motion is not None and self.motion.angular_velocity != 0.0:
+            raise InvalidParameterError(
+                f"Plane {self.name!r}: a Plane cannot spin (angular_velocity = "
+                f"{self.motion.angular_velocity} rad/s); it has no axis of its own. Use a Disc for a "
+                f"spinning flat wall, or give the Plane a translation only")
 
-    def contact(self, x, r):
-        s = (x - self.point) @ self.normal
+    def contact(self, x, r, t=0.0):
+        # a moving plane passes through point + displacement(t); its normal never turns
+        point = self.point if self.motion is None else self.point + self.motion.displacement(t)
+        s = (x - point) @ self.normal
         n = np.broadcast_to(self.normal, x.shape)
         return r - s, n
+
+    def at_time(self, t):
+        return replace(self, point=self.point + self.displacement(t))
 
 
 @dataclass(frozen=True)
@@ -99,9 +146,14 @@ class RevolvedSegment(Wall):
         helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
         e1 = np.cross(a, helper)
         object.__setattr__(self, "_basis", e1 / np.linalg.norm(e1))
+        self._check_motion()
 
-    def contact(self, x, r):
-        rel = x - self.origin
+    def origin_at(self, t: float) -> np.ndarray:
+        """(3,) the axis point at z = 0 at time t (m)."""
+        return self.origin if self.motion is None else self.origin + self.motion.displacement(t)
+
+    def contact(self, x, r, t=0.0):
+        rel = x - self.origin_at(t)
         z = rel @ self.axis
         radial = rel - z[:, None] * self.axis
         rho = np.sqrt(np.einsum("ij,ij->i", radial, radial))
@@ -118,6 +170,20 @@ class RevolvedSegment(Wall):
         n = (p_rho / safe)[:, None] * e_rho + (p_z / safe)[:, None] * self.axis
         return r - dist, n
 
+    def surface_velocity(self, points, t):
+        # rigid-body velocity field v = V + Ω â × (p − a(t)) (Goldstein et al., eq. 4.86)
+        v = super().surface_velocity(points, t)
+        spin = 0.0 if self.motion is None else self.motion.spin(t)
+        if spin != 0.0:
+            v += np.cross(spin * self.axis, np.asarray(points, dtype=float).reshape(-1, 3) - self.origin_at(t))
+        return v
+
+    def angular_velocity_vector(self, t):
+        return (0.0 if self.motion is None else self.motion.spin(t)) * self.axis
+
+    def at_time(self, t):
+        return replace(self, origin=self.origin_at(t), _basis=None)
+
     def bounds(self):
         rmax = max(self.rho0, self.rho1)
         pts = [self.origin + z * self.axis for z in (self.z0, self.z1)]
@@ -127,30 +193,32 @@ class RevolvedSegment(Wall):
 
 
 def Disc(material: Material, center=(0, 0, 0), normal=(0, 0, 1), radius: float = 0.065,
-         name: str = "disc") -> RevolvedSegment:
+         name: str = "disc", motion: WallMotion | None = None) -> RevolvedSegment:
     """A flat disc of ``radius`` (m) centred at ``center``, two-sided, with its rim."""
     if not radius > 0:
         raise InvalidParameterError(f"Disc radius must be > 0 m, got {radius}")
     return RevolvedSegment(material=material, name=name, origin=center, axis=normal,
-                           rho0=0.0, z0=0.0, rho1=float(radius), z1=0.0)
+                           rho0=0.0, z0=0.0, rho1=float(radius), z1=0.0, motion=motion)
 
 
 def Cylinder(material: Material, base=(0, 0, 0), axis=(0, 0, 1), radius: float = 0.1,
-             height: float = 0.1, name: str = "cylinder") -> RevolvedSegment:
+             height: float = 0.1, name: str = "cylinder", motion: WallMotion | None = None) -> RevolvedSegment:
     """An open cylindrical tube of ``radius`` and ``height`` (m) standing on ``base``."""
     if not (radius > 0 and height > 0):
         raise InvalidParameterError(f"Cylinder radius and height must be > 0 m, got {radius}, {height}")
     return RevolvedSegment(material=material, name=name, origin=base, axis=axis,
-                           rho0=float(radius), z0=0.0, rho1=float(radius), z1=float(height))
+                           rho0=float(radius), z0=0.0, rho1=float(radius), z1=float(height), motion=motion)
 
 
 def Cone(material: Material, base=(0, 0, 0), axis=(0, 0, 1), radius_bottom: float = 0.025,
-         radius_top: float = 0.1, height: float = 0.1, name: str = "cone") -> RevolvedSegment:
+         radius_top: float = 0.1, height: float = 0.1, name: str = "cone",
+         motion: WallMotion | None = None) -> RevolvedSegment:
     """A truncated conical shell (the funnel): radius_bottom at ``base``, radius_top at height."""
     if not (radius_bottom >= 0 and radius_top >= 0 and height > 0):
         raise InvalidParameterError("Cone radii must be ≥ 0 m and height > 0 m")
     return RevolvedSegment(material=material, name=name, origin=base, axis=axis,
-                           rho0=float(radius_bottom), z0=0.0, rho1=float(radius_top), z1=float(height))
+                           rho0=float(radius_bottom), z0=0.0, rho1=float(radius_top), z1=float(height),
+                           motion=motion)
 
 
 def box_walls(material: Material, lo, hi, name: str = "box") -> list[Plane]:
