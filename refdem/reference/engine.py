@@ -75,7 +75,7 @@ class NumpyBackend(BackendBase):
     def capabilities(cls) -> Capabilities:
         return Capabilities(
             submodels={s: set(REGISTRY[s]) for s in SLOTS},
-            features=frozenset({"wall:Plane", "wall:RevolvedSegment", "insertion:Box",
+            features=frozenset({"wall:Plane", "wall:RevolvedSegment", "wall:moving", "insertion:Box",
                                 "insertion:CylinderRegion", "removal", "stop:callable", "stop:at_rest",
                                 "record:contacts", "record:energy"}),
             notes="vectorised NumPy reference, float64, neighbours from scipy.spatial.cKDTree")
@@ -141,25 +141,36 @@ class _Run:
         n_p = take(d, pc, axis=0) / dist_p[:, None]
         delta_p = take(rsum, pc) - dist_p
 
-        # --- particle–wall contacts among each wall's candidates
-        w_rows, w_delta, w_n = [], [], []
+        # --- particle–wall contacts among each wall's candidates, each wall where it is at time t
+        w_rows, w_delta, w_n, w_vel, w_omega = [], [], [], [], []
         w_active = np.zeros(nl.wall.shape[0], dtype=bool)
         for w_index, rows in enumerate(nl.wall_rows):
             if rows.size == 0:
                 continue
+            wall = self.walls[w_index]
             p = take(nl.wall_p, rows)
-            delta, n = self.walls[w_index].contact(take(s.x, p, axis=0), take(s.radius, p))
+            x_p, r_p = take(s.x, p, axis=0), take(s.radius, p)
+            delta, n = wall.contact(x_p, r_p, self.t)
             hit = delta > 0
             w_active[rows[hit]] = True
             w_rows.append(rows[hit])
             w_delta.append(delta[hit])
             w_n.append(n[hit])
+            if wall.motion is not None:
+                w_vel.append(self._wall_velocity(wall, x_p[hit], r_p[hit] - delta[hit], n[hit]))
+                w_omega.append(np.broadcast_to(wall.angular_velocity_vector(self.t), (w_n[-1].shape[0], 3)))
+            else:
+                w_vel.append(np.zeros((w_n[-1].shape[0], 3)))
+                w_omega.append(w_vel[-1])
         if w_rows:
             wr = np.concatenate(w_rows)
             wd = np.concatenate(w_delta)
             wn = np.concatenate(w_n).reshape(-1, 3)
+            w_vel = np.concatenate(w_vel).reshape(-1, 3)
+            w_omega = np.concatenate(w_omega).reshape(-1, 3)
         else:
             wr, wd, wn = np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros((0, 3))
+            w_vel = w_omega = np.zeros((0, 3))
         wp = take(nl.wall_p, wr)
         Mp, Mw = pc.shape[0], wr.shape[0]
 
@@ -177,23 +188,24 @@ class _Run:
             s.force, s.torque = force, torque
             return
 
-        # --- one batch for both kinds of contact (a wall: R, m, I = ∞, ω = 0, v = 0)
+        # --- one batch for both kinds of contact (a wall: R, m, I = ∞; its v and ω: its motion)
         ci = np.concatenate([pi, wp])
         n = np.concatenate([n_p, wn])
         delta = np.concatenate([delta_p, wd])
         is_wall = np.zeros(Mp + Mw, bool)
         is_wall[Mp:] = True
         inf_w = np.full(Mw, np.inf)
-        zero_w = np.zeros((Mw, 3))
         R_i = take(s.radius, ci)
         R_j = np.concatenate([take(s.radius, pj), inf_w])
         omega_i = take(s.omega, ci, axis=0)
-        omega_j = np.concatenate([take(s.omega, pj, axis=0), zero_w])
+        # a wall's ω is its spin Ω â (the rolling models see ω_i − ω_j); 0 for a wall at rest
+        omega_j = np.concatenate([take(s.omega, pj, axis=0), w_omega])
         arm_i = R_i - 0.5 * delta
         arm_j = np.concatenate([take(s.radius, pj) - 0.5 * delta_p, np.zeros(Mw)])
         # velocity of i's material at the contact point relative to j's:
-        # (v_i + ω_i × (−arm_i n)) − (v_j + ω_j × (arm_j n))
-        v_rel = take(s.v, ci, axis=0) - np.concatenate([take(s.v, pj, axis=0), zero_w]) \
+        # (v_i + ω_i × (−arm_i n)) − (v_j + ω_j × (arm_j n)); for a wall v_j is the velocity of
+        # its surface at the contact point (arm_j = 0: the spin is already in that velocity)
+        v_rel = take(s.v, ci, axis=0) - np.concatenate([take(s.v, pj, axis=0), w_vel]) \
             - K.cross(arm_i[:, None] * omega_i + arm_j[:, None] * omega_j, n)
         mi = take(s.mat, ci)
         mj = np.concatenate([take(s.mat, pj), take(self.wall_mat, take(nl.wall, wr))])
@@ -230,6 +242,14 @@ class _Run:
         if self.sim.record.energy_every:
             self.elastic_energy = float(K.hertz_normal_energy(batch.E_star, batch.R_star, delta).sum()) \
                 if self.model["normal"].name == "hertz" else 0.0
+
+    def _wall_velocity(self, wall, x, dist, n) -> np.ndarray:
+        """(M, 3) velocity of a moving wall's surface where it touches spheres at x.
+
+        The touching point of the surface is p = x − dist n (dist = R − δ, the centre's
+        distance to the surface), and the wall moves as a rigid body, so its material there
+        moves at V + Ω â × (p − a(t)) (:meth:`refdem.walls.Wall.surface_velocity`)."""
+        return wall.surface_velocity(x - dist[:, None] * n, self.t)
 
     def _check_finite(self) -> None:
         s = self.state
@@ -297,7 +317,7 @@ class _Run:
             dmin, _ = tree.query(cand, k=1, distance_upper_bound=reach)
             ok &= dmin >= reach
         for wall in self.walls:
-            delta, _ = wall.contact(cand, np.full(cand.shape[0], r))
+            delta, _ = wall.contact(cand, np.full(cand.shape[0], r), self.t)
             ok &= delta < 0
         cand = cand[ok]
         if cand.shape[0] == 0:
@@ -349,7 +369,7 @@ class _Run:
     def execute(self) -> SimulationResult:
         sim, s, stop = self.sim, self.state, self.sim.stop
         self._insert()
-        self.nlist.build(s.x, s.radius, s.ids, self.walls) if len(s) else None
+        self.nlist.build(s.x, s.radius, s.ids, self.walls, self.t) if len(s) else None
         self.compute_forces(0.0)
         self._check_finite()
         self._record()
@@ -369,8 +389,8 @@ class _Run:
             changed = self._remove() if sim.removals else False
             if sim.insertions:
                 changed = self._insert() or changed
-            if len(s) and (changed or self.nlist.needs_rebuild(s.x)):
-                self.nlist.build(s.x, s.radius, s.ids, self.walls)
+            if len(s) and (changed or self.nlist.needs_rebuild(s.x, self.t)):
+                self.nlist.build(s.x, s.radius, s.ids, self.walls, self.t)
             self.compute_forces(dt)
             self._check_finite()
             # kick

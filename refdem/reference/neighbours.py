@@ -3,7 +3,11 @@
 A Verlet list holds every pair closer than R_i + R_j + skin, and every particle closer than
 its radius + skin to each wall.  It stays valid until some particle has moved more than
 skin/2 since the build (then no pair outside the list can have come into contact;
-Allen & Tildesley, *Computer Simulation of Liquids*, 2nd ed., §5.3).
+Allen & Tildesley, *Computer Simulation of Liquids*, 2nd ed., §5.3).  A moving wall is treated
+as a particle is: the list is rebuilt once a wall has been displaced more than skin/2 since the
+build, so a sphere and a wall close their gap by at most skin/2 + skin/2 = skin before the
+next build (spinning a surface of revolution about its axis does not move its surface).
+Wall candidates are found with each wall where it is at the time of the build.
 
 Contact history (the tangential displacement, the rolling spring, …) is stored in rows
 aligned with the list.  A rebuild computes a key for each entry from the particles'
@@ -46,21 +50,40 @@ class NeighbourList:
         self.history = {k: np.zeros((0, w)) for k, w in self.widths.items()}
         self.active = np.zeros(0, dtype=bool)   # rows in contact at the last force evaluation
         self.x_ref = np.zeros((0, 3))
+        self.moving_walls: list = []             # (wall, its displacement at the last build)
         self.builds = 0
 
     @property
     def n_pairs(self) -> int:
         return self.i.shape[0]
 
-    def needs_rebuild(self, x: np.ndarray) -> bool:
-        """True once a particle has moved more than skin/2 since the last build."""
+    def needs_rebuild(self, x: np.ndarray, t: float = 0.0) -> bool:
+        """True once a particle, or a wall, has moved more than skin/2 since the last build
+        (t: the current time, s, where the walls are)."""
         if x.shape != self.x_ref.shape:
+            return True
+        if self.walls_moved(t):
             return True
         d = x - self.x_ref
         return bool(np.max(np.einsum("ij,ij->i", d, d), initial=0.0) > (0.5 * self.skin) ** 2)
 
-    def build(self, x: np.ndarray, radius: np.ndarray, ids: np.ndarray, walls: list) -> None:
-        """Find candidates anew and carry the history of surviving contacts over."""
+    def walls_moved(self, t: float) -> bool:
+        """True once a moving wall has been displaced more than skin/2 since the last build."""
+        lim2 = (0.5 * self.skin) ** 2
+        for wall, ref in self.moving_walls:
+            d = wall.displacement(t) - ref
+            if float(d @ d) > lim2:
+                return True
+        return False
+
+    def remember_walls(self, walls: list, t: float) -> None:
+        """Note where the moving walls are at the build (time t, s)."""
+        self.moving_walls = [(w, w.displacement(t)) for w in walls if w.motion is not None]
+
+    def build(self, x: np.ndarray, radius: np.ndarray, ids: np.ndarray, walls: list,
+              t: float = 0.0) -> None:
+        """Find candidates anew (walls where they are at time t, s) and carry the history of
+        surviving contacts over."""
         N = x.shape[0]
         skin = self.skin
         if N > 1:
@@ -80,7 +103,7 @@ class NeighbourList:
             i = j = np.zeros(0, dtype=np.intp)
         ws, ps = [], []
         for w_index, wall in enumerate(walls):
-            delta, _ = wall.contact(x, radius)
+            delta, _ = wall.contact(x, radius, t)
             p = np.flatnonzero(delta > -skin)
             ws.append(np.full(p.shape[0], w_index, dtype=np.intp))
             ps.append(p)
@@ -106,4 +129,5 @@ class NeighbourList:
         self.wall_rows = [np.flatnonzero(wall == w) for w in range(len(walls))]
         self.keys, self.history, self.active = new_keys, new_hist, new_active
         self.x_ref = x.copy()
+        self.remember_walls(walls, t)
         self.builds += 1
