@@ -21,7 +21,7 @@ def place_particles(rng, region, radii, x_existing, r_existing, walls, t, max_at
         dmin, _ = cKDTree(x_existing).query(cand, k=1, distance_upper_bound=reach)
         ok &= dmin >= reach
     for wall in walls:
-        delta, _ = wall.contact(cand, np.full(cand.shape[0], r))
+        delta, _ = wall.contact(cand, np.full(cand.shape[0], r), t)
         ok &= delta < 0
     cand = cand[ok]
     if cand.shape[0] == 0:

@@ -72,7 +72,7 @@ class NumpyBackend(BackendBase):
     def capabilities(cls) -> Capabilities:
         return Capabilities(
             submodels={s: set(REGISTRY[s]) for s in SLOTS},
-            features=frozenset({"wall:Plane", "wall:RevolvedSegment", "insertion:Box",
+            features=frozenset({"wall:Plane", "wall:RevolvedSegment", "wall:moving", "insertion:Box",
                                 "insertion:CylinderRegion", "removal", "stop:callable", "stop:at_rest",
                                 "record:contacts", "record:energy"}),
             notes="vectorised NumPy reference, float64, neighbours from scipy.spatial.cKDTree")
@@ -122,7 +122,7 @@ class NumpyEngine:
     # ------------------------------------------------------------------ hooks: the step
     def rebuild(self) -> None:
         s = self.state
-        self.nlist.build(s.x, s.radius, s.ids, self.walls)
+        self.nlist.build(s.x, s.radius, s.ids, self.walls, self.t)
 
     def kick_drift(self, dt: float) -> bool:
         """Opening half-kick and drift of velocity Verlet (module docstring)."""
@@ -130,7 +130,7 @@ class NumpyEngine:
         s.v += (0.5 * dt) * s.force / s.mass[:, None]
         s.omega += (0.5 * dt) * s.torque / s.inertia[:, None]
         s.x += dt * s.v
-        return self.nlist.needs_rebuild(s.x)
+        return self.nlist.needs_rebuild(s.x, self.t)
 
     def forces(self, dt_hist: float, kick: bool) -> None:
         """Forces at the new positions, then the closing half-kick."""
@@ -169,25 +169,36 @@ class NumpyEngine:
         n_p = take(d, pc, axis=0) / dist_p[:, None]
         delta_p = take(rsum, pc) - dist_p
 
-        # --- particle–wall contacts among each wall's candidates
-        w_rows, w_delta, w_n = [], [], []
+        # --- particle–wall contacts among each wall's candidates, each wall where it is at time t
+        w_rows, w_delta, w_n, w_vel, w_omega = [], [], [], [], []
         w_active = np.zeros(nl.wall.shape[0], dtype=bool)
         for w_index, rows in enumerate(nl.wall_rows):
             if rows.size == 0:
                 continue
+            wall = self.walls[w_index]
             p = take(nl.wall_p, rows)
-            delta, n = self.walls[w_index].contact(take(s.x, p, axis=0), take(s.radius, p))
+            x_p, r_p = take(s.x, p, axis=0), take(s.radius, p)
+            delta, n = wall.contact(x_p, r_p, self.t)
             hit = delta > 0
             w_active[rows[hit]] = True
             w_rows.append(rows[hit])
             w_delta.append(delta[hit])
             w_n.append(n[hit])
+            if wall.motion is not None:
+                w_vel.append(self._wall_velocity(wall, x_p[hit], r_p[hit] - delta[hit], n[hit]))
+                w_omega.append(np.broadcast_to(wall.angular_velocity_vector(self.t), (w_n[-1].shape[0], 3)))
+            else:
+                w_vel.append(np.zeros((w_n[-1].shape[0], 3)))
+                w_omega.append(w_vel[-1])
         if w_rows:
             wr = np.concatenate(w_rows)
             wd = np.concatenate(w_delta)
             wn = np.concatenate(w_n).reshape(-1, 3)
+            w_vel = np.concatenate(w_vel).reshape(-1, 3)
+            w_omega = np.concatenate(w_omega).reshape(-1, 3)
         else:
             wr, wd, wn = np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros((0, 3))
+            w_vel = w_omega = np.zeros((0, 3))
         wp = take(nl.wall_p, wr)
         Mp, Mw = pc.shape[0], wr.shape[0]
 
@@ -205,23 +216,24 @@ class NumpyEngine:
             s.force, s.torque = force, torque
             return
 
-        # --- one batch for both kinds of contact (a wall: R, m, I = ∞, ω = 0, v = 0)
+        # --- one batch for both kinds of contact (a wall: R, m, I = ∞; its v and ω: its motion)
         ci = np.concatenate([pi, wp])
         n = np.concatenate([n_p, wn])
         delta = np.concatenate([delta_p, wd])
         is_wall = np.zeros(Mp + Mw, bool)
         is_wall[Mp:] = True
         inf_w = np.full(Mw, np.inf)
-        zero_w = np.zeros((Mw, 3))
         R_i = take(s.radius, ci)
         R_j = np.concatenate([take(s.radius, pj), inf_w])
         omega_i = take(s.omega, ci, axis=0)
-        omega_j = np.concatenate([take(s.omega, pj, axis=0), zero_w])
+        # a wall's ω is its spin Ω â (the rolling models see ω_i − ω_j); 0 for a wall at rest
+        omega_j = np.concatenate([take(s.omega, pj, axis=0), w_omega])
         arm_i = R_i - 0.5 * delta
         arm_j = np.concatenate([take(s.radius, pj) - 0.5 * delta_p, np.zeros(Mw)])
         # velocity of i's material at the contact point relative to j's:
-        # (v_i + ω_i × (−arm_i n)) − (v_j + ω_j × (arm_j n))
-        v_rel = take(s.v, ci, axis=0) - np.concatenate([take(s.v, pj, axis=0), zero_w]) \
+        # (v_i + ω_i × (−arm_i n)) − (v_j + ω_j × (arm_j n)); for a wall v_j is the velocity of
+        # its surface at the contact point (arm_j = 0: the spin is already in that velocity)
+        v_rel = take(s.v, ci, axis=0) - np.concatenate([take(s.v, pj, axis=0), w_vel]) \
             - K.cross(arm_i[:, None] * omega_i + arm_j[:, None] * omega_j, n)
         mi = take(s.mat, ci)
         mj = np.concatenate([take(s.mat, pj), take(self.wall_mat, take(nl.wall, wr))])
@@ -258,3 +270,11 @@ class NumpyEngine:
         if self.sim.record.energy_every:
             self.elastic_energy = float(K.hertz_normal_energy(batch.E_star, batch.R_star, delta).sum()) \
                 if self.model["normal"].name == "hertz" else 0.0
+
+    def _wall_velocity(self, wall, x, dist, n) -> np.ndarray:
+        """(M, 3) velocity of a moving wall's surface where it touches spheres at x.
+
+        The touching point of the surface is p = x − dist n (dist = R − δ, the centre's
+        distance to the surface), and the wall moves as a rigid body, so its material there
+        moves at V + Ω â × (p − a(t)) (:meth:`refdem.walls.Wall.surface_velocity`)."""
+        return wall.surface_velocity(x - dist[:, None] * n, self.t)
