@@ -83,3 +83,28 @@ def test_same_seed_same_insertions_on_the_reference():
     assert a.shape[0] > 10
     np.testing.assert_array_equal(a, b)
     assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_a_phase_switches_a_wall_motion_on_and_the_wall_keeps_where_it_went(backend, model_for):
+    """"Lift once at rest": phase 0 lets the sphere settle on the floor; phase 1 moves the floor
+    up at V for T (times relative to the phase start) and then holds it; phase 2 settles again.
+    The sphere ends V·T higher than it rested — the floor kept its displacement when its motion
+    stopped, and the next phase's wall is where the last one left it."""
+    from refdem.kinematics import WallMotion
+
+    V, T = 0.05, 0.1
+    rest = StopRule(max_time=2.0, at_rest=True, kinetic_energy_per_particle=1e-12, check_every=50)
+    first = _drop(model_for(rolling="cdt"), rest)
+    require(backend, first)
+    z_rest = refdem.get_backend(backend).run(first, seed=0).final["x"][0, 2]
+    sim = _drop(model_for(rolling="cdt"), rest,
+                [Phase(StopRule(max_time=0.15), {"floor": WallMotion(velocity=(0, 0, V), start=0.0, stop=T)},
+                       name="lift"),
+                 Phase(rest, name="settle")])
+    require(backend, sim)
+    res = refdem.get_backend(backend).run(sim, seed=0)
+    assert [p["reason"] for p in res.info["phases"]] == ["at_rest", "max_time", "at_rest"]
+    # measured 5.9e-9 relative on the reference; LIGGGHTS moves meshes by whole steps and starts
+    # and stops the motion at piece edges, so its lift may be off by one step, V·dt
+    tol = 6e-8 + (sim.dt / T if backend == "liggghts" else 0.0)
+    assert res.final["x"][0, 2] - z_rest == pytest.approx(V * T, rel=tol)
