@@ -211,3 +211,101 @@ def test_sphere_in_slowly_turning_drum_rolls_and_settles_at_rolling_friction_ang
     c_shell = np.cross([0.0, Om, 0.0], point)         # Ω ŷ × (p − a), a on the y axis
     slip = np.linalg.norm((c_sphere - c_shell)[late], axis=1)
     assert slip.max() < 0.01 * Om * Rd, slip.max() / (Om * Rd)         # measured 1e-3
+
+
+# --------------------------------------------------------------------------- (c) piston
+def _impact(backend, model, V_wall, V_sphere, gap, R, T, e=0.5):
+    """A sphere (no gravity) at ``gap`` above a Plane z = 0 moving at V_wall ẑ, itself at V_sphere ẑ."""
+    props = refdem.PairProperties(restitution=e, friction=0.5)
+    wall = Plane(STEEL, name="piston", motion=None if V_wall == 0 else WallMotion(velocity=(0.0, 0.0, V_wall)))
+    sim = _sim(model, props, (0.0, 0.0, R + gap), R, [wall], T, v=(0.0, 0.0, V_sphere),
+               gravity=(0.0, 0.0, 0.0), dt_fraction=0.1)
+    return _run(backend, sim)
+
+
+def test_sphere_hit_by_piston_rebounds_as_from_a_wall_at_rest(backend, model_for):
+    """Galilean invariance: a piston (a Plane moving along its normal at V) meeting a sphere at
+    rest is, in the piston's frame, a sphere arriving at −V on a wall at rest.  So the sphere
+    leaves the piston at e_eff V relative to it (lab: V + e_eff V), where e_eff is what the same
+    contact law gives on a wall at rest (= e to the accuracy of the β(e) formula for Hertz).
+
+    The sphere starts at rest 4 skins from the piston, so only the rule "rebuild when a wall
+    moved more than skin/2" can put the pair on the wall list in time: without it the piston
+    would pass through the sphere.
+    """
+    R, V, e = 0.005, 0.2, 0.5
+    gap = 4.0 * 0.3 * R           # 4 × the default skin (0.3 R)
+    T = gap / V + 0.01            # the contact lasts ≈ 1 ms
+    model = model_for()
+    piston = _impact(backend, model, V, 0.0, gap, R, T, e)
+    rest = _impact(backend, model, 0.0, -V, gap, R, T, e)
+    v_p = piston.stacked("v")[:, 0, 2]
+    v_r = rest.stacked("v")[:, 0, 2]
+    e_eff = v_r[-1] / V
+    assert abs(e_eff - e) < 0.025, e_eff                      # measured 0.4978 (Hertz, β from e)
+    assert v_p[-1] > V                                        # the piston did hit it
+    # rebound speed relative to the piston = the rebound from the wall at rest
+    assert abs((v_p[-1] - V) / v_r[-1] - 1) < 2e-13, (v_p[-1] - V, v_r[-1])  # measured 2.0e-14
+    # and the whole relative motion agrees: z_sphere − z_piston(t) against z_sphere on the still wall
+    t = piston.times
+    np.testing.assert_allclose(piston.stacked("x")[:, 0, 2] - V * t, rest.stacked("x")[:, 0, 2],
+                               rtol=0, atol=5e-16)                             # measured 4.7e-17 m
+
+
+# --------------------------------------------------------------------------- a lifted disc
+def test_sphere_on_lifted_disc_is_carried_up_and_stops_with_it(backend, model_for):
+    """A Disc lifted at V during [start, stop) carries a resting sphere up by V (stop − start)
+    and leaves it there: after settling, the sphere rests at the disc's final height + R − δ₀
+    (δ₀ the static Hertz overlap) and the disc no longer moves."""
+    R, V, g, start, stop = 0.005, 0.05, 9.81, 0.02, 0.1
+    props = refdem.PairProperties(restitution=0.5, friction=0.5)
+    d0 = _hertz_overlap(_mass(R) * g, R)
+    disc = Disc(STEEL, center=(0.0, 0.0, 0.0), radius=0.02, motion=WallMotion(velocity=(0, 0, V), start=start,
+                                                                              stop=stop))
+    sim = _sim(model_for(), props, (0.0, 0.0, R - d0), R, [disc], 0.3, every=20)
+    res = _run(backend, sim)
+    z = res.stacked("x")[:, 0, 2]
+    t = res.times
+    lift = V * (stop - start)
+    mid = (t > start + 0.03) & (t < stop)          # riding on the disc while it rises
+    np.testing.assert_allclose(z[mid], R - d0 + V * (t[mid] - start), rtol=0, atol=0.03 * d0)  # measured 2.7e-3 δ₀
+    assert abs(z[-1] - (R - d0 + lift)) < 1e-3 * d0, (z[-1], R - d0 + lift)  # measured 0 (below z's rounding)
+
+
+# --------------------------------------------------------------------------- numba = reference
+def test_numba_follows_the_reference_with_moving_walls():
+    """The numba backend computes the moving walls with the reference's arithmetic: the same
+    trajectory to the last bit with a lifted, spinning cylinder, a disc sliding sideways and a
+    piston plane, through many Verlet rebuilds (measured: identical)."""
+    pytest.importorskip("numba")
+    pytest.importorskip("refdem_numba")
+    soil, steel = SOIL, STEEL
+    r, n = 0.003, 80
+    rng = np.random.default_rng(11)
+    g = np.arange(-0.016, 0.0161, 2.2 * r)
+    pts = []
+    for zz in np.arange(1.6 * r, 1.0, 2.2 * r):
+        pts += [(a, b, zz) for a in g for b in g if a * a + b * b < (0.02 - 1.2 * r) ** 2]
+        if len(pts) >= n:
+            break
+    x = np.array(pts[:n]) + rng.uniform(-0.05 * r, 0.05 * r, (n, 3))
+    pp = refdem.PairProperties(restitution=0.5, friction=0.5, rolling_friction=0.1)
+    walls = [Disc(steel, radius=0.03, motion=WallMotion(velocity=(0.05, 0.0, 0.0), start=0.002, stop=0.02)),
+             Cylinder(steel, radius=0.02, height=0.1,
+                      motion=WallMotion(velocity=(0.0, 0.0, 0.2), angular_velocity=30.0, start=0.005)),
+             Plane(steel, point=(-0.0195, 0.0, 0.0), normal=(1.0, 0.0, 0.0),
+                   motion=WallMotion(velocity=(0.3, 0.0, 0.0), stop=0.01))]
+    sim = Simulation(materials=[soil, steel], pairs={(soil.name, soil.name): pp, (soil.name, steel.name): pp},
+                     model=refdem.ContactModel(rolling="cdt"),
+                     particles=Particles(x=x, radius=r, material=soil.name, v=rng.normal(0, 0.1, (n, 3))),
+                     walls=walls, stop=StopRule(max_time=1.0, max_steps=1500),
+                     record=Record(every=100, fields=("x", "v", "omega", "force", "torque"), contacts=True))
+    ref = refdem.get_backend("numpy").run(sim)
+    got = refdem.get_backend("numba").run(sim)
+    assert ref.steps == got.steps == 1500 and ref.info["neighbour_builds"] == got.info["neighbour_builds"] > 5
+    touched = set(np.concatenate([f["contacts"]["j"] for f in ref.frames]).tolist())
+    assert {-1, -2, -3} <= touched                 # every moving wall was hit
+    for fr, fg in zip(ref.frames, got.frames):
+        for k in ("x", "v", "omega", "force", "torque"):
+            np.testing.assert_array_equal(fg[k], fr[k], err_msg=f"{k} at t = {fr['t']}")
+        np.testing.assert_array_equal(fg["contacts"]["j"], fr["contacts"]["j"])

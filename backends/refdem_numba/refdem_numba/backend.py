@@ -33,6 +33,7 @@ from refdem.backend import BackendBase, Capabilities
 from refdem.contact import kernels as K
 from refdem.errors import UnsupportedModelError
 from refdem.reference.engine import _NO_CONTACTS, MaterialTables, _Run
+from refdem.reference.neighbours import NeighbourList
 from refdem.simulation import Simulation, SimulationResult
 from refdem.walls import Plane, RevolvedSegment
 
@@ -52,7 +53,7 @@ OPTIONS = {
                          "lever": {"effective", "particle"}},
     ("rolling", "epsd"): {"stiffness": {"tangent", "secant"}, "cap_force": {"elastic", "total"}},
 }
-FEATURES = frozenset({"wall:Plane", "wall:RevolvedSegment", "insertion:Box", "insertion:CylinderRegion",
+FEATURES = frozenset({"wall:Plane", "wall:RevolvedSegment", "wall:moving", "insertion:Box", "insertion:CylinderRegion",
                       "removal", "stop:callable", "stop:at_rest", "record:contacts", "record:energy"})
 
 
@@ -105,8 +106,10 @@ def pair_table(tables: MaterialTables) -> np.ndarray:
 
 
 def pack_walls(walls) -> tuple[np.ndarray, np.ndarray]:
-    """Walls as (kind codes, parameter rows) for refdem_numba.loop.wall_contact."""
-    from refdem_numba.loop import PLANE, REVOLVED, WPAR
+    """Walls as (kind codes, parameter rows) for refdem_numba.loop.wall_contact: the geometry
+    at rest and the motion (refdem_numba.loop's W_* columns).  Pack again when a wall's
+    motion is replaced (a run phase)."""
+    from refdem_numba.loop import PLANE, REVOLVED, W_MOVING, W_SPIN, W_START, W_STOP, W_VEL, WPAR
 
     kind = np.zeros(len(walls), np.int64)
     par = np.zeros((len(walls), WPAR))
@@ -123,6 +126,12 @@ def pack_walls(walls) -> tuple[np.ndarray, np.ndarray]:
             par[k, 9:13] = (w.rho0, w.z0, w.rho1, w.z1)
         else:
             raise UnsupportedModelError(f"backend 'numba' has no geometry for wall type {type(w).__name__}")
+        if w.motion is not None:
+            par[k, W_VEL:W_VEL + 3] = w.motion.velocity
+            par[k, W_SPIN] = w.motion.angular_velocity
+            par[k, W_START] = w.motion.start
+            par[k, W_STOP] = w.motion.stop
+            par[k, W_MOVING] = 1.0
     return kind, par
 
 
@@ -148,6 +157,7 @@ class NumbaNeighbours:
         self.off = np.zeros(1, np.int64)
         self.ent = z
         self.x_ref = np.zeros((0, 3))
+        self.moving_walls: list = []             # (wall, its displacement at the last build)
         self.builds = 0
         self.n_touch = 0
 
@@ -159,8 +169,13 @@ class NumbaNeighbours:
     def active(self) -> np.ndarray:
         return self.touch.astype(bool)
 
-    def build(self, x, radius, mass, inertia, ids, wkind, wpar, k) -> None:
-        """Rebuild with the kernels ``k`` (refdem_numba.loop.PARALLEL or .SERIAL)."""
+    # the reference's rule for moving walls: rebuild once one moved more than skin/2
+    walls_moved = NeighbourList.walls_moved
+    remember_walls = NeighbourList.remember_walls
+
+    def build(self, x, radius, mass, inertia, ids, wkind, wpar, k, walls=(), t=0.0) -> None:
+        """Rebuild with the kernels ``k`` (refdem_numba.loop.PARALLEL or .SERIAL), the
+        walls where they are at time t."""
         from refdem_numba import loop as L
 
         HIST_W, OUT_W, REC_W = self.widths
@@ -169,7 +184,7 @@ class NumbaNeighbours:
             pi, pj = k.build_pairs(x, radius, self.skin)
         else:
             pi = pj = np.zeros(0, np.int64)
-        ww, wp = L.build_wall_rows(x, radius, wkind, wpar, self.skin)
+        ww, wp = L.build_wall_rows(x, radius, wkind, wpar, self.skin, float(t))
         keys = L.row_keys(ids, pi, pj, ww, wp)
         rows = keys.shape[0]
         hist = np.zeros((rows, HIST_W))
@@ -184,6 +199,7 @@ class NumbaNeighbours:
         self.out = np.zeros((rows, OUT_W))
         self.rec = np.zeros((rows if self.want_rec else 0, REC_W))
         self.x_ref = x.copy()
+        self.remember_walls(walls, t)
         self.builds += 1
 
 
@@ -214,7 +230,8 @@ class _NumbaRun(_Run):
 
     def _rebuild(self) -> None:
         s = self.state
-        self.nlist.build(s.x, s.radius, s.mass, s.inertia, s.ids, self.wkind, self.wpar, self._kernels())
+        self.nlist.build(s.x, s.radius, s.mass, s.inertia, s.ids, self.wkind, self.wpar, self._kernels(),
+                         self.walls, self.t)
 
     def compute_forces(self, dt_hist: float, kick: bool = False) -> int:
         """Forces and torques at the current positions and half-step velocities (the
@@ -232,7 +249,8 @@ class _NumbaRun(_Run):
         L = self._kernels()
         nl.n_touch = L.contact_forces(
             s.x, s.v, s.omega, s.radius, s.mat, nl.rowc, nl.pi, nl.pj, nl.ww, nl.wp,
-            self.wkind, self.wpar, self.wall_mat, self.tables.n, self.pairtab, self.opts, float(dt_hist),
+            self.wkind, self.wpar, self.wall_mat, float(self.t), self.tables.n, self.pairtab, self.opts,
+            float(dt_hist),
             nl.hist, nl.touch, nl.out, nl.rec, want_contacts, want_energy)
         bad = L.gather_and_kick(nl.off, nl.ent, nl.touch, nl.out, s.mass, s.inertia, self.gravity,
                                 s.force, s.torque, s.x, s.v, s.omega, 0.5 * self.dt, kick)
@@ -278,7 +296,7 @@ class _NumbaRun(_Run):
             if sim.insertions:
                 changed = self._insert() or changed
             s = self.state
-            if len(s) and (changed or moved):
+            if len(s) and (changed or moved or self.nlist.walls_moved(self.t)):
                 self._rebuild()
             if self.compute_forces(dt, kick=True):  # forces and the closing kick
                 self._check_finite()

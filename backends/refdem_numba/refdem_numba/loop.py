@@ -28,9 +28,12 @@ from numba import njit, prange
 
 from refdem_numba.kernels import contact_law, dot, hertz_energy, pair_constants
 
-# wall kinds and the layout of a wall's parameter row (see backend.pack_walls)
+# wall kinds and the layout of a wall's parameter row (see backend.pack_walls): geometry in
+# 0:13 (point/origin, normal/axis, basis, ρ0 z0 ρ1 z1), the motion (refdem.kinematics.WallMotion)
+# in 13:20: translation velocity V, spin Ω, start, stop, and a flag (1: the wall moves)
 PLANE, REVOLVED = 0, 1
-WPAR = 16
+W_VEL, W_SPIN, W_START, W_STOP, W_MOVING = 13, 16, 17, 18, 19
+WPAR = 20
 _SHIFT = np.int64(1) << np.int64(32)
 
 #: columns of the per-row output: force on i (0:3), torque on i (3:6), torque on j (6:9)
@@ -43,19 +46,30 @@ HIST_W = 6
 
 # --------------------------------------------------------------------------- walls
 @njit(cache=True, error_model="numpy")
-def wall_contact(kind, p, x0, x1, x2, r):
-    """(δ, n) of a sphere (centre x, radius r) and one wall; mirrors refdem.walls.
+def wall_point(p, t):
+    """The wall's point/origin at time t: at rest p[0:3]; moving p[0:3] + V·clip(t − start, 0,
+    stop − start) (WallMotion.displacement, the same operations in the same order)."""
+    if p[W_MOVING] == 0.0:
+        return (p[0], p[1], p[2])
+    s = min(max(t - p[W_START], 0.0), p[W_STOP] - p[W_START])
+    return (p[0] + p[W_VEL] * s, p[1] + p[W_VEL + 1] * s, p[2] + p[W_VEL + 2] * s)
+
+
+@njit(cache=True, error_model="numpy")
+def wall_contact(kind, p, x0, x1, x2, r, t):
+    """(δ, n) of a sphere (centre x, radius r) and one wall at time t; mirrors refdem.walls.
 
     Plane: δ = r − (x − point)·n̂ (Plane.contact).
     RevolvedSegment: δ = r − distance from the centre's meridian point (ρ, z) to the
     segment (ρ0, z0)–(ρ1, z1), n from the closest point towards the centre
-    (RevolvedSegment.contact).
+    (RevolvedSegment.contact).  A moving wall's point/origin is where it is at t (wall_point).
     """
+    o = wall_point(p, t)
     if kind == PLANE:
-        d = (x0 - p[0], x1 - p[1], x2 - p[2])
+        d = (x0 - o[0], x1 - o[1], x2 - o[2])
         nrm = (p[3], p[4], p[5])
         return r - dot(d, nrm), nrm
-    rel = (x0 - p[0], x1 - p[1], x2 - p[2])
+    rel = (x0 - o[0], x1 - o[1], x2 - o[2])
     axis = (p[3], p[4], p[5])
     z = dot(rel, axis)
     radial = (rel[0] - z * axis[0], rel[1] - z * axis[1], rel[2] - z * axis[2])
@@ -77,6 +91,28 @@ def wall_contact(kind, p, x0, x1, x2, r):
     b = p_z / safe
     n = (a * e_rho[0] + b * axis[0], a * e_rho[1] + b * axis[1], a * e_rho[2] + b * axis[2])
     return r - dist, n
+
+
+@njit(cache=True, error_model="numpy")
+def wall_motion_at(kind, p, q0, q1, q2, t):
+    """(velocity of the wall's surface at the point q, the wall's angular velocity) at time t
+    of a moving wall (Wall.surface_velocity, Wall.angular_velocity_vector): the rigid-body
+    field V + Ω â × (q − a(t)) inside the motion's window, 0 outside."""
+    active = p[W_START] <= t < p[W_STOP]
+    if active:
+        v = (p[W_VEL], p[W_VEL + 1], p[W_VEL + 2])
+    else:
+        v = (0.0, 0.0, 0.0)
+    if kind == PLANE:
+        return v, (0.0, 0.0, 0.0)
+    spin = p[W_SPIN] if active else 0.0
+    w = (spin * p[3], spin * p[4], spin * p[5])
+    if spin != 0.0:
+        o = wall_point(p, t)
+        rel = (q0 - o[0], q1 - o[1], q2 - o[2])
+        v = (v[0] + (w[1] * rel[2] - w[2] * rel[1]), v[1] + (w[2] * rel[0] - w[0] * rel[2]),
+             v[2] + (w[0] * rel[1] - w[1] * rel[0]))
+    return v, w
 
 
 # --------------------------------------------------------------------------- neighbour build
@@ -191,15 +227,15 @@ def _scan(x, radius, skin, lo, inv_cell, nc, start, members, i, base, out, write
 
 
 @njit(cache=True, error_model="numpy")
-def build_wall_rows(x, radius, wkind, wpar, skin):
-    """Wall candidates (wall w, particle p) with δ > −skin, sorted by wall then particle."""
+def build_wall_rows(x, radius, wkind, wpar, skin, t):
+    """Wall candidates (wall w, particle p) with δ > −skin at time t, sorted by wall then particle."""
     N = x.shape[0]
     W = wkind.shape[0]
     flag = np.zeros((W, N), np.bool_)
     Q = 0
     for w in range(W):
         for p in range(N):
-            d, _ = wall_contact(wkind[w], wpar[w], x[p, 0], x[p, 1], x[p, 2], radius[p])
+            d, _ = wall_contact(wkind[w], wpar[w], x[p, 0], x[p, 1], x[p, 2], radius[p], t)
             if d > -skin:
                 flag[w, p] = True
                 Q += 1
@@ -312,14 +348,16 @@ def build_csr(N, pi, pj, wp):
 
 # --------------------------------------------------------------------------- forces
 @njit(cache=True, parallel=True, error_model="numpy")
-def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, wall_mat,
+def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, wall_mat, t,
                    n_mat, pairtab, opts, dt_hist, hist, touch, out, rec, want_rec, want_energy):
     """Pass 1: every Verlet row, in parallel; each row writes only its own slots.
 
     Geometry as in the reference's compute_forces: a pair touches when |d|² < (R_i + R_j)²,
     n = d/|d|, δ = R_i + R_j − |d|; lever arms R − δ/2 (ContactBatch.arm_i); the contact
-    point's relative velocity v_i − v_j − (arm_i ω_i + arm_j ω_j) × n.  A row that does not
-    touch loses its history (the contact ended).  Returns the number of touching rows.
+    point's relative velocity v_i − v_j − (arm_i ω_i + arm_j ω_j) × n; a wall is where it is at
+    time t, its v_j the velocity of its surface at p = x_i − (R_i − δ) n and ω_j its spin
+    (wall_motion_at).  A row that does not touch loses its history (the contact ended).
+    Returns the number of touching rows.
     """
     P = pi.shape[0]
     R = P + ww.shape[0]
@@ -357,10 +395,14 @@ def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, 
         else:
             q = r - P
             i = wp[q]
-            delta, n = wall_contact(wkind[ww[q]], wpar[ww[q]], x[i, 0], x[i, 1], x[i, 2], radius[i])
+            wq = ww[q]
+            delta, n = wall_contact(wkind[wq], wpar[wq], x[i, 0], x[i, 1], x[i, 2], radius[i], t)
             ok = delta > 0.0
             dist = radius[i] - delta      # ContactBatch.dist of a wall contact: R_i − δ
-            mj = wall_mat[ww[q]]          # R_j = ∞, v_j = ω_j = 0, arm_j = 0
+            mj = wall_mat[wq]             # R_j = ∞, arm_j = 0; v_j = ω_j = 0 unless the wall moves
+            if ok and wpar[wq, W_MOVING] != 0.0:
+                v_j, w_j = wall_motion_at(wkind[wq], wpar[wq], x[i, 0] - dist * n[0], x[i, 1] - dist * n[1],
+                                          x[i, 2] - dist * n[2], t)
         if not ok:
             touch[r] = 0
             for c in range(hw):
@@ -485,13 +527,13 @@ def kick_drift(x, v, omega, force, torque, mass, inertia, dt, x_ref, lim2):
 
 
 @njit(cache=True, error_model="numpy")
-def wall_contacts(kind, par, x, r):
-    """:func:`wall_contact` for many spheres (for tests): (δ (N,), n (N, 3))."""
+def wall_contacts(kind, par, x, r, t=0.0):
+    """:func:`wall_contact` for many spheres at time t (for tests): (δ (N,), n (N, 3))."""
     N = x.shape[0]
     delta = np.empty(N)
     n = np.empty((N, 3))
     for p in range(N):
-        d, nn = wall_contact(kind, par, x[p, 0], x[p, 1], x[p, 2], r[p])
+        d, nn = wall_contact(kind, par, x[p, 0], x[p, 1], x[p, 2], r[p], t)
         delta[p] = d
         n[p, 0] = nn[0]
         n[p, 1] = nn[1]
