@@ -158,37 +158,53 @@ def test_sphere_on_translating_plate_reaches_two_sevenths(backend, model_for):
     assert abs(t_stick / t_text - 1) < 0.01 and abs(v_late / (2 * V / 7) - 1) < 0.01  # the issue's 1 %
     sliding = (t > 0.2 * t_text) & (t < 0.8 * t_text)
     accel = np.polyfit(t[sliding], v[sliding, 0], 1)[0]
-    assert abs(accel / (mu * g) - 1) < 1e-9, accel                    # measured 1e-13 (fit rounding)
+    assert abs(accel / (mu * g) - 1) < 1e-12, accel                   # measured 7e-14 (fit rounding)
 
 
 # --------------------------------------------------------------------------- (b) rotating drum
+def _oscillation_mean(t, y):
+    """(mean a, amplitude A) of y(t) ≈ a + b cos ωt + c sin ωt by least squares, ω from the
+    mean interval between upward crossings of the median."""
+    c = y - np.median(y)
+    up = np.flatnonzero((c[:-1] < 0) & (c[1:] >= 0))
+    t_up = t[up] - c[up] * (t[up + 1] - t[up]) / (c[up + 1] - c[up])
+    w = 2 * np.pi / np.mean(np.diff(t_up))
+    basis = np.stack([np.ones_like(t), np.cos(w * t), np.sin(w * t)], axis=1)
+    a, b, cc = np.linalg.lstsq(basis, y, rcond=None)[0]
+    return float(a), float(np.hypot(b, cc))
+
+
 def test_sphere_in_slowly_turning_drum_rolls_and_settles_at_rolling_friction_angle(backend, model_for):
     """A sphere in a drum (horizontal axis ŷ, radius R_d) turning at Ω, CDT rolling friction μ_r.
 
     The shell drags the sphere's contact point up the rising side until the sphere sits at an
     angle φ from the bottom (about the drum axis) where it turns in place: its centre at rest,
     its contact point moving with the shell (rolling without slip: ω ℓ = Ω R_d, ℓ = R − δ/2
-    the engine's lever arm to the contact point).  The sphere's centre is at rest, so
-    Newton's laws for it are statics:
+    the engine's lever arm to the contact point).  The centre at rest makes it statics:
 
         along the tangent:  F_t = m g sin φ          along the normal:  F_n = m g cos φ
         torques about the centre (ω constant):  F_t ℓ = M_r = μ_r R* F_n   (CDT, R* = R on a wall)
 
     so tan φ = μ_r R*/ℓ = μ_r R/(R − δ/2), with δ the Hertz overlap under F_n = m g cos φ:
     the rigid-sphere answer tan φ = μ_r up to the small lever-arm correction (here 1.5e-3,
-    resolved by the check).  Ω drops out of the balance; it only has to be small enough that
-    the sphere does not slip (tan φ < μ) and large enough that the relative rolling rate
+    which the check resolves).  Ω drops out of the balance; it only has to be small enough
+    that the sphere does not slip (tan φ < μ) and large enough that the relative rolling rate
     Ω (R_d/ℓ − 1) stays well above the CDT torque's own chatter per step, μ_r g Δt/(0.4 R)
-    (≈ 0.15 rad/s here; the CDT torque flips whenever ω_rel does): Ω = 0.5 rad/s.  The
-    sphere keeps a small pendulum oscillation about φ, averaged over the second second.
+    (≈ 0.15 rad/s here; the CDT torque flips whenever ω_rel does): Ω = 0.3 rad/s.
+
+    The sphere, set down at rest at the bottom, overshoots and keeps a pendulum oscillation
+    about φ: the CDT torque dissipates only while ω_rel changes sign, so an oscillation with
+    |φ̇| ≲ Ω survives (amplitude A ≈ 0.012 rad).  Its mean is fitted (a + b cos ωt + c sin ωt)
+    and corrected for the pendulum's anharmonicity: for ε̈ + ω²(ε − tan φ ε²/2) = 0 the mean
+    of ε is tan φ A²/4 (first order in A²), 3e-5 of φ here.
     """
-    R, Rd, L, mu, mu_r, g, Om = 0.01, 0.03, 0.04, 0.5, 0.2, 9.81, 0.5
+    R, Rd, L, mu, mu_r, g, Om = 0.01, 0.03, 0.04, 0.5, 0.2, 9.81, 0.3
     props = refdem.PairProperties(restitution=0.5, friction=mu, rolling_friction=mu_r)
     m = _mass(R)
     drum = Cylinder(STEEL, base=(0.0, -L / 2, 0.0), axis=(0, 1, 0), radius=Rd, height=L, name="drum",
                     motion=WallMotion(angular_velocity=Om))
     d0 = _hertz_overlap(m * g, R)
-    T = 2.0
+    T = 1.5
     sim = _sim(model_for(rolling="cdt"), props, (0.0, 0.0, -(Rd - R + d0)), R, [drum], T, every=10)
     res = _run(backend, sim)
     t, x, v, w = res.times, res.stacked("x")[:, 0], res.stacked("v")[:, 0], res.stacked("omega")[:, 0]
@@ -198,9 +214,10 @@ def test_sphere_in_slowly_turning_drum_rolls_and_settles_at_rolling_friction_ang
     for _ in range(30):                          # fixed point of tan φ = μ_r R/(R − δ(φ)/2)
         delta = _hertz_overlap(m * g * math.cos(phi_exact), R)
         phi_exact = math.atan(mu_r * R / (R - 0.5 * delta))
-    phi_mean = float(phi[late].mean())
-    assert abs(phi_mean / phi_exact - 1) < 1e-3, (phi_mean, phi_exact)   # measured −1.1e-4
-    assert abs(phi_mean / math.atan(mu_r) - 1) < 0.01                     # the issue's tan φ = μ_r
+    mean, amp = _oscillation_mean(t[late], phi[late])
+    phi_eq = mean - math.tan(mean) * amp**2 / 4
+    assert abs(phi_eq / phi_exact - 1) < 1e-4, (phi_eq, phi_exact, amp)   # measured 7.4e-6
+    assert abs(phi_eq / math.atan(mu_r) - 1) < 0.01                       # the issue's tan φ = μ_r
     # rolling without slip: the sphere's contact point moves with the shell
     radial = np.stack([x[:, 0], np.zeros_like(t), x[:, 2]], axis=1)   # from the axis (the y axis)
     rho = np.linalg.norm(radial, axis=1)
@@ -210,7 +227,14 @@ def test_sphere_in_slowly_turning_drum_rolls_and_settles_at_rolling_friction_ang
     c_sphere = v + np.cross(w, (R - 0.5 * delta)[:, None] * e_rho)   # the sphere's contact point
     c_shell = np.cross([0.0, Om, 0.0], point)         # Ω ŷ × (p − a), a on the y axis
     slip = np.linalg.norm((c_sphere - c_shell)[late], axis=1)
-    assert slip.max() < 0.01 * Om * Rd, slip.max() / (Om * Rd)         # measured 1e-3
+    # the contact sticks; what is left is the elastic micro-slip ξ̇ of the tangential spring
+    # as the pendulum oscillation changes the friction force (the centre moves 20× faster)
+    assert slip.max() < 0.25 * Om * Rd, slip.max() / (Om * Rd)                  # measured 0.024
+    # and on average it rolls exactly with the shell: ω ℓ = Ω R_d, ℓ = R − δ/2 at φ
+    spin, _ = _oscillation_mean(t[late], w[late, 1])
+    delta = _hertz_overlap(m * g * math.cos(phi_exact), R)
+    spin_exact = Om * Rd / (R - 0.5 * delta)
+    assert abs(spin / spin_exact - 1) < 2e-4, (spin, spin_exact)                # measured −2.3e-5
 
 
 # --------------------------------------------------------------------------- (c) piston
