@@ -130,7 +130,8 @@ class NumpyEngine:
         s.v += (0.5 * dt) * s.force / s.mass[:, None]
         s.omega += (0.5 * dt) * s.torque / s.inertia[:, None]
         s.x += dt * s.v
-        return self.nlist.needs_rebuild(s.x, self.t)
+        # walls where they are at the end of this step (the driver sets t = step·Δt after the drift)
+        return self.nlist.needs_rebuild(s.x, (self.step + 1) * dt)
 
     def forces(self, dt_hist: float, kick: bool) -> None:
         """Forces at the new positions, then the closing half-kick."""
