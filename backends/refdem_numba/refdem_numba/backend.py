@@ -33,6 +33,7 @@ from refdem.contact import kernels as K
 from refdem.errors import UnsupportedModelError
 from refdem.driver import NO_CONTACTS, Driver, check_finite
 from refdem.reference.engine import MaterialTables
+from refdem.reference.neighbours import NeighbourList
 from refdem.reference.state import ParticleState
 from refdem.simulation import Simulation, SimulationResult
 from refdem.walls import Plane, RevolvedSegment
