@@ -17,8 +17,10 @@ The velocity of the wall's material at a point **p** is the rigid-body velocity 
     v_wall(p, t) = V(t) + Ω(t) â × (p − a(t)),
 
 with â the unit axis and a(t) a point of the axis at time t.  Times are absolute simulation
-times in s (a run phase re-times a motion relative to its own start: see
-:mod:`refdem.simulation`).
+times in s.  To switch a wall's motion at time t₀ (a run phase, :mod:`refdem.simulation`)
+keep the wall where it is and start the new motion's clock there:
+
+    wall = wall.at_time(t0).with_motion(new_motion.shifted(t0))
 """
 from __future__ import annotations
 

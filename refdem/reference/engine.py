@@ -11,6 +11,10 @@ One time step (velocity Verlet in the half-step "kick–drift–kick" form that 
 Spheres need no orientation, so only ω is integrated.  Forces come from the contact law
 (:class:`refdem.contact.ContactModel`) evaluated on every touching pair and wall contact
 found through the Verlet list (:mod:`refdem.reference.neighbours`), plus gravity.
+
+Walls may move as prescribed rigid bodies (:mod:`refdem.kinematics`): a wall contact at time
+t uses the wall where it is at t, the velocity of the wall's surface at the contact point
+(V + Ω â × (p − a)) in place of v_j, and the wall's angular velocity Ω â as ω_j.
 """
 from __future__ import annotations
 
@@ -156,12 +160,13 @@ class _Run:
             w_rows.append(rows[hit])
             w_delta.append(delta[hit])
             w_n.append(n[hit])
-            if wall.motion is not None:
-                w_vel.append(self._wall_velocity(wall, x_p[hit], r_p[hit] - delta[hit], n[hit]))
-                w_omega.append(np.broadcast_to(wall.angular_velocity_vector(self.t), (w_n[-1].shape[0], 3)))
+            m = w_n[-1].shape[0]
+            if wall.motion is None:          # at rest: v = ω = 0
+                w_vel.append(np.zeros((m, 3)))
+                w_omega.append(np.zeros((m, 3)))
             else:
-                w_vel.append(np.zeros((w_n[-1].shape[0], 3)))
-                w_omega.append(w_vel[-1])
+                w_vel.append(self._wall_velocity(wall, x_p[hit], r_p[hit] - delta[hit], n[hit]))
+                w_omega.append(np.tile(wall.angular_velocity_vector(self.t), (m, 1)))
         if w_rows:
             wr = np.concatenate(w_rows)
             wd = np.concatenate(w_delta)
