@@ -77,6 +77,21 @@ def test_translating_wall_moves_with_its_window(make):
     assert moving.with_motion(None).motion is None and moving.with_motion(motion).motion == motion
 
 
+def test_switching_a_motion_keeps_the_wall_where_it_is():
+    """wall.at_time(t0).with_motion(m.shifted(t0)) continues from the position at t0 (the way a
+    run phase replaces a motion): no jump at t0, then the new velocity."""
+    first = Cone(STEEL, radius_bottom=0.02, radius_top=0.06, height=0.1,
+                 motion=WallMotion(velocity=(0.0, 0.0, 0.1), start=0.05))
+    t0 = 0.25
+    second = first.at_time(t0).with_motion(WallMotion(velocity=(0.2, 0.0, 0.0), stop=0.5).shifted(t0))
+    x, r = np.array([[0.03, 0.01, 0.05], [0.0, 0.05, 0.1]]), np.array([0.004, 0.004])
+    np.testing.assert_allclose(second.contact(x, r, t0)[0], first.contact(x, r, t0)[0], rtol=0, atol=1e-16)
+    moved = x - np.array([0.0, 0.0, 0.1 * (t0 - 0.05)]) - np.array([0.2 * 0.5, 0.0, 0.0])
+    np.testing.assert_allclose(second.contact(x, r, 2.0)[0], Cone(STEEL, radius_bottom=0.02, radius_top=0.06,
+                                                                  height=0.1).contact(moved, r)[0],
+                               rtol=0, atol=1e-16)
+
+
 def test_spinning_cylinder_surface_velocity_is_rigid_rotation():
     """v(p) = Ω â × (p − a): tangential, |v| = Ω ρ on the shell, ω = Ω â; the spin stops at stop."""
     Om, Rc = 2.5, 0.04
