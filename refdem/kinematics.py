@@ -12,7 +12,8 @@ that covers a lifted cylinder, a moving plate, a piston and a rotating drum:
   meaningless, so a :class:`~refdem.walls.Plane` refuses it).
 
 The velocity of the wall's material at a point **p** is the rigid-body velocity field
-(Goldstein, Poole & Safko, *Classical Mechanics*, 3rd ed., §4.9, eq. 4.86)
+(Goldstein, Poole & Safko, *Classical Mechanics*, 3rd ed., ch. 4, the kinematics of rigid
+body motion)
 
     v_wall(p, t) = V(t) + Ω(t) â × (p − a(t)),
 

@@ -161,17 +161,18 @@ class RevolvedSegment(Wall):
         e_rho = np.where(on_axis[:, None], self._basis, radial / np.where(on_axis, 1.0, rho)[:, None])
         # closest point of the meridian segment (2-D point–segment distance)
         dr, dz = self.rho1 - self.rho0, self.z1 - self.z0
-        t = ((rho - self.rho0) * dr + (z - self.z0) * dz) / (dr * dr + dz * dz)
-        t = np.clip(t, 0.0, 1.0)
-        p_rho = rho - (self.rho0 + t * dr)
-        p_z = z - (self.z0 + t * dz)
+        u = ((rho - self.rho0) * dr + (z - self.z0) * dz) / (dr * dr + dz * dz)  # along the segment
+        u = np.clip(u, 0.0, 1.0)
+        p_rho = rho - (self.rho0 + u * dr)
+        p_z = z - (self.z0 + u * dz)
         dist = np.hypot(p_rho, p_z)
         safe = np.where(dist > 0, dist, 1.0)
         n = (p_rho / safe)[:, None] * e_rho + (p_z / safe)[:, None] * self.axis
         return r - dist, n
 
     def surface_velocity(self, points, t):
-        # rigid-body velocity field v = V + Ω â × (p − a(t)) (Goldstein et al., eq. 4.86)
+        # rigid-body velocity field v = V + Ω â × (p − a(t)) (Goldstein, Poole & Safko,
+        # Classical Mechanics, 3rd ed., ch. 4: the kinematics of rigid-body motion)
         v = super().surface_velocity(points, t)
         spin = 0.0 if self.motion is None else self.motion.spin(t)
         if spin != 0.0:

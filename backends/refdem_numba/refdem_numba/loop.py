@@ -81,10 +81,10 @@ def wall_contact(kind, p, x0, x1, x2, r, t):
     rho0, z0, rho1, z1 = p[9], p[10], p[11], p[12]
     dr = rho1 - rho0
     dz = z1 - z0
-    t = ((rho - rho0) * dr + (z - z0) * dz) / (dr * dr + dz * dz)
-    t = min(max(t, 0.0), 1.0)            # clip to the segment: rims come out right
-    p_rho = rho - (rho0 + t * dr)
-    p_z = z - (z0 + t * dz)
+    u = ((rho - rho0) * dr + (z - z0) * dz) / (dr * dr + dz * dz)   # along the segment
+    u = min(max(u, 0.0), 1.0)            # clip to the segment: rims come out right
+    p_rho = rho - (rho0 + u * dr)
+    p_z = z - (z0 + u * dz)
     dist = math.hypot(p_rho, p_z)
     safe = dist if dist > 0.0 else 1.0
     a = p_rho / safe
