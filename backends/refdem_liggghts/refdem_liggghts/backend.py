@@ -89,10 +89,11 @@ class LiggghtsBackend(BackendBase):
                      ("rolling", "cdt"): {"omega": {"relative"}, "normal_force": {"elastic"},
                                           "lever": {"effective"}},
                      ("rolling", "epsd"): {"stiffness": {"secant"}, "cap_force": {"total"}}},
-            features=frozenset({"wall:Plane", "wall:RevolvedSegment", "insertion:Box",
+            features=frozenset({"wall:Plane", "wall:RevolvedSegment", "wall:moving", "insertion:Box",
                                 "insertion:CylinderRegion", "removal", "stop:at_rest"}),
             notes="LIGGGHTS-PUBLIC 3.8.0: axis-aligned primitive planes, revolved walls as STL "
-                  "meshes, insert/rate/region, removal, at-rest stop; its conventions "
+                  "meshes, moving walls (fix move/mesh; a moving plane as a rectangle mesh), "
+                  "insert/rate/region with size distributions, removal, at-rest stop; its conventions "
                   "(ContactModel.liggghts()) only")
 
     @classmethod
@@ -174,6 +175,13 @@ class _Driver:
     rules every step (removal every ``Removal.every`` steps); here they act at the ends of
     pieces, so a stop can come up to one piece later.  Each ``run`` re-does LIGGGHTS's set-up,
     which evaluates forces once more at the same positions (contact history unchanged).
+
+    A wall's own motion (``Wall.motion``) starts and stops at the end of a piece: the pieces
+    are cut at the steps of each motion's start and stop (:func:`deck.motion_events`).
+    LIGGGHTS's set-up at the start of each ``run`` evaluates the wall forces with the mesh
+    velocity zeroed (``FixMoveMesh::setup``), and the first step of the piece integrates with
+    those forces; so a moving wall's dashpots miss its velocity for one step per piece
+    (measured in tests/test_liggghts_motion.py).
     """
 
     PIECE_STEPS = 200
@@ -183,6 +191,17 @@ class _Driver:
         self.sim, self.session, self.progress = sim, session, progress
         self.seed = seed
         self.sector_width = mesh.SECTOR_WIDTH if sector_width is None else float(sector_width)
+
+    def _motion_switch(self, events: list[tuple[int, str]], t: float) -> list[str]:
+        """Commands that start or stop the walls' own motions at time ``t`` (s)."""
+        out = []
+        for k, what in events:
+            w = self.sim.walls[k]
+            if what == "stop":
+                out += deck.motion_stop_commands(k, w.motion)
+            else:
+                out += deck.motion_start_commands(k, w.at_time(t), w.motion)
+        return out
 
     def run(self) -> dict:
         sim, ses, stop = self.sim, self.session, self.sim.stop
@@ -201,8 +220,12 @@ class _Driver:
         finished_at: list = [None] * len(sim.insertions)
         monitors = [OverflowMonitor(ins) for ins in sim.insertions]
         reason, rest_count, pieces, step = "max_time", 0, 0, 0
+        # wall motions start and stop at the ends of pieces (LIGGGHTS has no time window)
+        events = deck.motion_events(sim, n_end)
         while step < n_end:
-            k = min(piece, n_end - step)
+            # pieces end at multiples of ``piece`` (the at-rest checks) and at motion events
+            k = min(piece - step % piece, n_end - step,
+                    min((e - step for e in events if e > step), default=n_end))
             values = deck.QUERY_STATE + tuple(f"$(f_ins{i}[1])" for i in active)
             got = ses.query([f"run {k}"], values)
             pieces += 1
@@ -210,6 +233,8 @@ class _Driver:
             for i, c in zip(active, got[4:]):
                 done_count[i] = int(c)
             t = step * sim.dt
+            if step in events:
+                ses.send(self._motion_switch(events[step], t))
             if sim.removals:
                 before = atoms
                 _, atoms = ses.query([f"delete_atoms region outside{r} compress no"

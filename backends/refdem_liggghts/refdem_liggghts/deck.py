@@ -121,8 +121,25 @@ def _run_time(sim: Simulation) -> float:
     return t
 
 
+def radius_range(sim: Simulation) -> tuple[float, float]:
+    """(smallest, largest) radius, m, of every particle that can appear: the given ones and,
+    for each insertion, its size distribution's bounds (``Insertion.distribution``) or its
+    one radius.  The mesh fineness and the skin follow the smallest, the domain margin
+    and the neighbour bins the largest."""
+    radii = [float(r) for r in sim.particles.radius]
+    for ins in sim.insertions:
+        dist = getattr(ins, "distribution", None)
+        if dist is not None:
+            radii += [float(dist.min_radius), float(dist.max_radius)]
+        else:
+            radii.append(float(ins.radius))
+    if not radii:
+        raise InvalidParameterError("the simulation has no particles and no insertion")
+    return min(radii), max(radii)
+
+
 def _largest_radius(sim: Simulation) -> float:
-    return max(r for r, _ in sim.particle_kinds())
+    return radius_range(sim)[1]
 
 
 def domain_box(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
@@ -140,10 +157,13 @@ def domain_box(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
     margin = 4.0 * rmax + skin + 1e-6
     p = sim.particles
     boxes = []  # (lo, hi) of everything that must lie inside
+    t_end = _run_time(sim)
     for w in sim.walls:
-        b = w.bounds()
-        if b is not None:
-            boxes.append(b)
+        # a moving wall's meshes must stay inside the box (LIGGGHTS stops with an error when
+        # mesh elements leave a fixed boundary): its place at the start and at the run's end
+        for b in (w.bounds(), w.at_time(t_end).bounds() if wall_motion(w) else None):
+            if b is not None:
+                boxes.append(b)
     if sim.removals:
         boxes += [rem.keep.bounds() for rem in sim.removals]
     else:
@@ -164,10 +184,19 @@ def domain_box(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
     for w in sim.walls:  # particles stay on the inner side of each plane
         if isinstance(w, Plane):
             k = int(np.argmax(np.abs(w.normal)))
+            ends = (w.point[k], w.at_time(t_end).point[k])  # where it starts and ends
             if w.normal[k] > 0:
-                lo[k] = max(lo[k], w.point[k] - margin)
+                lo[k] = max(lo[k], min(ends) - margin)
             else:
-                hi[k] = min(hi[k], w.point[k] + margin)
+                hi[k] = min(hi[k], max(ends) + margin)
+    for w in sim.walls:  # a moving plane's rectangle slides in its plane: room for the slide
+        if isinstance(w, Plane) and wall_motion(w):
+            d = np.abs(w.displacement(t_end))
+            k = int(np.argmax(np.abs(w.normal)))
+            for j in range(3):
+                if j != k:
+                    lo[j] -= d[j]
+                    hi[j] += d[j]
     return lo, hi
 
 
@@ -222,29 +251,168 @@ def region_command(name: str, region, side_out: bool = False) -> str:
 
 
 def wall_commands(sim: Simulation, run_dir: Path, model: str, keywords: str,
-                  sector_width: float = mesh.SECTOR_WIDTH) -> list[str]:
-    """Primitive planes, and STL meshes (written into ``run_dir``) for revolved walls."""
+                  sector_width: float = mesh.SECTOR_WIDTH, box=None) -> list[str]:
+    """Primitive planes, and STL meshes (written into ``run_dir``) for revolved walls and
+    moving planes; then ``fix move/mesh`` for the walls that move from t = 0.
+
+    Wall k's mesh is ``mesh{k}``.  A plane at rest is a primitive wall; a moving plane is
+    a rectangle mesh (two triangles, :func:`plane_rectangle`) spanning the domain ``box``
+    (``(lo, hi)`` from :func:`domain_box`), because LIGGGHTS moves only meshes (``fix
+    move/mesh``); its primitive ``shear`` keyword gives a surface velocity along one axis
+    but can neither be switched off without deleting the wall (and its contact history) nor
+    move the plane along its normal.
+    """
     index = {m.name: k + 1 for k, m in enumerate(sim.materials)}
     out, meshes = [], []
-    r_min = min(r for r, _ in sim.particle_kinds())
+    r_min = radius_range(sim)[0]
     for k, w in enumerate(sim.walls):
-        if isinstance(w, Plane):
+        name = f"mesh{k}"
+        if isinstance(w, Plane) and not wall_motion(w):
             out.append(f"fix wall{k} all wall/gran {model} primitive type {index[w.material.name]} "
                        f"{plane_primitive(w)} {keywords}".rstrip())
+            continue
+        if isinstance(w, Plane):
+            plane_primitive(w)  # refuses a tilted plane by name
+            if box is None:
+                raise InvalidParameterError("wall_commands: a moving plane needs the domain box")
+            tris = plane_rectangle(w, box[0], box[1], _run_time(sim))
+            curvature = f"{mesh.DEFAULT_CURVATURE_DEG:.6g}"
         elif isinstance(w, RevolvedSegment):
-            name = f"mesh{k}"
             n = mesh.facets_for(w, r_min, sector_width)
             tris = mesh.revolved_triangles(w, n)
-            (run_dir / f"{name}.stl").write_text(mesh.stl_text(w.name or name, tris))
-            out.append(f"fix {name} all mesh/surface file {name}.stl type {index[w.material.name]} "
-                       f"curvature {mesh.curvature_deg(w, n, tris):.6g}")
-            meshes.append(name)
+            curvature = f"{mesh.curvature_deg(w, n, tris):.6g}"
         else:
             raise UnsupportedModelError(f"liggghts backend: wall type {type(w).__name__} not translated")
+        (run_dir / f"{name}.stl").write_text(mesh.stl_text(w.name or name, tris))
+        out.append(f"fix {name} all mesh/surface file {name}.stl type {index[w.material.name]} "
+                   f"curvature {curvature}")
+        meshes.append(name)
     if meshes:
         out.append(f"fix meshwalls all wall/gran {model} mesh n_meshes {len(meshes)} meshes "
                    f"{' '.join(meshes)} {keywords}".rstrip())
+    for k, w in enumerate(sim.walls):
+        m = wall_motion(w)
+        if m is not None and motion_step(m.start, sim.dt) == 0:
+            out += motion_start_commands(k, w, m)
     return out
+
+
+# ---------------------------------------------------------------------------- moving walls
+#
+# LIGGGHTS moves a mesh with ``fix move/mesh`` (src/fix_move_mesh.cpp): each step, in
+# ``initial_integrate`` (before the forces), the movers displace the nodes by V·dt
+# (``linear``, mesh_mover_linear.cpp) or turn them by Ω·dt about an axis (``rotate``,
+# mesh_mover_rotation.cpp, right-hand rule about ``axis``, Ω = 2π/period), and store the
+# nodes' velocities (V, Ω â × (node − origin)) in the mesh property ``v``.  ``fix wall/gran``
+# interpolates ``v`` at the contact point (barycentric coordinates of the triangle,
+# fix_wall_gran.cpp ``post_force_mesh``) and passes it to the contact model as the wall's
+# velocity, so the normal and tangential dashpots, the tangential spring and the rolling
+# model see the wall's surface velocity.  ``unfix`` sets ``v`` back to zero and leaves the
+# nodes where they are, which is how a motion stops.
+#
+# LIGGGHTS has no time window: the backend starts a motion by defining the fixes when the
+# run reaches the step of ``WallMotion.start`` and stops it by deleting them at the step of
+# ``WallMotion.stop`` (:func:`motion_events`; the run is cut into pieces ending there).  A
+# wall moving from step s0 is displaced by V (n − s0) dt at step n, the reference's
+# V (t − start) with t = n dt, exactly when start is a multiple of dt and within V dt / 2
+# otherwise.  Superposed movers act in order, the later ones in the frame carried by the
+# earlier (doc/fix_move_mesh.txt): the translation comes first, so the spin axis travels
+# with the wall; they are deleted in reverse order, as LIGGGHTS requires.
+
+
+def wall_motion(wall):
+    """The wall's :class:`~refdem.kinematics.WallMotion`, or None when it stays at rest
+    (a motion with neither velocity nor spin counts as rest)."""
+    m = getattr(wall, "motion", None)
+    if m is None or (not any(m.velocity) and m.angular_velocity == 0.0):
+        return None
+    return m
+
+
+def motion_step(t: float, dt: float) -> int:
+    """The step at which time ``t`` (s) is reached: the nearest multiple of ``dt``."""
+    return int(round(t / dt))
+
+
+def motion_start_commands(k: int, wall, motion) -> list[str]:
+    """Commands that set wall ``k``'s mesh ``mesh{k}`` moving with ``motion`` from now on.
+
+    ``wall`` must be the wall's geometry where it is now (``wall.at_time(t)``): the spin
+    axis goes through its ``origin`` along its ``axis``.  The motion's start/stop times are
+    not read here; the caller switches motions at the right steps (:func:`motion_events`).
+    Translation ``fix move{k}``, spin ``fix spin{k}`` (a spin Ω < 0 turns about −axis with
+    the period 2π/|Ω|).  A Plane may only translate (it has no axis, and refuses a spin).
+    """
+    out = []
+    v = motion.velocity
+    if any(v):
+        out.append(f"fix move{k} all move/mesh mesh mesh{k} linear {_fmt(v[0])} {_fmt(v[1])} {_fmt(v[2])}")
+    w = motion.angular_velocity
+    if w != 0.0:
+        if not isinstance(wall, RevolvedSegment):
+            raise UnsupportedModelError(
+                f"liggghts backend: wall {wall.name!r} ({type(wall).__name__}) cannot spin; only a "
+                "RevolvedSegment (disc, cylinder, cone) spins about its own axis")
+        o = np.asarray(wall.origin, float)
+        a = np.asarray(wall.axis, float) * math.copysign(1.0, w)
+        out.append(f"fix spin{k} all move/mesh mesh mesh{k} rotate origin {_fmt(o[0])} {_fmt(o[1])} "
+                   f"{_fmt(o[2])} axis {_fmt(a[0])} {_fmt(a[1])} {_fmt(a[2])} period {_fmt(2 * math.pi / abs(w))}")
+    return out
+
+
+def motion_stop_commands(k: int, motion) -> list[str]:
+    """Commands that stop wall ``k``'s ``motion`` (started by :func:`motion_start_commands`):
+    its fixes deleted in reverse order; the mesh stays where it is, its velocity zero."""
+    out = []
+    if motion.angular_velocity != 0.0:
+        out.append(f"unfix spin{k}")
+    if any(motion.velocity):
+        out.append(f"unfix move{k}")
+    return out
+
+
+def motion_events(sim: Simulation, n_end: int | None = None) -> dict[int, list[tuple[int, str]]]:
+    """Steps (0 < step < n_end) at which a wall's own motion starts or stops:
+    step -> [(wall index, "start" | "stop")], stops first.  A motion from step 0 is set up by
+    :func:`setup_commands`; one whose window is shorter than half a step never runs."""
+    events: dict[int, list[tuple[int, str]]] = {}
+    for k, w in enumerate(sim.walls):
+        m = wall_motion(w)
+        if m is None:
+            continue
+        s0 = motion_step(m.start, sim.dt)
+        s1 = motion_step(m.stop, sim.dt) if math.isfinite(m.stop) else None
+        if s1 is not None and s1 <= s0:
+            continue
+        for step, what in ((s0, "start"), (s1, "stop")):
+            if step is not None and step > 0 and (n_end is None or step < n_end):
+                events.setdefault(step, []).append((k, what))
+    for step in events:
+        events[step].sort(key=lambda e: e[1] != "stop")
+    return events
+
+
+def plane_rectangle(wall: Plane, lo: np.ndarray, hi: np.ndarray, t_end: float) -> np.ndarray:
+    """Two triangles (2, 3, 3) standing for a moving axis-aligned ``wall`` in the box
+    lo–hi: a rectangle that covers the box's cross-section wherever the plane's in-plane
+    slide (its displacement by ``t_end``) takes it, and stays inside the box (which
+    :func:`domain_box` widened by that slide)."""
+    k = int(np.argmax(np.abs(wall.normal)))
+    d = wall.displacement(t_end)
+    inset = 1e-6 * float(np.max(hi - lo))
+    a_lo, a_hi = lo.astype(float).copy(), hi.astype(float).copy()
+    for j in range(3):  # it starts at the end opposite to its slide: [lo, hi − d] or [lo − d, hi]
+        if j != k:
+            a_lo[j] = lo[j] + max(-d[j], 0.0) + inset
+            a_hi[j] = hi[j] - max(d[j], 0.0) - inset
+    i, j = [c for c in range(3) if c != k]
+    corners = []
+    for u, v in ((a_lo[i], a_lo[j]), (a_hi[i], a_lo[j]), (a_hi[i], a_hi[j]), (a_lo[i], a_hi[j])):
+        p = np.empty(3)
+        p[k], p[i], p[j] = wall.point[k], u, v
+        corners.append(p)
+    c = np.array(corners)
+    return np.stack([c[[0, 1, 2]], c[[0, 2, 3]]])
 
 
 def insertion_commands(sim: Simulation, seeds: list[int]) -> list[str]:
@@ -328,7 +496,7 @@ def setup_commands(sim: Simulation, run_dir: Path, seed: int, dump_every: int,
                    + " ".join(map(_fmt, _pair_matrix(sim, "cohesion_energy_density", 0.0))))
     model, keywords = gran_model_args(sim)
     out += [f"pair_style gran {model} {keywords}".rstrip(), "pair_coeff * *", f"timestep {_fmt(sim.dt)}"]
-    out += wall_commands(sim, run_dir, model, keywords, sector_width)
+    out += wall_commands(sim, run_dir, model, keywords, sector_width, box=(lo, hi))
     g = np.asarray(sim.gravity, float)
     gm = float(np.linalg.norm(g))
     if gm > 0:
