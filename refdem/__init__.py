@@ -10,6 +10,8 @@ SI units throughout (m, s, kg, N, Pa); angles in degrees only where a name says 
 """
 from refdem.backend import BackendBase, Capabilities, get_backend, hookimpl, list_backends
 from refdem.contact import ContactModel, available_choices
+from refdem.distributions import (DiscreteSizes, Monodisperse, SieveCurve, SizeDistribution,
+                                  UniformRadius)
 from refdem.errors import (BackendError, BackendNotFoundError, InvalidParameterError,
                            NonFiniteStateError, OverlapError, RefdemError, TimeStepTooLargeError,
                            UnknownChoiceError, UnsupportedModelError, WallPenetrationError)
@@ -25,6 +27,7 @@ __version__ = "0.1.0"
 __all__ = [
     "BackendBase", "Capabilities", "get_backend", "hookimpl", "list_backends",
     "ContactModel", "available_choices",
+    "DiscreteSizes", "Monodisperse", "SieveCurve", "SizeDistribution", "UniformRadius",
     "BackendError", "BackendNotFoundError", "InvalidParameterError", "NonFiniteStateError",
     "OverlapError", "RefdemError", "TimeStepTooLargeError", "UnknownChoiceError",
     "UnsupportedModelError", "WallPenetrationError",

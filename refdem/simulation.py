@@ -17,6 +17,7 @@ from typing import Callable
 import numpy as np
 
 from refdem.contact.model import ContactModel
+from refdem.distributions import SizeDistribution, as_distribution
 from refdem.errors import InvalidParameterError, TimeStepTooLargeError
 from refdem.materials import Material, PairProperties, PairTable
 from refdem.walls import Wall
@@ -72,10 +73,16 @@ class Insertion:
     ``overflow_window`` seconds (default: the time to insert 25 particles) at least
     ``overflow_fraction`` as many particles were removed as inserted.
     Whichever comes first.
+
+    ``radius`` is one radius in m or a :class:`refdem.distributions.SizeDistribution`
+    (:class:`~refdem.distributions.UniformRadius`, :class:`~refdem.distributions.DiscreteSizes`,
+    :class:`~refdem.distributions.SieveCurve`, ...); each inserted particle draws its own radius
+    from it (number-weighted).  ``rate`` and ``total`` count particles, whatever their size.
+    :attr:`distribution` is always a SizeDistribution (a float becomes ``Monodisperse``).
     """
 
     region: object                      # a refdem.regions region
-    radius: float                       # m
+    radius: float | SizeDistribution    # m, or a size distribution
     material: str
     rate: float                         # particles / s
     velocity: tuple = (0.0, 0.0, 0.0)   # m/s
@@ -91,8 +98,11 @@ class Insertion:
     max_attempts: int = 50
 
     def __post_init__(self):
-        if not (self.radius > 0 and math.isfinite(self.radius)):
-            raise InvalidParameterError(f"Insertion radius must be > 0 m, got {self.radius}")
+        if not isinstance(self.radius, SizeDistribution):
+            try:
+                self.radius = as_distribution(self.radius).radius  # validates one radius
+            except InvalidParameterError as e:
+                raise InvalidParameterError(f"Insertion radius: {e}") from None
         if not (self.rate > 0 and math.isfinite(self.rate)):
             raise InvalidParameterError(f"Insertion rate must be > 0 particles/s, got {self.rate}")
         self.velocity = np.asarray(self.velocity, float).reshape(3)
@@ -101,16 +111,22 @@ class Insertion:
         if not (0.0 < self.overflow_fraction <= 1.0):
             raise InvalidParameterError("Insertion.overflow_fraction must lie in (0, 1]")
 
+    @property
+    def distribution(self) -> SizeDistribution:
+        """The radii this insertion draws from (``Monodisperse`` when ``radius`` is a float)."""
+        return as_distribution(self.radius)
+
     def interval_for(self, gravity, dt: float) -> float:
-        """Seconds between insertions: ``interval``, or by default the time a new particle
-        needs to clear its own diameter (at the insertion speed, or falling from rest under
-        gravity: ½ g t² = 2R), so a batch never lands on the previous one.  At least ``dt``."""
+        """Seconds between insertions: ``interval``, or by default the time the largest new
+        particle needs to clear its own diameter (at the insertion speed, or falling from rest
+        under gravity: ½ g t² = 2R_max), so a batch never lands on the previous one.  At least ``dt``."""
         interval = self.interval
         if interval is None:
+            r = self.distribution.max_radius
             speed = float(np.linalg.norm(self.velocity))
             g = float(np.linalg.norm(gravity))
-            fall = math.sqrt(4.0 * self.radius / g) if g > 0 else math.inf
-            interval = min(2.0 * self.radius / speed if speed > 0 else math.inf, fall)
+            fall = math.sqrt(4.0 * r / g) if g > 0 else math.inf
+            interval = min(2.0 * r / speed if speed > 0 else math.inf, fall)
             if not math.isfinite(interval):
                 interval = 100 * dt
         return max(interval, dt)
@@ -277,13 +293,19 @@ class Simulation:
         raise InvalidParameterError(f"no material {name!r}")
 
     def particle_kinds(self) -> list[tuple[float, str]]:
-        """(radius, material) of every kind of particle that can appear."""
+        """(radius, material) of every kind of particle that can appear.  An insertion with a
+        size distribution contributes its smallest and its largest radius: the extremes are what
+        the time step (smallest Rayleigh time), the skin (smallest radius) and the neighbour
+        reach (largest radius) depend on."""
         kinds = {(float(r), str(m)) for r, m in zip(self.particles.radius, self.particles.material)}
-        kinds |= {(float(i.radius), i.material) for i in self.insertions}
+        for i in self.insertions:
+            d = i.distribution
+            kinds |= {(float(d.min_radius), i.material), (float(d.max_radius), i.material)}
         return sorted(kinds)
 
     def verlet_skin(self) -> float:
-        """The Verlet skin, m: ``skin``, or by default 0.3 × the smallest particle radius."""
+        """The Verlet skin, m: ``skin``, or by default 0.3 × the smallest particle radius
+        (given particles and the smallest radius any insertion can draw)."""
         if self.skin is not None:
             return float(self.skin)
         return 0.3 * min(r for r, _ in self.particle_kinds())
