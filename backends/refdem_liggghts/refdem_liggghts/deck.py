@@ -415,16 +415,39 @@ def plane_rectangle(wall: Plane, lo: np.ndarray, hi: np.ndarray, t_end: float) -
     return np.stack([c[[0, 1, 2]], c[[0, 2, 3]]])
 
 
+def size_classes(ins) -> tuple[np.ndarray, np.ndarray]:
+    """(radii, number fractions) LIGGGHTS inserts for ``ins``: its one radius, or the
+    discrete classes of its size distribution (``SizeDistribution.classes()``, exact for
+    discrete sizes, a quadrature of a continuous distribution otherwise)."""
+    dist = ins.distribution
+    if dist.is_monodisperse:
+        return np.array([dist.min_radius]), np.array([1.0])
+    radii, fractions = dist.classes()
+    return np.asarray(radii, float), np.asarray(fractions, float)
+
+
 def insertion_commands(sim: Simulation, seeds: list[int]) -> list[str]:
     """One ``fix insert/rate/region`` per :class:`~refdem.simulation.Insertion` (ids ins0, …).
 
     The rate and the insertion interval are the reference's (``Insertion.interval_for``);
     LIGGGHTS then places ``rate × interval`` particles per insertion at random without
     overlap (``overlapcheck yes``, ``maxattempt``) wholly inside the region (``all_in yes``).
+
+    Sizes: one ``particletemplate/sphere`` per size class (:func:`size_classes`) and one
+    ``particledistribution/discrete/numberbased`` over them.  LIGGGHTS-PUBLIC 3.8.0 reads the
+    weights of plain ``particledistribution/discrete`` (alias ``.../massbased``) as mass
+    fractions and converts them to number fractions by dividing by each template's expected
+    mass (src/fix_particledistribution_discrete.cpp); the ``numberbased`` style takes number
+    fractions as they are, which is what ``SizeDistribution.classes()`` gives, so no conversion
+    is made here.  Each insertion then draws ``int(n w_i + u)`` particles of class i (u
+    uniform in [0, 1)), largest first.  ``seeds`` holds three per insertion (template,
+    distribution, insertion: the first class uses the template seed), then one more per
+    further size class.
     """
     index = {m.name: k + 1 for k, m in enumerate(sim.materials)}
     out = []
     t_run = _run_time(sim)
+    extra = 3 * len(sim.insertions)
     for k, ins in enumerate(sim.insertions):
         s_tmpl, s_dist, s_ins = seeds[3 * k:3 * k + 3]
         every = max(1, int(round(ins.interval_for(sim.gravity, sim.dt) / sim.dt)))
@@ -434,10 +457,26 @@ def insertion_commands(sim: Simulation, seeds: list[int]) -> list[str]:
             n = int(math.ceil(ins.rate * (min(ins.stop_time, t_run) - ins.start_time))) + 1
         v = ins.velocity
         start = max(int(math.ceil(ins.start_time / sim.dt - 1e-9)), 1)
+        density = _fmt(sim.material(ins.material).density)
+        radii, fractions = size_classes(ins)
+        if len(radii) == 1:
+            out += [
+                f"fix tmpl{k} all particletemplate/sphere {s_tmpl} atom_type {index[ins.material]} "
+                f"density constant {density} radius constant {_fmt(radii[0])}",
+                f"fix dist{k} all particledistribution/discrete {s_dist} 1 tmpl{k} 1.0",
+            ]
+        else:
+            names = []
+            for c, r in enumerate(radii):
+                name = f"tmpl{k}_{c}"
+                seed_c = s_tmpl if c == 0 else seeds[extra]
+                extra += 0 if c == 0 else 1
+                out.append(f"fix {name} all particletemplate/sphere {seed_c} atom_type {index[ins.material]} "
+                           f"density constant {density} radius constant {_fmt(r)}")
+                names.append(name)
+            out.append(f"fix dist{k} all particledistribution/discrete/numberbased {s_dist} {len(names)} "
+                       + " ".join(f"{nm} {_fmt(f)}" for nm, f in zip(names, fractions)))
         out += [
-            f"fix tmpl{k} all particletemplate/sphere {s_tmpl} atom_type {index[ins.material]} "
-            f"density constant {_fmt(sim.material(ins.material).density)} radius constant {_fmt(ins.radius)}",
-            f"fix dist{k} all particledistribution/discrete {s_dist} 1 tmpl{k} 1.0",
             region_command(f"insreg{k}", ins.region),
             f"fix ins{k} all insert/rate/region seed {s_ins} distributiontemplate dist{k} "
             f"nparticles {n} particlerate {_fmt(ins.rate)} insert_every {every} start {start} "
@@ -445,6 +484,11 @@ def insertion_commands(sim: Simulation, seeds: list[int]) -> list[str]:
             f"vel constant {_fmt(v[0])} {_fmt(v[1])} {_fmt(v[2])} region insreg{k}",
         ]
     return out
+
+
+def n_seeds(sim: Simulation) -> int:
+    """How many LIGGGHTS seeds :func:`insertion_commands` needs."""
+    return sum(2 + len(size_classes(ins)[0]) for ins in sim.insertions)
 
 
 #: LIGGGHTS variables the backend reads back between pieces of a run
@@ -503,7 +547,7 @@ def setup_commands(sim: Simulation, run_dir: Path, seed: int, dump_every: int,
         d = g / gm
         out.append(f"fix grav all gravity {_fmt(gm)} vector {_fmt(d[0])} {_fmt(d[1])} {_fmt(d[2])}")
     out.append("fix integr all nve/sphere")
-    out += insertion_commands(sim, liggghts_seeds(seed, 3 * len(sim.insertions)))
+    out += insertion_commands(sim, liggghts_seeds(seed, n_seeds(sim)))
     for k, rem in enumerate(sim.removals):
         out.append(region_command(f"outside{k}", rem.keep, side_out=True))
     out += [
