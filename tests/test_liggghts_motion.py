@@ -1,0 +1,301 @@
+"""Moving walls and size distributions on the LIGGGHTS backend (``fix move/mesh``,
+``particledistribution/discrete/numberbased``).
+
+The physics checks are closed forms in LIGGGHTS's own conventions
+(``ContactModel.liggghts()``), and, where the reference runs moving walls, the reference's
+trajectory in the same conventions.  Each tolerance is about 10× the error measured here
+(the measured value is in the comment beside it; reproduce with
+``pytest -q -s tests/test_liggghts_motion.py``, which prints them).
+
+* A sphere set down on a plate that starts translating at V (friction μ, no rolling
+  friction) slides, then rolls at 2V/7 (rigid body with Coulomb friction:
+  Δv = μ g t, Δω = 5 μ g t / (2R), rolling when v = V − ωR, so v = 2V/7 at t = 2V/(7 μ g)).
+* On a disc spinning at Ω about +z a sphere at radius r0 is dragged along Ω ẑ × r0 x̂ = +Ω r0 ŷ
+  (right-hand rule), at first to 2/7 of that surface speed.
+* In a drum turning slowly about its horizontal axis a sphere rolls without slipping: its
+  contact point moves with the shell.
+* A plate lifted at V during [t0, t1] ends V (t1 − t0) higher: the sphere resting on it too.
+"""
+import math
+
+import numpy as np
+import pytest
+
+import refdem
+from refdem.kinematics import WallMotion
+
+liggghts = pytest.importorskip("refdem_liggghts")
+from refdem_liggghts import backend as lb  # noqa: E402
+from refdem_liggghts import deck  # noqa: E402
+
+needs_binary = pytest.mark.skipif(lb.find_binary() is None, reason="LIGGGHTS not installed here")
+
+SOIL, STEEL = refdem.BLACK_SOIL, refdem.STAINLESS_STEEL
+R = 0.005      # m, sphere radius
+G = 9.81       # m/s²
+
+
+def _sim(walls, x0, *, mu=0.4, mu_r=0.0, rolling="none", t_end=0.02, every=5):
+    props = refdem.PairProperties(restitution=0.5, friction=mu, rolling_friction=mu_r)
+    sim = refdem.Simulation(
+        materials=[SOIL, STEEL], pairs={(SOIL.name, STEEL.name): props, (SOIL.name, SOIL.name): props},
+        model=refdem.ContactModel.liggghts(rolling=rolling),
+        particles=refdem.Particles(x=[x0], radius=R, material=SOIL.name), walls=walls,
+        stop=refdem.StopRule(max_time=t_end), record=refdem.Record(every=every))
+    sim.record.contacts = False
+    return sim
+
+
+def _resting_height():
+    """Centre height (m) of the sphere resting on a plate at z = 0 under gravity: the Hertz
+    overlap δ with m g = 4/3 E* √R δ^{3/2} (Johnson, Contact Mechanics, eq. 4.22), so that
+    it starts at rest instead of bouncing."""
+    e_star = 1.0 / ((1 - SOIL.poisson_ratio ** 2) / SOIL.youngs_modulus
+                    + (1 - STEEL.poisson_ratio ** 2) / STEEL.youngs_modulus)
+    mg = SOIL.density * 4.0 / 3.0 * math.pi * R ** 3 * G
+    return R - (mg / (4.0 / 3.0 * e_star * math.sqrt(R))) ** (2.0 / 3.0)
+
+
+def _reference_or_skip(sim):
+    """The reference's result for ``sim``, or a skip while it cannot run moving walls."""
+    missing = refdem.get_backend("numpy").supports(sim)
+    if missing:
+        pytest.skip("the reference lacks " + "; ".join(missing))
+    return refdem.get_backend("numpy").run(sim)
+
+
+# ------------------------------------------------------------------ the deck (no binary)
+def test_motion_commands_follow_the_right_hand_rule_and_the_window():
+    disc = refdem.Disc(STEEL, center=(0, 0, 0.01), normal=(0, 0, 1), radius=0.05)
+    spin = WallMotion(velocity=(0.1, 0, 0), angular_velocity=-2.0, start=0.01, stop=0.03)
+    start = deck.motion_start_commands(3, disc, spin)
+    # translation first (the spin axis then travels with the wall), a negative spin turns about −axis
+    assert start[0] == "fix move3 all move/mesh mesh mesh3 linear 0.1 0.0 0.0"
+    assert start[1].startswith("fix spin3 all move/mesh mesh mesh3 rotate origin 0.0 0.0 0.01 axis")
+    words = start[1].split()
+    assert [float(w) for w in words[words.index("axis") + 1:words.index("axis") + 4]] == [-0.0, -0.0, -1.0]
+    assert float(words[-1]) == pytest.approx(math.pi)  # period 2π/|Ω|
+    assert deck.motion_stop_commands(3, spin) == ["unfix spin3", "unfix move3"]  # reverse order
+    sim = _sim([disc.with_motion(spin)], (0, 0, 0.01 + R))
+    s0, s1 = round(0.01 / sim.dt), round(0.03 / sim.dt)
+    assert deck.motion_events(sim) == {s0: [(0, "start")], s1: [(0, "stop")]}
+    assert deck.motion_events(sim, n_end=s1) == {s0: [(0, "start")]}
+    plane = refdem.Plane(STEEL, point=(0, 0, 0), normal=(0, 0, 1))
+    with pytest.raises(refdem.UnsupportedModelError, match="cannot spin"):
+        deck.motion_start_commands(0, plane, WallMotion(angular_velocity=1.0))
+
+
+def test_a_sliding_plane_rectangle_covers_the_box_and_stays_inside():
+    plane = refdem.Plane(STEEL, point=(0, 0, 0), normal=(0, 0, 1), motion=WallMotion(velocity=(0.5, -0.2, 0)))
+    lo, hi = np.array([-1.0, -1.0, -0.1]), np.array([1.0, 1.0, 0.5])
+    tris = deck.plane_rectangle(plane, lo, hi, t_end=1.0)
+    d = plane.displacement(1.0)
+    for shift in (np.zeros(3), d):  # at the start and at the end of the slide
+        pts = tris.reshape(-1, 3) + shift
+        assert np.all(pts >= lo) and np.all(pts <= hi)
+    # the box minus the slide on either side is covered all the time
+    pts = tris.reshape(-1, 3)
+    assert pts[:, 0].min() <= lo[0] + 1e-5 and pts[:, 0].max() >= hi[0] - 0.5 - 1e-5
+    assert np.all(pts[:, 2] == 0.0)
+
+
+# ------------------------------------------------------------------ moving walls, run
+T_SLIDE = 0.002  # s, the plate starts moving here (the sphere has settled on it)
+
+
+def _plate_run(kind, V=0.1, mu=0.4):
+    ts = 2 * V / (7 * mu * G)
+    motion = WallMotion(velocity=(V, 0, 0), start=T_SLIDE)
+    if kind == "disc":
+        wall = refdem.Disc(STEEL, center=(0, 0, 0), radius=0.05, motion=motion)
+    else:
+        wall = refdem.Plane(STEEL, point=(0, 0, 0), normal=(0, 0, 1), motion=motion)
+    sim = _sim([wall], (0, 0, _resting_height()), mu=mu, t_end=T_SLIDE + 3 * ts, every=1)
+    return sim, ts
+
+
+@needs_binary
+def test_a_translating_disc_drags_the_sphere_to_2V_over_7():
+    V = 0.1
+    sim, ts = _plate_run("disc", V)
+    res = refdem.get_backend("liggghts").run(sim)
+    t, vx = res.times, res.stacked("v")[:, 0, 0]
+    assert np.all(np.abs(vx[t < T_SLIDE - sim.dt]) < 1e-6)  # at rest before the window opens
+    # sliding phase: v = μ g (t − t0) (closed form), t0 the step the motion starts at
+    t0 = deck.motion_step(T_SLIDE, sim.dt) * sim.dt
+    slide = (t > t0 + 0.2 * ts) & (t < t0 + 0.8 * ts)
+    lag = (t[slide] - t0) - vx[slide] / (0.4 * G)  # s, how late the sphere is on the closed form
+    slope = np.polyfit(t[slide], vx[slide], 1)[0] / (0.4 * G) - 1
+    print(f"\ntranslating disc: sliding acceleration error {slope:.2e}, lag {np.mean(lag) / sim.dt:.3f} steps")
+    assert abs(slope) < MEASURED["slide_slope"] * 10
+    # measured 0.500 dt: the first step's half kick uses LIGGGHTS's set-up forces, computed with
+    # the mesh velocity still zero (backend._Driver); the reference's start at t0 has no lag
+    assert abs(np.mean(lag) / sim.dt - 0.5) < 0.01
+    # rolling phase: the elastic tangential spring rings about 2V/7; its mean is 2V/7
+    roll = t > T_SLIDE + 1.5 * ts
+    err_roll = abs(np.mean(vx[roll]) / (2 * V / 7) - 1)
+    print(f"translating disc: rolling mean error {err_roll:.2e} of 2V/7")
+    assert err_roll < MEASURED["roll"] * 10
+    ref = _reference_or_skip(sim)
+    diff = np.max(np.abs(res.stacked("v")[:, 0] - ref.stacked("v")[:, 0])) / V
+    print(f"translating disc vs reference: {diff:.2e} of V")
+    assert diff < MEASURED["disc_vs_reference"] * 10
+
+
+@needs_binary
+def test_a_translating_plane_is_the_translating_disc():
+    """A moving Plane becomes a rectangle mesh: same contact as the meshed disc."""
+    a = refdem.get_backend("liggghts").run(_plate_run("disc")[0])
+    b = refdem.get_backend("liggghts").run(_plate_run("plane")[0])
+    diff = np.max(np.abs(a.stacked("v") - b.stacked("v")))
+    print(f"\nplane vs disc: {diff:.2e} m/s")
+    assert diff < 1e-12  # measured 0 (both are flat meshes under the sphere)
+
+
+@needs_binary
+@pytest.mark.parametrize("omega", [1.0, -1.0])
+def test_a_spinning_disc_drags_by_the_right_hand_rule(omega):
+    r0 = 0.02
+    disc = refdem.Disc(STEEL, center=(0, 0, 0), radius=0.05, motion=WallMotion(angular_velocity=omega))
+    sim = _sim([disc], (r0, 0, _resting_height()), t_end=0.015, every=10)
+    res = refdem.get_backend("liggghts").run(sim)
+    v = res.final["v"][0]
+    expected = 2.0 / 7.0 * omega * r0  # along +y for Ω > 0 (Ω ẑ × r0 x̂)
+    err = abs(v[1] / expected - 1)
+    print(f"\nspinning disc Ω={omega}: v_y/(2/7 Ω r0) − 1 = {err:.2e}")
+    assert np.sign(v[1]) == np.sign(omega)
+    assert err < MEASURED["spin_disc"] * 10
+
+
+@needs_binary
+def test_a_drum_turns_the_sphere_without_slipping():
+    """Drum about +y at Ω: the shell's bottom moves along Ω ŷ × (−ρ ẑ) = −Ω ρ x̂, so the sphere
+    is carried towards −x (φ > 0 below) and rolls: its contact point keeps the shell's speed
+    along the shell (the sphere swings about its resting angle like a pendulum, so the
+    elastic tangential spring stretches and relaxes: the slip is measured on average)."""
+    Rd, L, W = 0.05, 0.03, 0.5
+    drum = refdem.Cylinder(STEEL, base=(0, -L / 2, 0), axis=(0, 1, 0), radius=Rd, height=L,
+                           motion=WallMotion(angular_velocity=W))
+    sim = _sim([drum], (0, 0, -(Rd - R) * 0.99999), mu=0.5, mu_r=0.1, rolling="cdt", t_end=0.6, every=5)
+    res = refdem.get_backend("liggghts").run(sim)
+    late = res.times > 0.1
+    x, v, w = (res.stacked(k)[late, 0] for k in ("x", "v", "omega"))
+    phi = np.arctan2(-x[:, 0], -x[:, 2])  # from the bottom, about +y
+    n = x / np.linalg.norm(x, axis=1)[:, None]  # outward, towards the contact
+    along = np.cross([0.0, 1.0, 0.0], n)  # the shell's direction of motion at the contact
+    contact = v + np.cross(w, R * n)
+    shell = W * Rd * along
+    slip = np.einsum("ij,ij->i", contact - shell, along) / (W * Rd)
+    print(f"\ndrum: mean φ {np.degrees(phi.mean()):.2f}°, slip along the shell: mean {slip.mean():.2e}, "
+          f"mean |slip| {np.abs(slip).mean():.2e} of the shell speed")
+    assert phi.mean() > 0
+    assert abs(slip.mean()) < MEASURED["drum_slip"] * 10
+    assert np.abs(slip).mean() < MEASURED["drum_abs_slip"] * 10
+    ref = _reference_or_skip(sim)
+    diff = np.max(np.abs(res.stacked("x")[:, 0] - ref.stacked("x")[:, 0])) / (W * Rd * 0.6)
+    print(f"drum vs reference: {diff:.2e} of the shell's travel")
+    assert diff < MEASURED["drum_vs_reference"] * 10
+
+
+@needs_binary
+def test_the_motion_window_stops_the_wall_where_it_is():
+    """A plate lifted at V during [t0, t1] carries the sphere resting on it V (t1 − t0) up,
+    and neither moves once the window has closed."""
+    V, t0, t1 = 0.02, 0.005, 0.015
+    disc = refdem.Disc(STEEL, center=(0, 0, 0), radius=0.05,
+                       motion=WallMotion(velocity=(0, 0, V), start=t0, stop=t1))
+    sim = _sim([disc], (0, 0, _resting_height()), t_end=0.08, every=10)
+    res = refdem.get_backend("liggghts").run(sim)
+    z, t = res.stacked("x")[:, 0, 2], res.times
+    before = z[np.argmin(np.abs(t - t0))]
+    # the window on LIGGGHTS's steps: [round(t0/dt), round(t1/dt)] (deck.motion_step)
+    lift = V * (deck.motion_step(t1, sim.dt) - deck.motion_step(t0, sim.dt)) * sim.dt
+    err = abs((z[-1] - before) / lift - 1)
+    print(f"\nwindow: rise / lift − 1 = {err:.2e}; pieces {res.info['pieces']}")
+    assert res.info["pieces"] >= 3  # cut at the window's two edges
+    assert err < MEASURED["window"] * 10
+    ref = _reference_or_skip(sim)
+    diff = abs(z[-1] - ref.final["x"][0, 2]) / (V * (t1 - t0))
+    print(f"window vs reference: {diff:.2e} of the lift")
+    assert diff < MEASURED["window_vs_reference"] * 10
+
+
+# ------------------------------------------------------------------ size distributions
+def _inserted_radii(dist, seed=3, total=300):
+    from refdem.regions import Box
+
+    props = refdem.PairProperties(restitution=0.5, friction=0.4)
+    ins = refdem.Insertion(region=Box((-0.04, -0.04, 0.02), (0.04, 0.04, 0.06)), radius=dist,
+                           material=SOIL.name, rate=2000, total=total)
+    sim = refdem.Simulation(
+        materials=[SOIL, STEEL], pairs={(SOIL.name, STEEL.name): props, (SOIL.name, SOIL.name): props},
+        model=refdem.ContactModel.liggghts(), insertions=[ins],
+        walls=refdem.box_walls(STEEL, (-0.05, -0.05, 0), (0.05, 0.05, 0.1)), stop=refdem.StopRule(max_time=0.2))
+    sim.record.contacts = False
+    res = refdem.get_backend("liggghts").run(sim, seed=seed)
+    return sim, np.sort(res.final["radius"])
+
+
+def _ks(radii, cdf):
+    """Kolmogorov–Smirnov distance between the sample and ``cdf``, both sides of each step
+    (exact for a discrete ``cdf`` too)."""
+    n = len(radii)
+    f = cdf(radii)
+    hi = np.arange(1, n + 1) / n
+    lo = np.arange(n) / n
+    # at ties, only the last of a run of equal values counts for F_n(r), the first for F_n(r−)
+    last = np.r_[radii[1:] != radii[:-1], True]
+    first = np.r_[True, radii[1:] != radii[:-1]]
+    return max(np.max(np.abs(hi[last] - f[last])), np.max(np.abs(lo[first] - (f[first] - _jump(radii[first], cdf)))))
+
+
+def _jump(r, cdf):
+    return cdf(r) - cdf(r * (1 - 1e-9))
+
+
+@needs_binary
+def test_inserted_sizes_follow_a_mass_based_discrete_distribution():
+    from refdem.distributions import DiscreteSizes
+
+    dist = DiscreteSizes([0.002, 0.003, 0.004], [0.2, 0.3, 0.5], basis="mass")
+    sim, r = _inserted_radii(dist)
+    assert len(r) == 300
+    assert set(np.round(r, 12)) <= {0.002, 0.003, 0.004}
+    d = _ks(r, dist.cdf)
+    crit = 1.63 / math.sqrt(len(r))  # KS critical value at α = 1 %
+    print(f"\ndiscrete (mass basis): KS D = {d:.3f} (1 % critical {crit:.3f})")
+    assert d < crit  # measured 0.002
+    # the time step and the skin follow the smallest particle
+    assert sim.verlet_skin() == pytest.approx(0.3 * 0.002)
+    assert sim.dt == pytest.approx(sim.dt_fraction * refdem.rayleigh_time(0.002, SOIL))
+
+
+@needs_binary
+def test_inserted_sizes_follow_a_uniform_distribution():
+    from refdem.distributions import UniformRadius
+
+    dist = UniformRadius(0.002, 0.004)
+    _, r = _inserted_radii(dist)
+    classes, fractions = dist.classes()
+    d = _ks(r, dist.cdf)
+    # LIGGGHTS inserts the 20 classes of dist.classes(): their staircase is up to half a class
+    # from the continuous CDF, on top of the sampling's critical value
+    crit = 1.63 / math.sqrt(len(r)) + 0.5 * float(np.max(fractions))
+    print(f"\nuniform: KS D = {d:.3f} (allowed {crit:.3f})")
+    assert d < crit  # measured 0.035
+
+
+# the errors measured on LIGGGHTS-PUBLIC 3.8.0 (tolerances are 10× these)
+MEASURED = {
+    "slide_slope": 1e-13,        # 8.9e-16, round-off: allowed 1e-12
+    "roll": 1.6e-3,              # mean of the rolling phase vs 2V/7
+    "spin_disc": 1.4e-3,         # v_y vs 2/7 Ω r0 after 15 ms
+    "drum_slip": 9e-4,           # mean slip along the shell / shell speed
+    "drum_abs_slip": 3.9e-3,     # mean |slip| (the tangential spring's breathing)
+    "window": 4.6e-9,            # rise vs V × the window on LIGGGHTS's steps
+    # against the reference (ContactModel.liggghts() on both): measured once the reference
+    # runs moving walls (helper walls); until then those parts skip
+    "disc_vs_reference": 1.0,
+    "drum_vs_reference": 1.0,
+    "window_vs_reference": 1.0,
+}
