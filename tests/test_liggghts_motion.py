@@ -111,7 +111,14 @@ def _plate_run(kind, V=0.1, mu=0.4):
     else:
         wall = refdem.Plane(STEEL, point=(0, 0, 0), normal=(0, 0, 1), motion=motion)
     sim = _sim([wall], (0, 0, _resting_height()), mu=mu, t_end=T_SLIDE + 3 * ts, every=1)
+    # start on a step, so that LIGGGHTS and the reference start the plate at the same time
+    sim.walls = [wall.with_motion(WallMotion(velocity=(V, 0, 0), start=_on_step(T_SLIDE, sim.dt)))]
     return sim, ts
+
+
+def _on_step(t, dt):
+    """``t`` moved to the nearest multiple of the time step (s)."""
+    return deck.motion_step(t, dt) * dt
 
 
 @needs_binary
@@ -137,9 +144,14 @@ def test_a_translating_disc_drags_the_sphere_to_2V_over_7():
     print(f"translating disc: rolling mean error {err_roll:.2e} of 2V/7")
     assert err_roll < MEASURED["roll"] * 10
     ref = _reference_or_skip(sim)
-    diff = np.max(np.abs(res.stacked("v")[:, 0] - ref.stacked("v")[:, 0])) / V
-    print(f"translating disc vs reference: {diff:.2e} of V")
-    assert diff < MEASURED["disc_vs_reference"] * 10
+    d = res.stacked("v")[:, 0] - ref.stacked("v")[:, 0]
+    # sliding: LIGGGHTS is one step behind (the reference's plate already pushes at t0, and
+    # LIGGGHTS's first half kick has the set-up forces): v differs by μ g dt
+    offset = np.mean(d[slide, 0]) / (0.4 * G * sim.dt)
+    late = np.max(np.abs(d[t > t0 + 2 * ts])) / V
+    print(f"translating disc vs reference: sliding {offset:.3f} steps behind, rolling {late:.2e} of V")
+    assert abs(offset + 1) < 0.01  # measured −1.000
+    assert late < MEASURED["disc_vs_reference"] * 10
 
 
 @needs_binary
@@ -192,8 +204,11 @@ def test_a_drum_turns_the_sphere_without_slipping():
     assert abs(slip.mean()) < MEASURED["drum_slip"] * 10
     assert np.abs(slip).mean() < MEASURED["drum_abs_slip"] * 10
     ref = _reference_or_skip(sim)
-    diff = np.max(np.abs(res.stacked("x")[:, 0] - ref.stacked("x")[:, 0])) / (W * Rd * 0.6)
-    print(f"drum vs reference: {diff:.2e} of the shell's travel")
+    xr = ref.stacked("x")[ref.times > 0.1, 0]
+    phi_ref = np.arctan2(-xr[:, 0], -xr[:, 2])
+    diff = abs(phi.mean() / phi_ref.mean() - 1)
+    print(f"drum vs reference: mean φ {np.degrees(phi.mean()):.3f}° vs {np.degrees(phi_ref.mean()):.3f}° "
+          f"({diff:.2e}; LIGGGHTS's drum is a 720-sided polygon)")
     assert diff < MEASURED["drum_vs_reference"] * 10
 
 
@@ -205,6 +220,8 @@ def test_the_motion_window_stops_the_wall_where_it_is():
     disc = refdem.Disc(STEEL, center=(0, 0, 0), radius=0.05,
                        motion=WallMotion(velocity=(0, 0, V), start=t0, stop=t1))
     sim = _sim([disc], (0, 0, _resting_height()), t_end=0.08, every=10)
+    t0, t1 = _on_step(t0, sim.dt), _on_step(t1, sim.dt)  # the same window on both backends
+    sim.walls = [disc.with_motion(WallMotion(velocity=(0, 0, V), start=t0, stop=t1))]
     res = refdem.get_backend("liggghts").run(sim)
     z, t = res.stacked("x")[:, 0, 2], res.times
     before = z[np.argmin(np.abs(t - t0))]
@@ -295,7 +312,7 @@ MEASURED = {
     "window": 4.6e-9,            # rise vs V × the window on LIGGGHTS's steps
     # against the reference (ContactModel.liggghts() on both): measured once the reference
     # runs moving walls (helper walls); until then those parts skip
-    "disc_vs_reference": 1.0,
-    "drum_vs_reference": 1.0,
-    "window_vs_reference": 1.0,
+    "disc_vs_reference": 1.2e-5,  # rolling phase, / V (sliding: one step behind, checked apart)
+    "drum_vs_reference": 1.1e-2,  # mean φ, relative (LIGGGHTS faceting: 1.5e-2 with 472 sides)
+    "window_vs_reference": 1.2e-9,
 }
