@@ -155,6 +155,20 @@ def test_a_translating_disc_drags_the_sphere_to_2V_over_7():
 
 
 @needs_binary
+def test_pieces_of_a_run_with_a_moving_wall_continue_as_one_run():
+    """Runs cut into pieces (here by at-rest checks every 10 steps) continue without LIGGGHTS's
+    set-up (``run N pre no``), whose forces would miss the mesh velocity for a step per piece
+    (measured without it: 5.7 % of V after 18 pieces)."""
+    one = refdem.get_backend("liggghts").run(_plate_run("disc")[0])
+    sim, _ = _plate_run("disc")
+    sim.stop = refdem.StopRule(max_time=sim.stop.max_time, at_rest=True, kinetic_energy_per_particle=1e-30,
+                               check_every=10)
+    cut = refdem.get_backend("liggghts").run(sim)
+    assert cut.info["pieces"] > 10
+    np.testing.assert_array_equal(cut.stacked("v"), one.stacked("v"))  # measured: identical
+
+
+@needs_binary
 def test_a_translating_plane_is_the_translating_disc():
     """A moving Plane becomes a rectangle mesh: same contact as the meshed disc."""
     a = refdem.get_backend("liggghts").run(_plate_run("disc")[0])

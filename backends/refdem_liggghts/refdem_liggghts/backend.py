@@ -180,8 +180,12 @@ class _Driver:
     are cut at the steps of each motion's start and stop (:func:`deck.motion_events`).
     LIGGGHTS's set-up at the start of each ``run`` evaluates the wall forces with the mesh
     velocity zeroed (``FixMoveMesh::setup``), and the first step of the piece integrates with
-    those forces; so a moving wall's dashpots miss its velocity for one step per piece
-    (measured in tests/test_liggghts_motion.py).
+    those forces: a moving wall's friction and dashpots miss its velocity for one step
+    (measured: a sphere on a sliding plate falls one step behind the reference per piece, 5.7 %
+    of V with pieces of 10 steps).  So when a wall moves, a piece that follows one with
+    nothing changed in between (no motion switched, no atom deleted, no insertion ended) is
+    run with ``run N pre no``, which continues without the set-up, as one long run would;
+    after a change the set-up is needed (LAMMPS ``run`` documentation) and costs that step.
     """
 
     PIECE_STEPS = 200
@@ -222,12 +226,18 @@ class _Driver:
         reason, rest_count, pieces, step = "max_time", 0, 0, 0
         # wall motions start and stop at the ends of pieces (LIGGGHTS has no time window)
         events = deck.motion_events(sim, n_end)
+        continuous = any(deck.wall_motion(w) for w in sim.walls)
+        changed = True
         while step < n_end:
             # pieces end at multiples of ``piece`` (the at-rest checks) and at motion events
             k = min(piece - step % piece, n_end - step,
                     min((e - step for e in events if e > step), default=n_end))
             values = deck.QUERY_STATE + tuple(f"$(f_ins{i}[1])" for i in active)
-            got = ses.query([f"run {k}"], values)
+            # a piece that follows a piece with nothing changed in between continues without
+            # LIGGGHTS's set-up (``pre no``): see the class docstring
+            pre = " pre no" if continuous and not changed else ""
+            got = ses.query([f"run {k}{pre}"], values)
+            changed = False
             pieces += 1
             step, atoms, ke, erot = int(got[0]), int(got[1]), got[2], got[3]
             for i, c in zip(active, got[4:]):
@@ -235,8 +245,10 @@ class _Driver:
             t = step * sim.dt
             if step in events:
                 ses.send(self._motion_switch(events[step], t))
+                changed = True
             if sim.removals:
                 before = atoms
+                changed = True
                 _, atoms = ses.query([f"delete_atoms region outside{r} compress no"
                                       for r in range(len(sim.removals))], deck.QUERY_STEP)
                 atoms = int(atoms)
@@ -251,6 +263,7 @@ class _Driver:
                        or (ins.stop_on_overflow and monitors[i].update(t, done_count[i], removed)))
                 if end:
                     ses.send(f"unfix ins{i}")
+                    changed = True
                     active.remove(i)
                     finished_at[i] = t
             if self.progress:

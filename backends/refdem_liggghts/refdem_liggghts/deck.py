@@ -267,7 +267,7 @@ def wall_commands(sim: Simulation, run_dir: Path, model: str, keywords: str,
     r_min = radius_range(sim)[0]
     for k, w in enumerate(sim.walls):
         name = f"mesh{k}"
-        if isinstance(w, Plane) and not wall_motion(w):
+        if isinstance(w, Plane) and not moves_ever(sim, w):
             out.append(f"fix wall{k} all wall/gran {model} primitive type {index[w.material.name]} "
                        f"{plane_primitive(w)} {keywords}".rstrip())
             continue
@@ -327,6 +327,16 @@ def wall_motion(wall):
     if m is None or (not any(m.velocity) and m.angular_velocity == 0.0):
         return None
     return m
+
+
+def moves_ever(sim: Simulation, wall) -> bool:
+    """Whether ``wall`` moves in this run: by its own motion, or by a run phase naming it
+    (``Simulation.phases``, ``Phase.motions`` keyed by wall name).  Such a plane must be a
+    mesh from the start, since only meshes move.  The domain box covers a wall's own motion
+    (:func:`domain_box`), not a phase's, whose length the deck cannot know."""
+    if wall_motion(wall) is not None:
+        return True
+    return any(wall.name in (getattr(ph, "motions", None) or {}) for ph in getattr(sim, "phases", None) or ())
 
 
 def motion_step(t: float, dt: float) -> int:
