@@ -194,6 +194,22 @@ def test_a_spinning_disc_drags_by_the_right_hand_rule(omega):
 
 
 @needs_binary
+def test_a_translating_spinning_disc_carries_its_axis_along():
+    """Translation and spin superposed: the spin's axis travels with the disc (the translation's
+    ``fix move/mesh`` comes first).  After 50 ms the disc has moved 10 mm; an axis left behind
+    would change the surface speed under the sphere by Ω × 10 mm = 0.05 m/s = 25 % of V."""
+    V, W, r0 = 0.2, 5.0, 0.01
+    disc = refdem.Disc(STEEL, center=(0, 0, 0), radius=0.06,
+                       motion=WallMotion(velocity=(V, 0, 0), angular_velocity=W))
+    sim = _sim([disc], (r0, 0, _resting_height()), t_end=0.05, every=20)
+    res = refdem.get_backend("liggghts").run(sim)
+    ref = _reference_or_skip(sim)
+    diff = np.max(np.abs(res.final["v"][0] - ref.final["v"][0])) / V
+    print(f"\ntranslating + spinning disc vs reference: final v differs by {diff:.2e} of V")
+    assert diff < MEASURED["combined_vs_reference"] * 10
+
+
+@needs_binary
 def test_a_drum_turns_the_sphere_without_slipping():
     """Drum about +y at Ω: the shell's bottom moves along Ω ŷ × (−ρ ẑ) = −Ω ρ x̂, so the sphere
     is carried towards −x (φ > 0 below) and rolls: its contact point keeps the shell's speed
@@ -329,4 +345,5 @@ MEASURED = {
     "disc_vs_reference": 1.2e-5,  # rolling phase, / V (sliding: one step behind, checked apart)
     "drum_vs_reference": 1.1e-2,  # mean φ, relative (LIGGGHTS faceting: 1.5e-2 with 472 sides)
     "window_vs_reference": 1.2e-9,
+    "combined_vs_reference": 6.1e-4,  # final v / V (LIGGGHTS starts the plate a step later)
 }
