@@ -68,21 +68,30 @@ def _reference_or_skip(sim):
 def test_motion_commands_follow_the_right_hand_rule_and_the_window():
     disc = refdem.Disc(STEEL, center=(0, 0, 0.01), normal=(0, 0, 1), radius=0.05)
     spin = WallMotion(velocity=(0.1, 0, 0), angular_velocity=-2.0, start=0.01, stop=0.03)
-    start = deck.motion_start_commands(3, disc, spin)
-    # translation first (the spin axis then travels with the wall), a negative spin turns about −axis
-    assert start[0] == "fix move3 all move/mesh mesh mesh3 linear 0.1 0.0 0.0"
-    assert start[1].startswith("fix spin3 all move/mesh mesh mesh3 rotate origin 0.0 0.0 0.01 axis")
-    words = start[1].split()
-    assert [float(w) for w in words[words.index("axis") + 1:words.index("axis") + 4]] == [-0.0, -0.0, -1.0]
-    assert float(words[-1]) == pytest.approx(math.pi)  # period 2π/|Ω|
+    start = deck.motion_start_commands(3, disc, spin, dt=1e-3)
+    # translation first (the spin axis then travels with the wall), then the spin about +axis
+    moves = [c for c in start if c.startswith("fix ")]
+    assert moves[0] == "fix move3 all move/mesh mesh mesh3 linear/variable v_mv3x v_mv3y v_mv3z"
+    assert moves[1] == ("fix spin3 all move/mesh mesh mesh3 rotate/variable origin 0.0 0.0 0.01 "
+                        "axis 0.0 0.0 1.0 omega v_om3")
+    assert "variable om3 equal -2.0*" in start[-2]
     assert deck.motion_stop_commands(3, spin) == ["unfix spin3", "unfix move3"]  # reverse order
-    sim = _sim([disc.with_motion(spin)], (0, 0, 0.01 + R))
-    s0, s1 = round(0.01 / sim.dt), round(0.03 / sim.dt)
-    assert deck.motion_events(sim) == {s0: [(0, "start")], s1: [(0, "stop")]}
-    assert deck.motion_events(sim, n_end=s1) == {s0: [(0, "start")]}
     plane = refdem.Plane(STEEL, point=(0, 0, 0), normal=(0, 0, 1))
     with pytest.raises(refdem.UnsupportedModelError, match="cannot spin"):
-        deck.motion_start_commands(0, plane, WallMotion(angular_velocity=1.0))
+        deck.motion_start_commands(0, plane, WallMotion(angular_velocity=1.0), dt=1e-3)
+
+
+@pytest.mark.parametrize("start, stop", [(0.01, 0.03), (0.01037, 0.02961), (0.0, math.inf), (0.0102, 0.0107)])
+def test_the_window_fraction_gives_the_references_displacement(start, stop):
+    """Σ_k V dt f_k over the steps = V clip(t − start, 0, stop − start) at every step: the
+    formula LIGGGHTS evaluates, evaluated here with Python's arithmetic (``step`` an integer)."""
+    dt = 1e-3
+    m = WallMotion(velocity=(1.0, 0, 0), start=start, stop=stop)
+    formula = deck.window_fraction(m, dt)
+    f = [eval(formula, {"step": k}) for k in range(1, 60)]
+    moved = np.cumsum(f) * dt
+    expected = [m.displacement(k * dt)[0] for k in range(1, 60)]
+    np.testing.assert_allclose(moved, expected, rtol=0, atol=1e-15)
 
 
 def test_a_sliding_plane_rectangle_covers_the_box_and_stays_inside():
@@ -111,14 +120,7 @@ def _plate_run(kind, V=0.1, mu=0.4):
     else:
         wall = refdem.Plane(STEEL, point=(0, 0, 0), normal=(0, 0, 1), motion=motion)
     sim = _sim([wall], (0, 0, _resting_height()), mu=mu, t_end=T_SLIDE + 3 * ts, every=1)
-    # start on a step, so that LIGGGHTS and the reference start the plate at the same time
-    sim.walls = [wall.with_motion(WallMotion(velocity=(V, 0, 0), start=_on_step(T_SLIDE, sim.dt)))]
     return sim, ts
-
-
-def _on_step(t, dt):
-    """``t`` moved to the nearest multiple of the time step (s)."""
-    return deck.motion_step(t, dt) * dt
 
 
 @needs_binary
@@ -128,16 +130,15 @@ def test_a_translating_disc_drags_the_sphere_to_2V_over_7():
     res = refdem.get_backend("liggghts").run(sim)
     t, vx = res.times, res.stacked("v")[:, 0, 0]
     assert np.all(np.abs(vx[t < T_SLIDE - sim.dt]) < 1e-6)  # at rest before the window opens
-    # sliding phase: v = μ g (t − t0) (closed form), t0 the step the motion starts at
-    t0 = deck.motion_step(T_SLIDE, sim.dt) * sim.dt
+    # sliding phase: v = μ g (t − t0) (closed form)
+    t0 = T_SLIDE
     slide = (t > t0 + 0.2 * ts) & (t < t0 + 0.8 * ts)
     lag = (t[slide] - t0) - vx[slide] / (0.4 * G)  # s, how late the sphere is on the closed form
     slope = np.polyfit(t[slide], vx[slide], 1)[0] / (0.4 * G) - 1
     print(f"\ntranslating disc: sliding acceleration error {slope:.2e}, lag {np.mean(lag) / sim.dt:.3f} steps")
     assert abs(slope) < MEASURED["slide_slope"] * 10
-    # measured 0.500 dt: the first step's half kick uses LIGGGHTS's set-up forces, computed with
-    # the mesh velocity still zero (backend._Driver); the reference's start at t0 has no lag
-    assert abs(np.mean(lag) / sim.dt - 0.5) < 0.01
+    # the start falls inside a step (t0 = 13.55 dt): resolved to within a step; measured −0.047 dt
+    assert abs(np.mean(lag) / sim.dt) < 0.5
     # rolling phase: the elastic tangential spring rings about 2V/7; its mean is 2V/7
     roll = t > T_SLIDE + 1.5 * ts
     err_roll = abs(np.mean(vx[roll]) / (2 * V / 7) - 1)
@@ -145,12 +146,11 @@ def test_a_translating_disc_drags_the_sphere_to_2V_over_7():
     assert err_roll < MEASURED["roll"] * 10
     ref = _reference_or_skip(sim)
     d = res.stacked("v")[:, 0] - ref.stacked("v")[:, 0]
-    # sliding: LIGGGHTS is one step behind (the reference's plate already pushes at t0, and
-    # LIGGGHTS's first half kick has the set-up forces): v differs by μ g dt
+    # sliding: how many steps LIGGGHTS is behind the reference (v differs by μ g dt a step)
     offset = np.mean(d[slide, 0]) / (0.4 * G * sim.dt)
     late = np.max(np.abs(d[t > t0 + 2 * ts])) / V
     print(f"translating disc vs reference: sliding {offset:.3f} steps behind, rolling {late:.2e} of V")
-    assert abs(offset + 1) < 0.01  # measured −1.000
+    assert abs(offset) < 1e-9  # measured 1.7e-15: the same start to round-off
     assert late < MEASURED["disc_vs_reference"] * 10
 
 
@@ -250,16 +250,13 @@ def test_the_motion_window_stops_the_wall_where_it_is():
     disc = refdem.Disc(STEEL, center=(0, 0, 0), radius=0.05,
                        motion=WallMotion(velocity=(0, 0, V), start=t0, stop=t1))
     sim = _sim([disc], (0, 0, _resting_height()), t_end=0.08, every=10)
-    t0, t1 = _on_step(t0, sim.dt), _on_step(t1, sim.dt)  # the same window on both backends
-    sim.walls = [disc.with_motion(WallMotion(velocity=(0, 0, V), start=t0, stop=t1))]
     res = refdem.get_backend("liggghts").run(sim)
     z, t = res.stacked("x")[:, 0, 2], res.times
     before = z[np.argmin(np.abs(t - t0))]
-    # the window on LIGGGHTS's steps: [round(t0/dt), round(t1/dt)] (deck.motion_step)
-    lift = V * (deck.motion_step(t1, sim.dt) - deck.motion_step(t0, sim.dt)) * sim.dt
+    lift = V * (t1 - t0)
     err = abs((z[-1] - before) / lift - 1)
     print(f"\nwindow: rise / lift − 1 = {err:.2e}; pieces {res.info['pieces']}")
-    assert res.info["pieces"] >= 3  # cut at the window's two edges
+    assert res.info["pieces"] == 1  # the window runs inside LIGGGHTS
     assert err < MEASURED["window"] * 10
     ref = _reference_or_skip(sim)
     diff = abs(z[-1] - ref.final["x"][0, 2]) / (V * (t1 - t0))
@@ -339,11 +336,11 @@ MEASURED = {
     "spin_disc": 1.4e-3,         # v_y vs 2/7 Ω r0 after 15 ms
     "drum_slip": 9e-4,           # mean slip along the shell / shell speed
     "drum_abs_slip": 3.9e-3,     # mean |slip| (the tangential spring's breathing)
-    "window": 4.6e-9,            # rise vs V × the window on LIGGGHTS's steps
-    # against the reference (ContactModel.liggghts() on both): measured once the reference
-    # runs moving walls (helper walls); until then those parts skip
-    "disc_vs_reference": 1.2e-5,  # rolling phase, / V (sliding: one step behind, checked apart)
+    "window": 4.6e-9,            # rise vs V (t1 − t0)
+    # against the reference (ContactModel.liggghts() on both; skipped where it lacks moving walls)
+    "disc_vs_reference": 1e-13,   # rolling phase, / V: measured 4.5e-16, round-off: allowed 1e-12
     "drum_vs_reference": 1.1e-2,  # mean φ, relative (LIGGGHTS faceting: 1.5e-2 with 472 sides)
-    "window_vs_reference": 1.2e-9,
-    "combined_vs_reference": 6.1e-4,  # final v / V (LIGGGHTS starts the plate a step later)
+    "window_vs_reference": 1.6e-9,
+    # final v / V; moving from t = 0, LIGGGHTS's set-up forces see the mesh at rest for a step
+    "combined_vs_reference": 6.1e-4,
 }

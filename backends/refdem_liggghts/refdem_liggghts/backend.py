@@ -176,16 +176,16 @@ class _Driver:
     pieces, so a stop can come up to one piece later.  Each ``run`` re-does LIGGGHTS's set-up,
     which evaluates forces once more at the same positions (contact history unchanged).
 
-    A wall's own motion (``Wall.motion``) starts and stops at the end of a piece: the pieces
-    are cut at the steps of each motion's start and stop (:func:`deck.motion_events`).
-    LIGGGHTS's set-up at the start of each ``run`` evaluates the wall forces with the mesh
+    A wall's motion runs inside LIGGGHTS, its time window written into the mover's velocity
+    (:func:`deck.motion_start_commands`).  LIGGGHTS's set-up at the start of each ``run`` evaluates the wall forces with the mesh
     velocity zeroed (``FixMoveMesh::setup``), and the first step of the piece integrates with
     those forces: a moving wall's friction and dashpots miss its velocity for one step
     (measured: a sphere on a sliding plate falls one step behind the reference per piece, 5.7 %
     of V with pieces of 10 steps).  So when a wall moves, a piece that follows one with
-    nothing changed in between (no motion switched, no atom deleted, no insertion ended) is
+    nothing changed in between (no atom deleted, no insertion ended) is
     run with ``run N pre no``, which continues without the set-up, as one long run would;
-    after a change the set-up is needed (LAMMPS ``run`` documentation) and costs that step.
+    after a change the set-up is needed (LAMMPS ``run`` documentation) and costs that step
+    (a run phase that switches a motion, say).
     """
 
     PIECE_STEPS = 200
@@ -195,17 +195,6 @@ class _Driver:
         self.sim, self.session, self.progress = sim, session, progress
         self.seed = seed
         self.sector_width = mesh.SECTOR_WIDTH if sector_width is None else float(sector_width)
-
-    def _motion_switch(self, events: list[tuple[int, str]], t: float) -> list[str]:
-        """Commands that start or stop the walls' own motions at time ``t`` (s)."""
-        out = []
-        for k, what in events:
-            w = self.sim.walls[k]
-            if what == "stop":
-                out += deck.motion_stop_commands(k, w.motion)
-            else:
-                out += deck.motion_start_commands(k, w.at_time(t), w.motion)
-        return out
 
     def run(self) -> dict:
         sim, ses, stop = self.sim, self.session, self.sim.stop
@@ -224,14 +213,10 @@ class _Driver:
         finished_at: list = [None] * len(sim.insertions)
         monitors = [OverflowMonitor(ins) for ins in sim.insertions]
         reason, rest_count, pieces, step = "max_time", 0, 0, 0
-        # wall motions start and stop at the ends of pieces (LIGGGHTS has no time window)
-        events = deck.motion_events(sim, n_end)
         continuous = any(deck.wall_motion(w) for w in sim.walls)
         changed = True
         while step < n_end:
-            # pieces end at multiples of ``piece`` (the at-rest checks) and at motion events
-            k = min(piece - step % piece, n_end - step,
-                    min((e - step for e in events if e > step), default=n_end))
+            k = min(piece - step % piece, n_end - step)  # pieces end at multiples of ``piece``
             values = deck.QUERY_STATE + tuple(f"$(f_ins{i}[1])" for i in active)
             # a piece that follows a piece with nothing changed in between continues without
             # LIGGGHTS's set-up (``pre no``): see the class docstring
@@ -243,9 +228,6 @@ class _Driver:
             for i, c in zip(active, got[4:]):
                 done_count[i] = int(c)
             t = step * sim.dt
-            if step in events:
-                ses.send(self._motion_switch(events[step], t))
-                changed = True
             if sim.removals:
                 before = atoms
                 changed = True

@@ -292,8 +292,8 @@ def wall_commands(sim: Simulation, run_dir: Path, model: str, keywords: str,
                    f"{' '.join(meshes)} {keywords}".rstrip())
     for k, w in enumerate(sim.walls):
         m = wall_motion(w)
-        if m is not None and motion_step(m.start, sim.dt) == 0:
-            out += motion_start_commands(k, w, m)
+        if m is not None:
+            out += motion_start_commands(k, w, m, sim.dt)
     return out
 
 
@@ -310,14 +310,21 @@ def wall_commands(sim: Simulation, run_dir: Path, model: str, keywords: str,
 # model see the wall's surface velocity.  ``unfix`` sets ``v`` back to zero and leaves the
 # nodes where they are, which is how a motion stops.
 #
-# LIGGGHTS has no time window: the backend starts a motion by defining the fixes when the
-# run reaches the step of ``WallMotion.start`` and stops it by deleting them at the step of
-# ``WallMotion.stop`` (:func:`motion_events`; the run is cut into pieces ending there).  A
-# wall moving from step s0 is displaced by V (n − s0) dt at step n, the reference's
-# V (t − start) with t = n dt, exactly when start is a multiple of dt and within V dt / 2
-# otherwise.  Superposed movers act in order, the later ones in the frame carried by the
-# earlier (doc/fix_move_mesh.txt): the translation comes first, so the spin axis travels
-# with the wall; they are deleted in reverse order, as LIGGGHTS requires.
+# LIGGGHTS has no time window, so the window is written into the velocity: the movers
+# ``linear/variable`` and ``rotate/variable`` take V and Ω from equal-style variables,
+# evaluated every step, and step k moves the mesh by V·dt·f_k, with f_k the fraction of the
+# step's interval (t_{k−1}, t_k] inside [start, stop):
+#
+#     f_k = c(k − start/dt) − c(k − stop/dt),   c(u) = clip(u, 0, 1).
+#
+# So after step k the wall has moved V · clip(t_k − start, 0, stop − start), the reference's
+# ``WallMotion.displacement(t_k)`` to round-off, whatever the window's alignment with the
+# steps, and the run needs no piece boundary at the window's edges (each ``run`` re-does the
+# set-up, see backend._Driver).  The mesh velocity the contacts see is V f_k: V inside the
+# window, partial in the steps that straddle an edge, 0 outside.  Superposed movers act in
+# order, the later ones in the frame carried by the earlier (doc/fix_move_mesh.txt): the
+# translation comes first, so the spin axis travels with the wall; they are deleted in
+# reverse order, as LIGGGHTS requires.
 
 
 def wall_motion(wall):
@@ -339,67 +346,59 @@ def moves_ever(sim: Simulation, wall) -> bool:
     return any(wall.name in (getattr(ph, "motions", None) or {}) for ph in getattr(sim, "phases", None) or ())
 
 
-def motion_step(t: float, dt: float) -> int:
-    """The step at which time ``t`` (s) is reached: the nearest multiple of ``dt``."""
-    return int(round(t / dt))
+def window_fraction(motion, dt: float) -> str:
+    """LIGGGHTS formula (equal-style variable) of the fraction f_k of step ``step``'s
+    interval inside the motion's window (see the note above)."""
+    def clip(a: float) -> str:  # c(step − a); LIGGGHTS's formulas have no min()/max()
+        return f"((step-{a!r})*(step>{a!r})*(step<{a + 1.0!r})+(step>={a + 1.0!r}))"
+
+    f = clip(motion.start / dt)
+    if math.isfinite(motion.stop):
+        f = f"({f}-{clip(motion.stop / dt)})"
+    return f
 
 
-def motion_start_commands(k: int, wall, motion) -> list[str]:
-    """Commands that set wall ``k``'s mesh ``mesh{k}`` moving with ``motion`` from now on.
+def motion_start_commands(k: int, wall, motion, dt: float) -> list[str]:
+    """Commands that move wall ``k``'s mesh ``mesh{k}`` with ``motion`` during its window
+    (``motion.start``–``motion.stop``, absolute simulation times, s; ``dt`` the time step, s).
 
-    ``wall`` must be the wall's geometry where it is now (``wall.at_time(t)``): the spin
-    axis goes through its ``origin`` along its ``axis``.  The motion's start/stop times are
-    not read here; the caller switches motions at the right steps (:func:`motion_events`).
-    Translation ``fix move{k}``, spin ``fix spin{k}`` (a spin Ω < 0 turns about −axis with
-    the period 2π/|Ω|).  A Plane may only translate (it has no axis, and refuses a spin).
+    They may be sent at set-up or between pieces of a run (a run phase that changes the
+    motion: send :func:`motion_stop_commands` for the old motion first).  ``wall`` must be
+    the wall's geometry where it is when they are sent (``wall.at_time(t)``): the spin axis
+    goes through its ``origin`` along its ``axis``.  Variables ``mv{k}x/y/z`` and ``om{k}``
+    hold the velocity; fixes ``move{k}`` (translation) and ``spin{k}`` (spin about the
+    wall's axis, right-hand rule, as Ω in rad/s).  A Plane may only translate.
     """
     out = []
+    f = window_fraction(motion, dt)
     v = motion.velocity
     if any(v):
-        out.append(f"fix move{k} all move/mesh mesh mesh{k} linear {_fmt(v[0])} {_fmt(v[1])} {_fmt(v[2])}")
+        for c, name in enumerate("xyz"):
+            out.append(f"variable mv{k}{name} equal {_fmt(v[c])}*{f}" if v[c] else f"variable mv{k}{name} equal 0.0")
+        out.append(f"fix move{k} all move/mesh mesh mesh{k} linear/variable v_mv{k}x v_mv{k}y v_mv{k}z")
     w = motion.angular_velocity
     if w != 0.0:
         if not isinstance(wall, RevolvedSegment):
             raise UnsupportedModelError(
                 f"liggghts backend: wall {wall.name!r} ({type(wall).__name__}) cannot spin; only a "
                 "RevolvedSegment (disc, cylinder, cone) spins about its own axis")
-        o = np.asarray(wall.origin, float)
-        a = np.asarray(wall.axis, float) * math.copysign(1.0, w)
-        out.append(f"fix spin{k} all move/mesh mesh mesh{k} rotate origin {_fmt(o[0])} {_fmt(o[1])} "
-                   f"{_fmt(o[2])} axis {_fmt(a[0])} {_fmt(a[1])} {_fmt(a[2])} period {_fmt(2 * math.pi / abs(w))}")
+        o, a = np.asarray(wall.origin, float), np.asarray(wall.axis, float)
+        out += [f"variable om{k} equal {_fmt(w)}*{f}",
+                f"fix spin{k} all move/mesh mesh mesh{k} rotate/variable origin {_fmt(o[0])} {_fmt(o[1])} "
+                f"{_fmt(o[2])} axis {_fmt(a[0])} {_fmt(a[1])} {_fmt(a[2])} omega v_om{k}"]
     return out
 
 
 def motion_stop_commands(k: int, motion) -> list[str]:
-    """Commands that stop wall ``k``'s ``motion`` (started by :func:`motion_start_commands`):
-    its fixes deleted in reverse order; the mesh stays where it is, its velocity zero."""
+    """Commands that end wall ``k``'s ``motion`` now (started by :func:`motion_start_commands`),
+    whatever its window says: its fixes deleted in reverse order; the mesh stays where it
+    is, its velocity set to zero (``FixMoveMesh::pre_delete``)."""
     out = []
     if motion.angular_velocity != 0.0:
         out.append(f"unfix spin{k}")
     if any(motion.velocity):
         out.append(f"unfix move{k}")
     return out
-
-
-def motion_events(sim: Simulation, n_end: int | None = None) -> dict[int, list[tuple[int, str]]]:
-    """Steps (0 < step < n_end) at which a wall's own motion starts or stops:
-    step -> [(wall index, "start" | "stop")], stops first.  A motion from step 0 is set up by
-    :func:`setup_commands`; one whose window is shorter than half a step never runs."""
-    events: dict[int, list[tuple[int, str]]] = {}
-    for k, w in enumerate(sim.walls):
-        m = wall_motion(w)
-        if m is None:
-            continue
-        s0 = motion_step(m.start, sim.dt)
-        s1 = motion_step(m.stop, sim.dt) if math.isfinite(m.stop) else None
-        if s1 is not None and s1 <= s0:
-            continue
-        for step, what in ((s0, "start"), (s1, "stop")):
-            if step is not None and step > 0 and (n_end is None or step < n_end):
-                events.setdefault(step, []).append((k, what))
-    for step in events:
-        events[step].sort(key=lambda e: e[1] != "stop")
-    return events
 
 
 def plane_rectangle(wall: Plane, lo: np.ndarray, hi: np.ndarray, t_end: float) -> np.ndarray:
