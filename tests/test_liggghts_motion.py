@@ -264,6 +264,41 @@ def test_the_motion_window_stops_the_wall_where_it_is():
     assert diff < MEASURED["window_vs_reference"] * 10
 
 
+@needs_binary
+def test_a_motion_switched_between_pieces_moves_the_wall_from_where_it_is(tmp_path):
+    """What a run phase does (the shared driver sends these commands between pieces): the
+    lift started at t0 is stopped at t_p with :func:`deck.motion_stop_commands`, and a
+    second lift, its window [t_p + 5 ms, t_p + 15 ms) in absolute time, is started with
+    :func:`deck.motion_start_commands` from the disc's place at t_p.  The sphere resting on
+    the disc ends V1 (t_p − t0) + V2 × 10 ms higher."""
+    from refdem_liggghts.session import LiggghtsSession
+
+    V1, V2, t0, tp = 0.02, 0.01, 0.004, 0.012
+    lift = WallMotion(velocity=(0, 0, V1), start=t0)
+    disc = refdem.Disc(STEEL, center=(0, 0, 0), radius=0.05, motion=lift)
+    sim = _sim([disc], (0, 0, _resting_height()), t_end=0.08, every=0)
+    second = WallMotion(velocity=(0, 0, V2), start=tp + 0.005, stop=tp + 0.015)
+    n_p, n_end = round(tp / sim.dt), round(0.08 / sim.dt)
+    ses = LiggghtsSession(lb.find_binary(), tmp_path, timeout=120)
+    try:
+        ses.query(deck.setup_commands(sim, tmp_path, 0, 0), deck.QUERY_STEP)
+        ses.query([f"run {n_p}"], deck.QUERY_STEP)
+        t = n_p * sim.dt
+        ses.send(deck.motion_stop_commands(0, lift))
+        ses.send(deck.motion_start_commands(0, disc.at_time(t), second, sim.dt))
+        ses.query([f"run {n_end - n_p}"], deck.QUERY_STEP)
+        ses.query(deck.final_commands(0), deck.QUERY_STEP)
+        ses.close()
+    except BaseException:
+        ses.kill()
+        raise
+    z = lb.parse_dump(tmp_path / "dump.final")[-1]["x"][0, 2]
+    expected = V1 * (t - t0) + V2 * 0.010
+    err = abs((z - _resting_height()) / expected - 1)
+    print(f"\nswitched motion: rise / expected − 1 = {err:.2e}")
+    assert err < MEASURED["switch"] * 10
+
+
 # ------------------------------------------------------------------ size distributions
 def _inserted_radii(dist, seed=3, total=300):
     from refdem.regions import Box
@@ -337,6 +372,7 @@ MEASURED = {
     "drum_slip": 9e-4,           # mean slip along the shell / shell speed
     "drum_abs_slip": 3.9e-3,     # mean |slip| (the tangential spring's breathing)
     "window": 4.6e-9,            # rise vs V (t1 − t0)
+    "switch": 1.6e-8,            # rise vs V1 (t_p − t0) + V2 × 10 ms
     # against the reference (ContactModel.liggghts() on both; skipped where it lacks moving walls)
     "disc_vs_reference": 1e-13,   # rolling phase, / V: measured 4.5e-16, round-off: allowed 1e-12
     "drum_vs_reference": 1.1e-2,  # mean φ, relative (LIGGGHTS faceting: 1.5e-2 with 472 sides)
