@@ -315,6 +315,37 @@ def _inserted_radii(dist, seed=3, total=300):
     return sim, np.sort(res.final["radius"])
 
 
+def test_the_deck_has_one_template_per_class_and_follows_the_size_extremes(tmp_path):
+    """No binary needed: the deck for a mass-based discrete distribution has one
+    ``particletemplate/sphere`` per class, number fractions in a ``numberbased``
+    distribution, the skin 0.3 × the smallest radius, and the domain margin from the largest."""
+    from refdem.distributions import DiscreteSizes
+    from refdem.regions import Box
+
+    dist = DiscreteSizes([0.002, 0.003, 0.004], [0.2, 0.3, 0.5], basis="mass")
+    props = refdem.PairProperties(restitution=0.5, friction=0.4)
+    ins = refdem.Insertion(region=Box((-0.04, -0.04, 0.02), (0.04, 0.04, 0.06)), radius=dist,
+                           material=SOIL.name, rate=2000, total=30)
+    sim = refdem.Simulation(
+        materials=[SOIL, STEEL], pairs={(SOIL.name, STEEL.name): props, (SOIL.name, SOIL.name): props},
+        model=refdem.ContactModel.liggghts(), insertions=[ins],
+        walls=refdem.box_walls(STEEL, (-0.05, -0.05, 0), (0.05, 0.05, 0.1)), stop=refdem.StopRule(max_time=0.1))
+    deck_lines = deck.setup_commands(sim, tmp_path, 0, 0)
+    templates = [c for c in deck_lines if "particletemplate/sphere" in c]
+    assert [float(c.split()[-1]) for c in templates] == [0.002, 0.003, 0.004]
+    assert len({c.split()[4] for c in templates}) == 3  # a seed of its own each
+    (dist_line,) = [c for c in deck_lines if "particledistribution" in c]
+    words = dist_line.split()
+    assert words[3] == "particledistribution/discrete/numberbased" and words[5] == "3"
+    weights = np.array([float(w) for w in words[7::2]])
+    n = np.array([0.2, 0.3, 0.5]) / np.array([0.002, 0.003, 0.004]) ** 3  # mass → number: w / r³
+    np.testing.assert_allclose(weights, n / n.sum(), rtol=1e-12)
+    assert f"neighbor {0.3 * 0.002!r} bin" in deck_lines
+    assert deck.radius_range(sim) == (0.002, 0.004)
+    lo, hi = deck.domain_box(sim)
+    assert hi[2] == pytest.approx(0.06 + 4 * 0.004 + 0.3 * 0.002 + 1e-6)  # region top + 4 R_max + skin
+
+
 def _ks(radii, cdf):
     """Kolmogorov–Smirnov distance between the sample and ``cdf``, both sides of each step
     (exact for a discrete ``cdf`` too)."""
