@@ -380,19 +380,26 @@ def test_inserted_sizes_follow_a_mass_based_discrete_distribution():
     assert sim.dt == pytest.approx(sim.dt_fraction * refdem.rayleigh_time(0.002, SOIL))
 
 
-@needs_binary
-def test_inserted_sizes_follow_a_uniform_distribution():
-    from refdem.distributions import UniformRadius
+def _continuous(name):
+    from refdem.distributions import SieveCurve, UniformRadius
 
-    dist = UniformRadius(0.002, 0.004)
+    if name == "uniform":
+        return UniformRadius(0.002, 0.004)
+    # sieve apertures are diameters (m), cumulative mass fractions passing
+    return SieveCurve((0.004, 0.005, 0.006, 0.008), (0.0, 0.3, 0.3, 1.0))
+
+
+@needs_binary
+@pytest.mark.parametrize("name", ["uniform", "sieve"])
+def test_inserted_sizes_follow_a_continuous_distribution(name):
+    dist = _continuous(name)
     _, r = _inserted_radii(dist)
-    classes, fractions = dist.classes()
     d = _ks(r, dist.cdf)
-    # LIGGGHTS inserts the 20 classes of dist.classes(): their staircase is up to half a class
-    # from the continuous CDF, on top of the sampling's critical value
-    crit = 1.63 / math.sqrt(len(r)) + 0.5 * float(np.max(fractions))
-    print(f"\nuniform: KS D = {d:.3f} (allowed {crit:.3f})")
-    assert d < crit  # measured 0.035
+    # LIGGGHTS inserts 20 classes of equal number (deck.size_classes): their staircase is up to
+    # 1/40 from the continuous CDF, on top of the sampling's critical value
+    crit = 1.63 / math.sqrt(len(r)) + 0.5 / deck.N_CLASSES
+    print(f"\n{name}: KS D = {d:.3f} (allowed {crit:.3f})")
+    assert d < crit  # measured 0.038 for both (20 equal-number classes, one seed: the same class draws)
 
 
 # the errors measured on LIGGGHTS-PUBLIC 3.8.0 (tolerances are 10× these)

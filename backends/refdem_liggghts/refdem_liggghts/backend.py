@@ -90,6 +90,7 @@ class LiggghtsBackend(BackendBase):
                                           "lever": {"effective"}},
                      ("rolling", "epsd"): {"stiffness": {"secant"}, "cap_force": {"total"}}},
             features=frozenset({"wall:Plane", "wall:RevolvedSegment", "wall:moving", "insertion:Box",
+                                "insertion:size_distribution",
                                 "insertion:CylinderRegion", "removal", "stop:at_rest"}),
             notes="LIGGGHTS-PUBLIC 3.8.0: axis-aligned primitive planes, revolved walls as STL "
                   "meshes, moving walls (fix move/mesh; a moving plane as a rectangle mesh), "
@@ -158,7 +159,7 @@ class LiggghtsBackend(BackendBase):
         return SimulationResult(
             backend=self.name, final=final, frames=frames, time=out["step"] * sim.dt, steps=out["step"],
             dt=sim.dt, inserted=out["inserted"], removed=out["removed"], stop_reason=out["reason"],
-            info={"mpi_ranks": self.mpi_ranks, "loop_time": loop_time or None, "pieces": out["pieces"],
+            info={"mpi_ranks": self.mpi_ranks, "skin": sim.verlet_skin(), "loop_time": loop_time or None, "pieces": out["pieces"],
                   "peak_memory_bytes": peak_memory,
                   "insertion_finished_at": out["insertion_finished_at"],
                   "run_dir": str(run_dir) if tmp is None else None})

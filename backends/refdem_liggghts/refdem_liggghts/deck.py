@@ -184,7 +184,9 @@ def domain_box(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
     for w in sim.walls:  # particles stay on the inner side of each plane
         if isinstance(w, Plane):
             k = int(np.argmax(np.abs(w.normal)))
-            ends = (w.point[k], w.at_time(t_end).point[k])  # where it starts and ends
+            ends = (w.point[k],)  # where it starts, and where it ends if it moves
+            if wall_motion(w):
+                ends += (w.at_time(t_end).point[k],)
             if w.normal[k] > 0:
                 lo[k] = max(lo[k], min(ends) - margin)
             else:
@@ -424,15 +426,36 @@ def plane_rectangle(wall: Plane, lo: np.ndarray, hi: np.ndarray, t_end: float) -
     return np.stack([c[[0, 1, 2]], c[[0, 2, 3]]])
 
 
-def size_classes(ins) -> tuple[np.ndarray, np.ndarray]:
-    """(radii, number fractions) LIGGGHTS inserts for ``ins``: its one radius, or the
-    discrete classes of its size distribution (``SizeDistribution.classes()``, exact for
-    discrete sizes, a quadrature of a continuous distribution otherwise)."""
+#: size classes LIGGGHTS gets for a continuous size distribution (one template each)
+N_CLASSES = 20
+
+
+def size_classes(ins, n: int = N_CLASSES) -> tuple[np.ndarray, np.ndarray]:
+    """(radii, number fractions) LIGGGHTS inserts for ``ins``.
+
+    One radius: itself.  Discrete sizes (``DiscreteSizes``): its classes, exactly
+    (``SizeDistribution.classes()``).  A continuous distribution (uniform, sieve curve):
+    ``n`` classes of equal number fraction 1/n, class i at the radius where the number CDF
+    reaches (i + ½)/n (found by bisection on ``dist.cdf``), so that the staircase LIGGGHTS
+    draws from is never more than 1/(2n) from the true CDF (the Kolmogorov–Smirnov
+    distance of the approximation itself).
+    """
+    from refdem.distributions import DiscreteSizes
+
     dist = ins.distribution
     if dist.is_monodisperse:
         return np.array([dist.min_radius]), np.array([1.0])
-    radii, fractions = dist.classes()
-    return np.asarray(radii, float), np.asarray(fractions, float)
+    if isinstance(dist, DiscreteSizes):
+        radii, fractions = dist.classes()
+        keep = np.asarray(fractions) > 0
+        return np.asarray(radii, float)[keep], np.asarray(fractions, float)[keep]
+    target = (np.arange(n) + 0.5) / n
+    lo, hi = np.full(n, float(dist.min_radius)), np.full(n, float(dist.max_radius))
+    for _ in range(60):  # bisection: the interval shrinks 2^60-fold
+        mid = 0.5 * (lo + hi)
+        below = np.asarray(dist.cdf(mid)) < target
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return 0.5 * (lo + hi), np.full(n, 1.0 / n)
 
 
 def insertion_commands(sim: Simulation, seeds: list[int]) -> list[str]:
