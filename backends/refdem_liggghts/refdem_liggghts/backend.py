@@ -178,15 +178,15 @@ class _Driver:
     which evaluates forces once more at the same positions (contact history unchanged).
 
     A wall's motion runs inside LIGGGHTS, its time window written into the mover's velocity
-    (:func:`deck.motion_start_commands`).  LIGGGHTS's set-up at the start of each ``run`` evaluates the wall forces with the mesh
-    velocity zeroed (``FixMoveMesh::setup``), and the first step of the piece integrates with
-    those forces: a moving wall's friction and dashpots miss its velocity for one step
-    (measured: a sphere on a sliding plate falls one step behind the reference per piece, 5.7 %
-    of V with pieces of 10 steps).  So when a wall moves, a piece that follows one with
-    nothing changed in between (no atom deleted, no insertion ended) is
-    run with ``run N pre no``, which continues without the set-up, as one long run would;
-    after a change the set-up is needed (LAMMPS ``run`` documentation) and costs that step
-    (a run phase that switches a motion, say).
+    (:func:`deck.motion_start_commands`), so it needs no piece boundary.  But LIGGGHTS's
+    set-up at the start of each ``run`` evaluates the wall forces with the mesh velocity
+    zeroed (``FixMoveMesh::setup``), and the first step of the piece integrates with those
+    forces: a moving wall's friction and dashpots miss its velocity for one step (measured: a
+    sphere on a sliding plate falls one step behind per piece, 5.7 % of V after 18 pieces of
+    10 steps).  So when a wall moves, a piece that follows one with nothing changed in between
+    (no atom deleted, no insertion ended) runs as ``run N pre no``, which continues without
+    the set-up, as one long run would; after a change the set-up is needed (LAMMPS ``run``
+    documentation) and costs that step (a run phase that switches a motion, say).
     """
 
     PIECE_STEPS = 200
