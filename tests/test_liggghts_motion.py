@@ -404,7 +404,7 @@ def test_inserted_sizes_follow_a_continuous_distribution(name):
 
 # the errors measured on LIGGGHTS-PUBLIC 3.8.0 (tolerances are 10× these)
 MEASURED = {
-    "slide_slope": 1e-13,        # 8.9e-16, round-off: allowed 1e-12
+    "slide_slope": 1e-13,        # 2e-16 to 9e-16, round-off: allowed 1e-12
     "roll": 1.6e-3,              # mean of the rolling phase vs 2V/7
     "spin_disc": 1.4e-3,         # v_y vs 2/7 Ω r0 after 15 ms
     "drum_slip": 9e-4,           # mean slip along the shell / shell speed
