@@ -255,7 +255,7 @@ def region_command(name: str, region, side_out: bool = False) -> str:
 def wall_commands(sim: Simulation, run_dir: Path, model: str, keywords: str,
                   sector_width: float = mesh.SECTOR_WIDTH, box=None) -> list[str]:
     """Primitive planes, and STL meshes (written into ``run_dir``) for revolved walls and
-    moving planes; then ``fix move/mesh`` for the walls that move from t = 0.
+    moving planes; then ``fix move/mesh`` for the walls that move (their windows inside).
 
     Wall k's mesh is ``mesh{k}``.  A plane at rest is a primitive wall; a moving plane is
     a rectangle mesh (two triangles, :func:`plane_rectangle`) spanning the domain ``box``
