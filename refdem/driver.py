@@ -28,7 +28,7 @@ Two kinds of engine, because two kinds of solver exist:
 
 * a :class:`PieceEngine` (LIGGGHTS, a separate program) runs n steps at a time and inserts
   and removes by itself; the driver plans pieces so that each ends where a rule must be
-  applied (a stop check, a motion window edge, the end of a phase) and applies the same
+  applied (a stop check, the end of a phase) and applies the same
   rules between pieces, so a stop can come up to one piece later than on a step engine.
 
 Units: SI; ``t`` in s; steps count from 0 at the start of the run.
@@ -243,15 +243,6 @@ class Driver:
         if self._stepping() and len(self.engine.state):
             self.engine.rebuild()
 
-    def _motion_edges(self) -> list[float]:
-        """Times (s) where some wall starts or stops moving (a piece engine must end a piece there)."""
-        edges = []
-        for w in self.walls:
-            m = getattr(w, "motion", None)
-            if m is not None:
-                edges += [t for t in (m.start, m.stop) if math.isfinite(t)]
-        return sorted(edges)
-
     def _at_rest_check(self, stop: StopRule, phase_step: int, phase_t: float, n: int, ke_t: float,
                        ke_r: float, count: int) -> int:
         """The at-rest rule after a check: the updated count of consecutive quiet checks."""
@@ -400,7 +391,8 @@ class Driver:
 
     def _run_pieces(self) -> dict:
         """Run a piece engine: pieces of ``StopRule.check_every`` (at rest) or
-        :attr:`PIECE_STEPS` steps, cut at motion window edges and at the end of each phase;
+        :attr:`PIECE_STEPS` steps, cut at the end of each phase (a wall motion's own time window
+        is the engine's to follow within a piece);
         after each piece the removals, the insertions' stop conditions and the at-rest rule
         are applied, exactly the rules of the step loop."""
         e, sim = self.engine, self.sim
@@ -434,15 +426,8 @@ class Driver:
         rules = bool(sim.insertions or sim.removals or stop.at_rest)
         piece = stop.check_every if stop.at_rest else self.PIECE_STEPS
         rest = 0
-        moving = self._moving_now()
         while self.step < n_end:
             k = n_end - self.step if not rules else min(piece, n_end - self.step)
-            # end the piece at the next motion window edge, where the engine switches motions
-            for edge in self._motion_edges():
-                edge_step = int(round(edge / dt))
-                if self.step < edge_step < self.step + k:
-                    k = edge_step - self.step
-                    break
             got = e.advance(k, list(active))
             self.pieces += 1
             self.step = int(got["step"])
@@ -450,9 +435,6 @@ class Driver:
             atoms, ke, erot = int(got["atoms"]), got["ke"], got["erot"]
             for i, count in zip(active, got["inserted"]):
                 self.clocks[i].done = int(count)
-            if self._moving_now() != moving:
-                moving = self._moving_now()
-                e.set_walls(list(self.walls), self.t)
             if sim.removals:
                 after = e.apply_removals()
                 atoms, ke, erot = int(after["atoms"]), after["ke"], after["erot"]
@@ -472,11 +454,3 @@ class Driver:
                 and stop.max_steps < int(math.floor(stop.max_time / dt + 1e-9)):
             return "max_steps", atoms
         return "max_time", atoms
-
-    def _moving_now(self) -> tuple:
-        """Which walls move at the current time (changes mark where a piece engine must act)."""
-        out = []
-        for w in self.walls:
-            m = getattr(w, "motion", None)
-            out.append(m is not None and m.start <= self.t < m.stop)
-        return tuple(out)

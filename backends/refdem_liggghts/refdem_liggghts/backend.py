@@ -14,6 +14,7 @@ from refdem.backend import BackendBase, Capabilities
 from refdem.driver import Driver
 from refdem.errors import BackendError, UnsupportedModelError
 from refdem.simulation import Simulation, SimulationResult
+from refdem.walls import RevolvedSegment
 from refdem_liggghts import deck, mesh
 from refdem_liggghts.session import LiggghtsSession
 
@@ -89,10 +90,12 @@ class LiggghtsBackend(BackendBase):
                      ("rolling", "cdt"): {"omega": {"relative"}, "normal_force": {"elastic"},
                                           "lever": {"effective"}},
                      ("rolling", "epsd"): {"stiffness": {"secant"}, "cap_force": {"total"}}},
-            features=frozenset({"wall:Plane", "wall:RevolvedSegment", "insertion:Box",
+            features=frozenset({"wall:Plane", "wall:RevolvedSegment", "wall:moving", "insertion:Box",
+                                "insertion:size_distribution",
                                 "insertion:CylinderRegion", "removal", "stop:at_rest"}),
             notes="LIGGGHTS-PUBLIC 3.8.0: axis-aligned primitive planes, revolved walls as STL "
-                  "meshes, insert/rate/region, removal, at-rest stop; its conventions "
+                  "meshes, moving walls (fix move/mesh; a moving plane as a rectangle mesh), "
+                  "insert/rate/region with size distributions, removal, at-rest stop; its conventions "
                   "(ContactModel.liggghts()) only")
 
     @classmethod
@@ -157,7 +160,7 @@ class LiggghtsBackend(BackendBase):
         return SimulationResult(
             backend=self.name, final=final, frames=frames, time=out["step"] * sim.dt, steps=out["step"],
             dt=sim.dt, inserted=out["inserted"], removed=out["removed"], stop_reason=out["reason"],
-            info={"mpi_ranks": self.mpi_ranks, "loop_time": loop_time or None, "pieces": out["pieces"],
+            info={"mpi_ranks": self.mpi_ranks, "skin": sim.verlet_skin(), "loop_time": loop_time or None, "pieces": out["pieces"],
                   "peak_memory_bytes": peak_memory,
                   "insertion_finished_at": out["insertion_finished_at"], "phases": out["phases"],
                   "run_dir": str(run_dir) if tmp is None else None})
@@ -177,6 +180,19 @@ class LiggghtsEngine:
         self.sim, self.session = sim, session
         self.seed = seed
         self.sector_width = mesh.SECTOR_WIDTH if sector_width is None else float(sector_width)
+        self.walls = list(sim.walls)
+        # A wall's motion runs inside LIGGGHTS, its time window written into the mover's
+        # velocity (deck.motion_start_commands), so it needs no piece boundary.  But the set-up
+        # at the start of each ``run`` evaluates the wall forces with the mesh velocity zeroed
+        # (FixMoveMesh::setup), and the first step of the piece integrates with those forces:
+        # a moving wall's friction and dashpots would miss its velocity for one step per piece
+        # (measured: a sphere on a sliding plate fell one step behind per piece, 5.7 % of V
+        # after 18 pieces of 10 steps).  So when a wall moves, a piece that follows one with
+        # nothing changed in between runs as ``run N pre no`` (no set-up, as one long run);
+        # after a change — atoms deleted, an insertion stopped, a motion switched — the set-up
+        # is needed (LAMMPS ``run`` documentation) and costs that step.
+        self.continuous = any(deck.moves_ever(sim, w) for w in sim.walls)
+        self.changed = True
 
     def start(self) -> int:
         setup = deck.setup_commands(self.sim, self.session.run_dir, self.seed, self.sim.record.every,
@@ -186,7 +202,9 @@ class LiggghtsEngine:
 
     def advance(self, n_steps: int, insertions: list[int]) -> dict:
         values = deck.QUERY_STATE + tuple(f"$(f_ins{i}[1])" for i in insertions)
-        got = self.session.query([f"run {n_steps}"], values)
+        pre = " pre no" if self.continuous and not self.changed else ""
+        got = self.session.query([f"run {n_steps}{pre}"], values)
+        self.changed = False
         self.last = {"step": int(got[0]), "atoms": int(got[1]), "ke": got[2], "erot": got[3],
                      "inserted": [int(c) for c in got[4:]]}
         return self.last
@@ -197,6 +215,7 @@ class LiggghtsEngine:
                               for r in range(len(self.sim.removals))], deck.QUERY_STEP)
         if int(atoms) == self.last["atoms"]:
             return self.last
+        self.changed = True
         # the kinetic energy must count only the particles kept: evaluate it again
         got = ses.query(["run 0 post no"], deck.QUERY_STATE)
         self.last = {**self.last, "atoms": int(got[1]), "ke": got[2], "erot": got[3]}
@@ -204,10 +223,26 @@ class LiggghtsEngine:
 
     def stop_insertion(self, index: int) -> None:
         self.session.send(f"unfix ins{index}")
+        self.changed = True
 
     def set_walls(self, walls, t: float) -> None:
-        raise UnsupportedModelError("backend 'liggghts': changing wall motions during a run is not "
-                                    "translated yet")
+        """A run phase replaced some walls' motions at time ``t``: stop each old motion (the
+        mesh stays where it is) and start the new one from the wall's present geometry."""
+        commands = []
+        for k, (old, new) in enumerate(zip(self.walls, walls)):
+            if new.motion == old.motion:
+                continue
+            if not isinstance(new, RevolvedSegment) and not deck.moves_ever(self.sim, new):
+                raise UnsupportedModelError(f"backend 'liggghts': wall {new.name!r} cannot start moving "
+                                            f"during the run")
+            if deck.wall_motion(old) is not None:
+                commands += deck.motion_stop_commands(k, old.motion)
+            if deck.wall_motion(new) is not None:
+                commands += deck.motion_start_commands(k, new, new.motion, self.sim.dt)
+        self.walls = list(walls)
+        if commands:
+            self.session.send(commands)
+            self.changed = True
 
     def finish(self) -> dict:
         step, atoms = self.session.query(deck.final_commands(self.sim.record.every), deck.QUERY_STEP)

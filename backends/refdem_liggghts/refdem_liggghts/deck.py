@@ -121,8 +121,25 @@ def _run_time(sim: Simulation) -> float:
     return t
 
 
+def radius_range(sim: Simulation) -> tuple[float, float]:
+    """(smallest, largest) radius, m, of every particle that can appear: the given ones and,
+    for each insertion, its size distribution's bounds (``Insertion.distribution``) or its
+    one radius.  The mesh fineness and the skin follow the smallest, the domain margin
+    and the neighbour bins the largest."""
+    radii = [float(r) for r in sim.particles.radius]
+    for ins in sim.insertions:
+        dist = getattr(ins, "distribution", None)
+        if dist is not None:
+            radii += [float(dist.min_radius), float(dist.max_radius)]
+        else:
+            radii.append(float(ins.radius))
+    if not radii:
+        raise InvalidParameterError("the simulation has no particles and no insertion")
+    return min(radii), max(radii)
+
+
 def _largest_radius(sim: Simulation) -> float:
-    return max(r for r, _ in sim.particle_kinds())
+    return radius_range(sim)[1]
 
 
 def domain_box(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
@@ -140,10 +157,13 @@ def domain_box(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
     margin = 4.0 * rmax + skin + 1e-6
     p = sim.particles
     boxes = []  # (lo, hi) of everything that must lie inside
+    t_end = _run_time(sim)
     for w in sim.walls:
-        b = w.bounds()
-        if b is not None:
-            boxes.append(b)
+        # a moving wall's meshes must stay inside the box (LIGGGHTS stops with an error when
+        # mesh elements leave a fixed boundary): its place at the start and at the run's end
+        for b in (w.bounds(), w.at_time(t_end).bounds() if wall_motion(w) else None):
+            if b is not None:
+                boxes.append(b)
     if sim.removals:
         boxes += [rem.keep.bounds() for rem in sim.removals]
     else:
@@ -164,10 +184,21 @@ def domain_box(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
     for w in sim.walls:  # particles stay on the inner side of each plane
         if isinstance(w, Plane):
             k = int(np.argmax(np.abs(w.normal)))
+            ends = (w.point[k],)  # where it starts, and where it ends if it moves
+            if wall_motion(w):
+                ends += (w.at_time(t_end).point[k],)
             if w.normal[k] > 0:
-                lo[k] = max(lo[k], w.point[k] - margin)
+                lo[k] = max(lo[k], min(ends) - margin)
             else:
-                hi[k] = min(hi[k], w.point[k] + margin)
+                hi[k] = min(hi[k], max(ends) + margin)
+    for w in sim.walls:  # a moving plane's rectangle slides in its plane: room for the slide
+        if isinstance(w, Plane) and wall_motion(w):
+            d = np.abs(w.displacement(t_end))
+            k = int(np.argmax(np.abs(w.normal)))
+            for j in range(3):
+                if j != k:
+                    lo[j] -= d[j]
+                    hi[j] += d[j]
     return lo, hi
 
 
@@ -222,29 +253,209 @@ def region_command(name: str, region, side_out: bool = False) -> str:
 
 
 def wall_commands(sim: Simulation, run_dir: Path, model: str, keywords: str,
-                  sector_width: float = mesh.SECTOR_WIDTH) -> list[str]:
-    """Primitive planes, and STL meshes (written into ``run_dir``) for revolved walls."""
+                  sector_width: float = mesh.SECTOR_WIDTH, box=None) -> list[str]:
+    """Primitive planes, and STL meshes (written into ``run_dir``) for revolved walls and
+    moving planes; then ``fix move/mesh`` for the walls that move (their windows inside).
+
+    Wall k's mesh is ``mesh{k}``.  A plane at rest is a primitive wall; a moving plane is
+    a rectangle mesh (two triangles, :func:`plane_rectangle`) spanning the domain ``box``
+    (``(lo, hi)`` from :func:`domain_box`), because LIGGGHTS moves only meshes (``fix
+    move/mesh``); its primitive ``shear`` keyword gives a surface velocity along one axis
+    but can neither be switched off without deleting the wall (and its contact history) nor
+    move the plane along its normal.
+    """
     index = {m.name: k + 1 for k, m in enumerate(sim.materials)}
     out, meshes = [], []
-    r_min = min(r for r, _ in sim.particle_kinds())
+    r_min = radius_range(sim)[0]
     for k, w in enumerate(sim.walls):
-        if isinstance(w, Plane):
+        name = f"mesh{k}"
+        if isinstance(w, Plane) and not moves_ever(sim, w):
             out.append(f"fix wall{k} all wall/gran {model} primitive type {index[w.material.name]} "
                        f"{plane_primitive(w)} {keywords}".rstrip())
+            continue
+        if isinstance(w, Plane):
+            plane_primitive(w)  # refuses a tilted plane by name
+            if box is None:
+                raise InvalidParameterError("wall_commands: a moving plane needs the domain box")
+            tris = plane_rectangle(w, box[0], box[1], _run_time(sim))
+            curvature = f"{mesh.DEFAULT_CURVATURE_DEG:.6g}"
         elif isinstance(w, RevolvedSegment):
-            name = f"mesh{k}"
             n = mesh.facets_for(w, r_min, sector_width)
             tris = mesh.revolved_triangles(w, n)
-            (run_dir / f"{name}.stl").write_text(mesh.stl_text(w.name or name, tris))
-            out.append(f"fix {name} all mesh/surface file {name}.stl type {index[w.material.name]} "
-                       f"curvature {mesh.curvature_deg(w, n, tris):.6g}")
-            meshes.append(name)
+            curvature = f"{mesh.curvature_deg(w, n, tris):.6g}"
         else:
             raise UnsupportedModelError(f"liggghts backend: wall type {type(w).__name__} not translated")
+        (run_dir / f"{name}.stl").write_text(mesh.stl_text(w.name or name, tris))
+        out.append(f"fix {name} all mesh/surface file {name}.stl type {index[w.material.name]} "
+                   f"curvature {curvature}")
+        meshes.append(name)
     if meshes:
         out.append(f"fix meshwalls all wall/gran {model} mesh n_meshes {len(meshes)} meshes "
                    f"{' '.join(meshes)} {keywords}".rstrip())
+    for k, w in enumerate(sim.walls):
+        m = wall_motion(w)
+        if m is not None:
+            out += motion_start_commands(k, w, m, sim.dt)
     return out
+
+
+# ---------------------------------------------------------------------------- moving walls
+#
+# LIGGGHTS moves a mesh with ``fix move/mesh`` (src/fix_move_mesh.cpp): each step, in
+# ``initial_integrate`` (before the forces), the movers displace the nodes by V·dt
+# (``linear``, mesh_mover_linear.cpp) or turn them by Ω·dt about an axis (``rotate``,
+# mesh_mover_rotation.cpp, right-hand rule about ``axis``, Ω = 2π/period), and store the
+# nodes' velocities (V, Ω â × (node − origin)) in the mesh property ``v``.  ``fix wall/gran``
+# interpolates ``v`` at the contact point (barycentric coordinates of the triangle,
+# fix_wall_gran.cpp ``post_force_mesh``) and passes it to the contact model as the wall's
+# velocity, so the normal and tangential dashpots, the tangential spring and the rolling
+# model see the wall's surface velocity.  ``unfix`` sets ``v`` back to zero and leaves the
+# nodes where they are, which is how a motion stops.
+#
+# LIGGGHTS has no time window, so the window is written into the velocity: the movers
+# ``linear/variable`` and ``rotate/variable`` take V and Ω from equal-style variables,
+# evaluated every step, and step k moves the mesh by V·dt·f_k, with f_k the fraction of the
+# step's interval (t_{k−1}, t_k] inside [start, stop):
+#
+#     f_k = c(k − start/dt) − c(k − stop/dt),   c(u) = clip(u, 0, 1).
+#
+# So after step k the wall has moved V · clip(t_k − start, 0, stop − start), the reference's
+# ``WallMotion.displacement(t_k)`` to round-off, whatever the window's alignment with the
+# steps, and the run needs no piece boundary at the window's edges (each ``run`` re-does the
+# set-up, see backend._Driver).  The mesh velocity the contacts see is V f_k: V inside the
+# window, partial in the steps that straddle an edge, 0 outside.  Superposed movers act in
+# order, the later ones in the frame carried by the earlier (doc/fix_move_mesh.txt): the
+# translation comes first, so the spin axis travels with the wall; they are deleted in
+# reverse order, as LIGGGHTS requires.
+
+
+def wall_motion(wall):
+    """The wall's :class:`~refdem.kinematics.WallMotion`, or None when it stays at rest
+    (a motion with neither velocity nor spin counts as rest)."""
+    m = getattr(wall, "motion", None)
+    if m is None or (not any(m.velocity) and m.angular_velocity == 0.0):
+        return None
+    return m
+
+
+def moves_ever(sim: Simulation, wall) -> bool:
+    """Whether ``wall`` moves in this run: by its own motion, or by a run phase naming it
+    (``Simulation.phases``, ``Phase.motions`` keyed by wall name).  Such a plane must be a
+    mesh from the start, since only meshes move.  The domain box covers a wall's own motion
+    (:func:`domain_box`), not a phase's, whose length the deck cannot know."""
+    if wall_motion(wall) is not None:
+        return True
+    return any(wall.name in (getattr(ph, "motions", None) or {}) for ph in getattr(sim, "phases", None) or ())
+
+
+def window_fraction(motion, dt: float) -> str:
+    """LIGGGHTS formula (equal-style variable) of the fraction f_k of step ``step``'s
+    interval inside the motion's window (see the note above)."""
+    def clip(a: float) -> str:  # c(step − a); LIGGGHTS's formulas have no min()/max()
+        return f"((step-{a!r})*(step>{a!r})*(step<{a + 1.0!r})+(step>={a + 1.0!r}))"
+
+    f = clip(motion.start / dt)
+    if math.isfinite(motion.stop):
+        f = f"({f}-{clip(motion.stop / dt)})"
+    return f
+
+
+def motion_start_commands(k: int, wall, motion, dt: float) -> list[str]:
+    """Commands that move wall ``k``'s mesh ``mesh{k}`` with ``motion`` during its window
+    (``motion.start``–``motion.stop``, absolute simulation times, s; ``dt`` the time step, s).
+
+    They may be sent at set-up or between pieces of a run (a run phase that changes the
+    motion: send :func:`motion_stop_commands` for the old motion first).  ``wall`` must be
+    the wall's geometry where it is when they are sent (``wall.at_time(t)``): the spin axis
+    goes through its ``origin`` along its ``axis``.  Variables ``mv{k}x/y/z`` and ``om{k}``
+    hold the velocity; fixes ``move{k}`` (translation) and ``spin{k}`` (spin about the
+    wall's axis, right-hand rule, as Ω in rad/s).  A Plane may only translate.
+    """
+    out = []
+    f = window_fraction(motion, dt)
+    v = motion.velocity
+    if any(v):
+        for c, name in enumerate("xyz"):
+            out.append(f"variable mv{k}{name} equal {_fmt(v[c])}*{f}" if v[c] else f"variable mv{k}{name} equal 0.0")
+        out.append(f"fix move{k} all move/mesh mesh mesh{k} linear/variable v_mv{k}x v_mv{k}y v_mv{k}z")
+    w = motion.angular_velocity
+    if w != 0.0:
+        if not isinstance(wall, RevolvedSegment):
+            raise UnsupportedModelError(
+                f"liggghts backend: wall {wall.name!r} ({type(wall).__name__}) cannot spin; only a "
+                "RevolvedSegment (disc, cylinder, cone) spins about its own axis")
+        o, a = np.asarray(wall.origin, float), np.asarray(wall.axis, float)
+        out += [f"variable om{k} equal {_fmt(w)}*{f}",
+                f"fix spin{k} all move/mesh mesh mesh{k} rotate/variable origin {_fmt(o[0])} {_fmt(o[1])} "
+                f"{_fmt(o[2])} axis {_fmt(a[0])} {_fmt(a[1])} {_fmt(a[2])} omega v_om{k}"]
+    return out
+
+
+def motion_stop_commands(k: int, motion) -> list[str]:
+    """Commands that end wall ``k``'s ``motion`` now (started by :func:`motion_start_commands`),
+    whatever its window says: its fixes deleted in reverse order; the mesh stays where it
+    is, its velocity set to zero (``FixMoveMesh::pre_delete``)."""
+    out = []
+    if motion.angular_velocity != 0.0:
+        out.append(f"unfix spin{k}")
+    if any(motion.velocity):
+        out.append(f"unfix move{k}")
+    return out
+
+
+def plane_rectangle(wall: Plane, lo: np.ndarray, hi: np.ndarray, t_end: float) -> np.ndarray:
+    """Two triangles (2, 3, 3) standing for a moving axis-aligned ``wall`` in the box
+    lo–hi: a rectangle that covers the box's cross-section wherever the plane's in-plane
+    slide (its displacement by ``t_end``) takes it, and stays inside the box (which
+    :func:`domain_box` widened by that slide)."""
+    k = int(np.argmax(np.abs(wall.normal)))
+    d = wall.displacement(t_end)
+    inset = 1e-6 * float(np.max(hi - lo))
+    a_lo, a_hi = lo.astype(float).copy(), hi.astype(float).copy()
+    for j in range(3):  # it starts at the end opposite to its slide: [lo, hi − d] or [lo − d, hi]
+        if j != k:
+            a_lo[j] = lo[j] + max(-d[j], 0.0) + inset
+            a_hi[j] = hi[j] - max(d[j], 0.0) - inset
+    i, j = [c for c in range(3) if c != k]
+    corners = []
+    for u, v in ((a_lo[i], a_lo[j]), (a_hi[i], a_lo[j]), (a_hi[i], a_hi[j]), (a_lo[i], a_hi[j])):
+        p = np.empty(3)
+        p[k], p[i], p[j] = wall.point[k], u, v
+        corners.append(p)
+    c = np.array(corners)
+    return np.stack([c[[0, 1, 2]], c[[0, 2, 3]]])
+
+
+#: size classes LIGGGHTS gets for a continuous size distribution (one template each)
+N_CLASSES = 20
+
+
+def size_classes(ins, n: int = N_CLASSES) -> tuple[np.ndarray, np.ndarray]:
+    """(radii, number fractions) LIGGGHTS inserts for ``ins``.
+
+    One radius: itself.  Discrete sizes (``DiscreteSizes``): its classes, exactly
+    (``SizeDistribution.classes()``).  A continuous distribution (uniform, sieve curve):
+    ``n`` classes of equal number fraction 1/n, class i at the radius where the number CDF
+    reaches (i + ½)/n (found by bisection on ``dist.cdf``), so that the staircase LIGGGHTS
+    draws from is never more than 1/(2n) from the true CDF (the Kolmogorov–Smirnov
+    distance of the approximation itself).
+    """
+    from refdem.distributions import DiscreteSizes
+
+    dist = ins.distribution
+    if dist.is_monodisperse:
+        return np.array([dist.min_radius]), np.array([1.0])
+    if isinstance(dist, DiscreteSizes):
+        radii, fractions = dist.classes()
+        keep = np.asarray(fractions) > 0
+        return np.asarray(radii, float)[keep], np.asarray(fractions, float)[keep]
+    target = (np.arange(n) + 0.5) / n
+    lo, hi = np.full(n, float(dist.min_radius)), np.full(n, float(dist.max_radius))
+    for _ in range(60):  # bisection: the interval shrinks 2^60-fold
+        mid = 0.5 * (lo + hi)
+        below = np.asarray(dist.cdf(mid)) < target
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return 0.5 * (lo + hi), np.full(n, 1.0 / n)
 
 
 def insertion_commands(sim: Simulation, seeds: list[int]) -> list[str]:
@@ -253,10 +464,22 @@ def insertion_commands(sim: Simulation, seeds: list[int]) -> list[str]:
     The rate and the insertion interval are the reference's (``Insertion.interval_for``);
     LIGGGHTS then places ``rate × interval`` particles per insertion at random without
     overlap (``overlapcheck yes``, ``maxattempt``) wholly inside the region (``all_in yes``).
+
+    Sizes: one ``particletemplate/sphere`` per size class (:func:`size_classes`) and one
+    ``particledistribution/discrete/numberbased`` over them.  LIGGGHTS-PUBLIC 3.8.0 reads the
+    weights of plain ``particledistribution/discrete`` (alias ``.../massbased``) as mass
+    fractions and converts them to number fractions by dividing by each template's expected
+    mass (src/fix_particledistribution_discrete.cpp); the ``numberbased`` style takes number
+    fractions as they are, which is what ``SizeDistribution.classes()`` gives, so no conversion
+    is made here.  Each insertion then draws ``int(n w_i + u)`` particles of class i (u
+    uniform in [0, 1)), largest first.  ``seeds`` holds three per insertion (template,
+    distribution, insertion: the first class uses the template seed), then one more per
+    further size class.
     """
     index = {m.name: k + 1 for k, m in enumerate(sim.materials)}
     out = []
     t_run = _run_time(sim)
+    extra = 3 * len(sim.insertions)
     for k, ins in enumerate(sim.insertions):
         s_tmpl, s_dist, s_ins = seeds[3 * k:3 * k + 3]
         every = max(1, int(round(ins.interval_for(sim.gravity, sim.dt) / sim.dt)))
@@ -266,10 +489,26 @@ def insertion_commands(sim: Simulation, seeds: list[int]) -> list[str]:
             n = int(math.ceil(ins.rate * (min(ins.stop_time, t_run) - ins.start_time))) + 1
         v = ins.velocity
         start = max(int(math.ceil(ins.start_time / sim.dt - 1e-9)), 1)
+        density = _fmt(sim.material(ins.material).density)
+        radii, fractions = size_classes(ins)
+        if len(radii) == 1:
+            out += [
+                f"fix tmpl{k} all particletemplate/sphere {s_tmpl} atom_type {index[ins.material]} "
+                f"density constant {density} radius constant {_fmt(radii[0])}",
+                f"fix dist{k} all particledistribution/discrete {s_dist} 1 tmpl{k} 1.0",
+            ]
+        else:
+            names = []
+            for c, r in enumerate(radii):
+                name = f"tmpl{k}_{c}"
+                seed_c = s_tmpl if c == 0 else seeds[extra]
+                extra += 0 if c == 0 else 1
+                out.append(f"fix {name} all particletemplate/sphere {seed_c} atom_type {index[ins.material]} "
+                           f"density constant {density} radius constant {_fmt(r)}")
+                names.append(name)
+            out.append(f"fix dist{k} all particledistribution/discrete/numberbased {s_dist} {len(names)} "
+                       + " ".join(f"{nm} {_fmt(f)}" for nm, f in zip(names, fractions)))
         out += [
-            f"fix tmpl{k} all particletemplate/sphere {s_tmpl} atom_type {index[ins.material]} "
-            f"density constant {_fmt(sim.material(ins.material).density)} radius constant {_fmt(ins.radius)}",
-            f"fix dist{k} all particledistribution/discrete {s_dist} 1 tmpl{k} 1.0",
             region_command(f"insreg{k}", ins.region),
             f"fix ins{k} all insert/rate/region seed {s_ins} distributiontemplate dist{k} "
             f"nparticles {n} particlerate {_fmt(ins.rate)} insert_every {every} start {start} "
@@ -277,6 +516,11 @@ def insertion_commands(sim: Simulation, seeds: list[int]) -> list[str]:
             f"vel constant {_fmt(v[0])} {_fmt(v[1])} {_fmt(v[2])} region insreg{k}",
         ]
     return out
+
+
+def n_seeds(sim: Simulation) -> int:
+    """How many LIGGGHTS seeds :func:`insertion_commands` needs."""
+    return sum(2 + len(size_classes(ins)[0]) for ins in sim.insertions)
 
 
 #: LIGGGHTS variables the backend reads back between pieces of a run
@@ -328,14 +572,14 @@ def setup_commands(sim: Simulation, run_dir: Path, seed: int, dump_every: int,
                    + " ".join(map(_fmt, _pair_matrix(sim, "cohesion_energy_density", 0.0))))
     model, keywords = gran_model_args(sim)
     out += [f"pair_style gran {model} {keywords}".rstrip(), "pair_coeff * *", f"timestep {_fmt(sim.dt)}"]
-    out += wall_commands(sim, run_dir, model, keywords, sector_width)
+    out += wall_commands(sim, run_dir, model, keywords, sector_width, box=(lo, hi))
     g = np.asarray(sim.gravity, float)
     gm = float(np.linalg.norm(g))
     if gm > 0:
         d = g / gm
         out.append(f"fix grav all gravity {_fmt(gm)} vector {_fmt(d[0])} {_fmt(d[1])} {_fmt(d[2])}")
     out.append("fix integr all nve/sphere")
-    out += insertion_commands(sim, liggghts_seeds(seed, 3 * len(sim.insertions)))
+    out += insertion_commands(sim, liggghts_seeds(seed, n_seeds(sim)))
     for k, rem in enumerate(sim.removals):
         out.append(region_command(f"outside{k}", rem.keep, side_out=True))
     out += [
