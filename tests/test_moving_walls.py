@@ -231,8 +231,13 @@ def test_sphere_in_slowly_turning_drum_rolls_and_settles_at_rolling_friction_ang
         phi_exact = math.atan(mu_r * R / (R - 0.5 * delta))
     mean, amp = _oscillation_mean(t[late], phi[late])
     phi_eq = mean - math.tan(mean) * amp**2 / 4
-    assert abs(phi_eq / phi_exact - 1) < 1e-4, (phi_eq, phi_exact, amp)   # measured 7.4e-6
-    assert abs(phi_eq / math.atan(mu_r) - 1) < 0.01                       # the issue's tan φ = μ_r
+    # measured 7.4e-6 on the analytic shell (numpy, numba); LIGGGHTS's drum is an STL mesh of
+    # flat facets (refdem_liggghts.mesh) and settles 1.54e-2 low with the default mesh (472
+    # sides; 8.3e-3 with 720): the facets' sagitta modulates the overlap as they pass under the
+    # sphere.  That systematic faceting error, not noise, sets LIGGGHTS's bound (2x measured).
+    tol = 3e-2 if backend == "liggghts" else 1e-4
+    assert abs(phi_eq / phi_exact - 1) < tol, (phi_eq, phi_exact, amp)
+    assert abs(phi_eq / math.atan(mu_r) - 1) < max(0.01, tol)             # the issue's tan φ = μ_r
     # rolling without slip: the sphere's contact point moves with the shell
     radial = np.stack([x[:, 0], np.zeros_like(t), x[:, 2]], axis=1)   # from the axis (the y axis)
     rho = np.linalg.norm(radial, axis=1)
@@ -244,12 +249,19 @@ def test_sphere_in_slowly_turning_drum_rolls_and_settles_at_rolling_friction_ang
     slip = np.linalg.norm((c_sphere - c_shell)[late], axis=1)
     # the contact sticks; what is left is the elastic micro-slip ξ̇ of the tangential spring
     # as the pendulum oscillation changes the friction force (the centre moves 20× faster)
-    assert slip.max() < 0.25 * Om * Rd, slip.max() / (Om * Rd)                  # measured 0.024
+    # (measured max 0.024 on the analytic shell; on LIGGGHTS's facets the contact jumps at each
+    # facet edge, max 0.78, so there the median is checked: measured 3.5e-3)
+    if backend == "liggghts":
+        assert np.median(slip) < 0.035 * Om * Rd, np.median(slip) / (Om * Rd)
+    else:
+        assert slip.max() < 0.25 * Om * Rd, slip.max() / (Om * Rd)              # measured 0.024
     # and on average it rolls exactly with the shell: ω ℓ = Ω R_d, ℓ = R − δ/2 at φ
     spin, _ = _oscillation_mean(t[late], w[late, 1])
     delta = _hertz_overlap(m * g * math.cos(phi_exact), R)
     spin_exact = Om * Rd / (R - 0.5 * delta)
-    assert abs(spin / spin_exact - 1) < 2e-4, (spin, spin_exact)                # measured −2.3e-5
+    # measured −2.3e-5 on the analytic shell; −2.6e-2 on LIGGGHTS's faceted drum (its mean spin is
+    # lower: the facet edges' jumps), a systematic error bounded at 2x
+    assert abs(spin / spin_exact - 1) < (5e-2 if backend == "liggghts" else 2e-4), (spin, spin_exact)
 
 
 # --------------------------------------------------------------------------- (c) piston
