@@ -375,6 +375,8 @@ class Simulation:
         feats = {f"wall:{type(w).__name__}" for w in self.walls}
         if self.insertions:
             feats |= {f"insertion:{type(i.region).__name__}" for i in self.insertions}
+            if any(not i.distribution.is_monodisperse for i in self.insertions):
+                feats.add("insertion:size_distribution")  # more than one radius (refdem.distributions)
         if self.removals:
             feats.add("removal")
         if self.stop.when is not None:

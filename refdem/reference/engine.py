@@ -36,6 +36,17 @@ _NO_CONTACTS = {"i": np.zeros(0, np.int64), "j": np.zeros(0, np.int64), "delta":
                 "sliding": np.zeros(0, bool)}
 
 
+def _unplaced(wanted: np.ndarray, placed: np.ndarray) -> np.ndarray:
+    """The radii of ``wanted`` that are not in ``placed`` (a sub-sequence of it, same order)."""
+    left, k = [], 0
+    for r in wanted:
+        if k < placed.shape[0] and placed[k] == r:
+            k += 1
+        else:
+            left.append(r)
+    return np.asarray(left, dtype=float)
+
+
 class MaterialTables:
     """Per material-pair constants as (n_mat, n_mat) tables, indexed by material number."""
 
@@ -76,7 +87,7 @@ class NumpyBackend(BackendBase):
         return Capabilities(
             submodels={s: set(REGISTRY[s]) for s in SLOTS},
             features=frozenset({"wall:Plane", "wall:RevolvedSegment", "insertion:Box",
-                                "insertion:CylinderRegion", "removal", "stop:callable", "stop:at_rest",
+                                "insertion:CylinderRegion", "insertion:size_distribution", "removal", "stop:callable", "stop:at_rest",
                                 "record:contacts", "record:energy"}),
             notes="vectorised NumPy reference, float64, neighbours from scipy.spatial.cKDTree")
 
@@ -266,12 +277,12 @@ class _Run:
                 want = min(want, ins.total - st["done"])
             if want <= 0:
                 continue
-            pos = self._place(ins, want)
+            pos, radii = self._place(ins, st, want)
             if pos.shape[0] == 0:
                 continue
             k = pos.shape[0]
             mat = self.tables.index[ins.material]
-            self.state.add(pos, np.tile(ins.velocity, (k, 1)), np.zeros((k, 3)), np.full(k, ins.radius),
+            self.state.add(pos, np.tile(ins.velocity, (k, 1)), np.zeros((k, 3)), radii,
                            np.full(k, mat), np.full(k, self.tables.density[mat]))
             st["done"] += k
             self.inserted += k
@@ -283,35 +294,25 @@ class _Run:
         (:class:`refdem.simulation.OverflowMonitor`, the rule every backend shares)."""
         return st["overflow"].update(self.t, st["done"], self.removed)
 
-    def _place(self, ins, want: int) -> np.ndarray:
-        """Random non-overlapping positions in the insertion region (greedy acceptance)."""
-        from scipy.spatial import cKDTree
+    def _place(self, ins, st, want: int) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and radii of up to ``want`` new particles (:func:`refdem.placement.place_particles`).
 
-        r = ins.radius
-        cand = ins.region.sample(self.rng, want * ins.max_attempts, margin=r)
+        Radii are drawn from the insertion's size distribution; those that found no room are
+        kept in ``st["pending"]`` and tried first next time, so a crowded region delays large
+        particles rather than leaving them out (which would bias the inserted sizes towards
+        small ones).  One radius draws no random numbers, so a monodisperse insertion places
+        exactly as it did before size distributions.
+        """
+        from refdem.placement import place_particles
+
+        pending = st.get("pending", np.zeros(0))
+        later, pending = pending[want:], pending[:want]
+        radii = np.concatenate([pending, ins.distribution.sample(self.rng, want - pending.shape[0])])
         s = self.state
-        ok = np.ones(cand.shape[0], dtype=bool)
-        if len(s):
-            tree = cKDTree(s.x)
-            reach = r + float(s.radius.max())
-            dmin, _ = tree.query(cand, k=1, distance_upper_bound=reach)
-            ok &= dmin >= reach
-        for wall in self.walls:
-            delta, _ = wall.contact(cand, np.full(cand.shape[0], r))
-            ok &= delta < 0
-        cand = cand[ok]
-        if cand.shape[0] == 0:
-            return cand
-        conflicts = cKDTree(cand).query_pairs(2.0 * r, output_type="ndarray")
-        taken = np.ones(cand.shape[0], dtype=bool)
-        if conflicts.size:
-            partners: dict[int, list[int]] = {}
-            for a, b in conflicts:
-                partners.setdefault(int(max(a, b)), []).append(int(min(a, b)))
-            for b in range(cand.shape[0]):
-                if any(taken[a] for a in partners.get(b, ())):
-                    taken[b] = False
-        return cand[taken][:want]
+        pos, placed_r = place_particles(self.rng, ins.region, radii, s.x, s.radius, self.walls,
+                                        t=self.t, max_attempts=ins.max_attempts)
+        st["pending"] = np.concatenate([_unplaced(radii, placed_r), later])
+        return pos, placed_r
 
     def _remove(self) -> bool:
         removed = False

@@ -53,7 +53,7 @@ OPTIONS = {
     ("rolling", "epsd"): {"stiffness": {"tangent", "secant"}, "cap_force": {"elastic", "total"}},
 }
 FEATURES = frozenset({"wall:Plane", "wall:RevolvedSegment", "insertion:Box", "insertion:CylinderRegion",
-                      "removal", "stop:callable", "stop:at_rest", "record:contacts", "record:energy"})
+                      "insertion:size_distribution", "removal", "stop:callable", "stop:at_rest", "record:contacts", "record:energy"})
 
 
 def encode_model(model) -> np.ndarray:
