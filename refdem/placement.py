@@ -54,55 +54,57 @@ def place_particles(rng: np.random.Generator, region, radii, x_existing, r_exist
     # --- one pool of candidates per distinct radius, in order of first appearance
     sizes, first, owner = np.unique(radii, return_index=True, return_inverse=True)
     order = np.argsort(first)
-    cands, cand_r, pool_of = [], [], []
-    for p in order:
-        r = float(sizes[p])
-        count = int(np.count_nonzero(owner == p))
-        c = region.sample(rng, count * max_attempts, margin=r)
-        ok = np.ones(c.shape[0], dtype=bool)
-        if exist_tree is not None:
-            # overlap with particle j when |x − x_j| < r + r_j; only j within r + r_max can
-            near = cKDTree(c).sparse_distance_matrix(exist_tree, r + r_exist_max, output_type="ndarray")
-            if near.size:
-                bad = near["v"] < r + r_existing[near["j"]]
-                ok[near["i"][bad]] = False
-        for wall in walls:
-            # TODO(integrator): moving walls — pass the time, wall.contact(c, r, t), once
-            # refdem.walls has it (the contract's wall.contact(x, r, t=0.0)).
-            delta, _ = wall.contact(c, np.full(c.shape[0], r))
-            ok &= delta < 0
-        cands.append(c[ok])
-        cand_r.append(np.full(int(ok.sum()), r))
-        pool_of.append(np.full(int(ok.sum()), p))
-    cand = np.concatenate(cands)
-    cand_r = np.concatenate(cand_r)
-    pool_of = np.concatenate(pool_of)
+    counts = np.bincount(owner, minlength=sizes.shape[0])
+    cand = np.concatenate([region.sample(rng, int(counts[p]) * max_attempts, margin=float(sizes[p]))
+                           for p in order])
+    pool_of = np.repeat(order, counts[order] * max_attempts)
+    cand_r = sizes[pool_of]
+
+    # --- drop candidates that overlap an existing particle or a wall
+    ok = np.ones(cand.shape[0], dtype=bool)
+    if exist_tree is not None:
+        # overlap with particle j when |x − x_j| < r + r_j; only j within r_max + r_j,max can
+        near = cKDTree(cand).sparse_distance_matrix(exist_tree, float(sizes.max()) + r_exist_max,
+                                                    output_type="ndarray")
+        if near.size:
+            bad = near["v"] < cand_r[near["i"]] + r_existing[near["j"]]
+            ok[near["i"][bad]] = False
+    for wall in walls:
+        # TODO(integrator): moving walls — pass the time, wall.contact(cand, cand_r, t), once
+        # refdem.walls has it (the contract's wall.contact(x, r, t=0.0)).
+        delta, _ = wall.contact(cand, cand_r)
+        ok &= delta < 0
+    cand, cand_r, pool_of = cand[ok], cand_r[ok], pool_of[ok]
     if cand.shape[0] == 0:
         return np.zeros((0, 3)), np.zeros(0)
 
-    # --- conflicts among candidates: |x_a − x_b| ≤ r_a + r_b (touching counts, as before)
-    partners: dict[int, list[int]] = {}
+    # --- conflicts among candidates, |x_a − x_b| ≤ r_a + r_b (touching counts, as before),
+    # as a symmetric adjacency list in CSR form: the partners of c are nbr[start[c]:start[c+1]]
     pairs = cKDTree(cand).query_pairs(2.0 * float(cand_r.max()), output_type="ndarray")
     if pairs.size:
         a, b = pairs[:, 0], pairs[:, 1]
-        dist = np.linalg.norm(cand[a] - cand[b], axis=1)
-        clash = dist <= cand_r[a] + cand_r[b]
-        for u, v in zip(a[clash].tolist(), b[clash].tolist()):
-            partners.setdefault(u, []).append(v)
-            partners.setdefault(v, []).append(u)
+        clash = np.linalg.norm(cand[a] - cand[b], axis=1) <= cand_r[a] + cand_r[b]
+        a, b = a[clash], b[clash]
+        src, nbr = np.concatenate([a, b]), np.concatenate([b, a])
+        by_src = np.argsort(src, kind="stable")
+        nbr = nbr[by_src]
+        start = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=cand.shape[0]))])
+    else:
+        nbr, start = np.zeros(0, dtype=np.intp), np.zeros(cand.shape[0] + 1, dtype=np.intp)
 
     # --- greedy acceptance: each wanted particle takes the next free candidate of its pool
-    members = {p: np.flatnonzero(pool_of == p) for p in order}
-    cursor = {p: 0 for p in order}
+    members = {int(p): np.flatnonzero(pool_of == p) for p in order}
+    cursor = {int(p): 0 for p in order}
     taken = np.zeros(cand.shape[0], dtype=bool)
     placed = []
     for k in range(n):
-        p = owner[k]
+        p = int(owner[k])
         pool = members[p]
         while cursor[p] < pool.shape[0]:
             c = int(pool[cursor[p]])
             cursor[p] += 1
-            if not any(taken[q] for q in partners.get(c, ())):
+            lo, hi = start[c], start[c + 1]
+            if lo == hi or not taken[nbr[lo:hi]].any():
                 taken[c] = True
                 placed.append(c)
                 break

@@ -78,7 +78,9 @@ class Insertion:
     (:class:`~refdem.distributions.UniformRadius`, :class:`~refdem.distributions.DiscreteSizes`,
     :class:`~refdem.distributions.SieveCurve`, ...); each inserted particle draws its own radius
     from it (number-weighted).  ``rate`` and ``total`` count particles, whatever their size.
-    :attr:`distribution` is always a SizeDistribution (a float becomes ``Monodisperse``).
+    :attr:`distribution` is always a SizeDistribution (a float becomes ``Monodisperse``);
+    a distribution of one size (``Monodisperse``, or discrete classes with one non-zero
+    fraction) is stored in ``radius`` as that float.
     """
 
     region: object                      # a refdem.regions region
@@ -98,11 +100,12 @@ class Insertion:
     max_attempts: int = 50
 
     def __post_init__(self):
-        if not isinstance(self.radius, SizeDistribution):
-            try:
-                self.radius = as_distribution(self.radius).radius  # validates one radius
-            except InvalidParameterError as e:
-                raise InvalidParameterError(f"Insertion radius: {e}") from None
+        try:
+            dist = as_distribution(self.radius)  # validates; a dict is to_dict() output
+        except InvalidParameterError as e:
+            raise InvalidParameterError(f"Insertion radius: {e}") from None
+        # one size is kept as a plain float, so code reading ``radius`` as a number still works
+        self.radius = float(dist.min_radius) if dist.is_monodisperse else dist
         if not (self.rate > 0 and math.isfinite(self.rate)):
             raise InvalidParameterError(f"Insertion rate must be > 0 particles/s, got {self.rate}")
         self.velocity = np.asarray(self.velocity, float).reshape(3)

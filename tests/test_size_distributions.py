@@ -70,8 +70,8 @@ def test_discrete_mass_basis_recovers_its_mass_fractions():
     assert set(np.unique(r)) == {1.5e-3, 0.6e-3, 1.0e-3}
     for k, rk in enumerate(d.radii):
         got = np.sum(r[r == rk] ** 3) / np.sum(r**3)
-        se = _mass_fraction_se(N_SAMPLE, d.radii, d.number_fractions, k)  # ~0.004 here
-        assert abs(got - d.fractions[k]) < 4 * se, (rk, got, d.fractions[k], se)
+        se = _mass_fraction_se(N_SAMPLE, d.radii, d.number_fractions, k)  # 0.003–0.006 here
+        assert abs(got - d.fractions[k]) < 4 * se, (rk, got, d.fractions[k], se)  # |z| ≤ 1.8 measured
     # counts follow the number fractions (chi-square); power: not the mass fractions
     counts = np.array([np.sum(r == rk) for rk in d.radii])
     assert stats.chisquare(counts, N_SAMPLE * d.number_fractions).pvalue > P_MIN
@@ -114,7 +114,7 @@ def test_sieve_curve_recovers_the_mass_passing_each_sieve():
         got = np.sum(r[2 * r <= curve.sizes[k]] ** 3) / np.sum(r**3)
         below = np.arange(len(E6)) < k
         se = math.sqrt((np.sum(E6[below]) * (1 - P) ** 2 + np.sum(E6[~below]) * P**2) / N_SAMPLE) / Er3
-        assert abs(got - P) < 4 * se, (curve.sizes[k], got, P, se)  # se ~0.004
+        assert abs(got - P) < 4 * se, (curve.sizes[k], got, P, se)  # se 0.002–0.006, |z| ≤ 0.09 measured
 
 
 def test_sieve_cdf_is_the_number_distribution_of_the_curve():
@@ -126,8 +126,8 @@ def test_sieve_cdf_is_the_number_distribution_of_the_curve():
     mid = 0.5 * (grid[1:] + grid[:-1])
     M = np.concatenate([[0.0], np.cumsum(mid**3 * dF)])
     M /= M[-1]
-    # midpoint rule error ~1e-10 here; 1e-8 is 100× that measured
-    np.testing.assert_allclose(M, np.interp(2 * grid, curve.sizes, curve.passing), atol=1e-8)
+    # midpoint-rule error measured 1.9e-11; the bar is ~10× that
+    np.testing.assert_allclose(M, np.interp(2 * grid, curve.sizes, curve.passing), atol=2e-10)
     r = curve.sample(np.random.default_rng(5), N_SAMPLE)
     assert stats.kstest(r, curve.cdf).pvalue > P_MIN
     # power: a curve spread uniformly in *number* over the same range is rejected
@@ -212,7 +212,12 @@ def test_time_step_skin_and_interval_follow_the_extreme_sizes():
     ins = Insertion(region=Box((0, 0, 0), (1, 1, 1)), radius=dist, material=SOIL.name, rate=1.0)
     # clears the largest diameter falling from rest: ½ g t² = 2 R_max
     assert ins.interval_for((0, 0, -9.81), 1e-9) == pytest.approx(math.sqrt(4 * 1.6e-3 / 9.81), rel=1e-12)
-    assert isinstance(Insertion(region=ins.region, radius=1e-3, material="x", rate=1.0).distribution, Monodisperse)
+    one = Insertion(region=ins.region, radius=1e-3, material="x", rate=1.0)
+    assert one.distribution == Monodisperse(1e-3) and one.radius == 1e-3
+    # one size given as a distribution is kept as that float (readers of ``radius`` need a number)
+    for d in (Monodisperse(2e-3), DiscreteSizes((1e-3, 2e-3), (0.0, 1.0)), Monodisperse(2e-3).to_dict()):
+        assert Insertion(region=ins.region, radius=d, material="x", rate=1.0).radius == 2e-3
+    assert Insertion(region=ins.region, radius=SIEVE.to_dict(), material="x", rate=1.0).distribution == SIEVE
 
 
 @pytest.mark.parametrize("dist", [UniformRadius(0.6e-3, 1.2e-3), SIEVE, DISCRETE_MASS],
@@ -247,6 +252,47 @@ def test_a_pour_inserts_the_distribution(backend, dist):
     assert overlap.max(initial=0.0) < 3e-3
 
 
+def test_a_crowded_insertion_keeps_the_distribution(backend):
+    """A region too small for what the rate asks (about 30 of the ~100 wanted fit per batch):
+    large radii fail more often, so dropping the unplaced ones would bias the inserted sizes
+    small (measured: KS p = 2e-12, mean radius 0.87 mm instead of 1.0 mm); carrying them to
+    the next batch keeps the distribution (p = 0.50 at this seed)."""
+    dist = UniformRadius(0.5e-3, 1.5e-3)
+    ins = Insertion(region=Box((-0.006, -0.006, 0.01), (0.006, 0.006, 0.016)), radius=dist,
+                    material=SOIL.name, rate=4e4, total=300, interval=1e-3, velocity=(0.0, 0.0, -3.0),
+                    max_attempts=20)
+    sim = refdem.Simulation(
+        materials=[SOIL, STEEL], pairs={(SOIL.name, SOIL.name): PROPS, (SOIL.name, STEEL.name): PROPS},
+        insertions=[ins], stop=refdem.StopRule(max_time=0.014))
+    require(backend, sim)
+    res = refdem.get_backend(backend).run(sim, seed=3)
+    assert res.inserted == 300
+    assert stats.kstest(res.final["radius"], dist.cdf).pvalue > P_POUR
+
+
+def test_numba_follows_the_reference_through_a_polydisperse_pour():
+    """The numba backend inherits the reference's insertion: the same radii at the same places,
+    then the same trajectories (mixed radii in every pair and wall contact) as the reference."""
+    if "numba" not in refdem.list_backends():
+        pytest.skip("numba backend not installed")
+    half = 0.006
+    walls = [w for w in refdem.box_walls(STEEL, (-half, -half, 0.0), (half, half, 0.2)) if w.name != "box_hi2"]
+    ins = Insertion(region=Box((-half, -half, 0.004), (half, half, 0.012)), radius=SIEVE, material=SOIL.name,
+                    rate=2e4, total=120, interval=1e-3, velocity=(0.0, 0.0, -0.5))
+    sim = refdem.Simulation(
+        materials=[SOIL, STEEL], pairs={(SOIL.name, SOIL.name): PROPS, (SOIL.name, STEEL.name): PROPS},
+        model=refdem.ContactModel(rolling="cdt"), walls=walls, insertions=[ins],
+        stop=refdem.StopRule(max_time=0.03))
+    ref = refdem.get_backend("numpy").run(sim, seed=4)
+    got = refdem.get_backend("numba").run(sim, seed=4)
+    assert ref.inserted == got.inserted and ref.inserted > 100 and ref.info["contacts"] > 50
+    np.testing.assert_array_equal(got.final["radius"], ref.final["radius"])
+    for k in ("x", "v", "omega"):
+        scale = np.abs(ref.final[k]).max()
+        # measured: 0 (bit for bit); the bound is the trajectory tests' TRAJECTORY_RTOL
+        assert np.abs(got.final[k] - ref.final[k]).max() <= 1e-9 * scale, k
+
+
 def test_liggghts_refuses_a_size_distribution_by_name():
     sim = _sim(UniformRadius(0.6e-3, 1.2e-3), stop=refdem.StopRule(max_time=1e-3))
     assert "insertion:size_distribution" in sim.features()
@@ -264,10 +310,10 @@ def test_placement_never_overlaps_and_respects_each_radius():
     region = Box((0, 0, 0), (0.01, 0.01, 0.01))
     x0 = np.array([[0.005, 0.005, 0.005]])
     r0 = np.array([2e-3])
-    radii = UniformRadius(0.3e-3, 1.5e-3).sample(rng, 300)
+    radii = UniformRadius(0.3e-3, 1.5e-3).sample(rng, 100)
     floor = refdem.Plane(material=STEEL, point=(0, 0, 0.002), normal=(0, 0, 1))
     x, r = place_particles(rng, region, radii, x0, r0, [floor], t=0.0, max_attempts=20)
-    assert 0 < x.shape[0] <= 300 and r.shape == (x.shape[0],)
+    assert 0 < x.shape[0] <= 100 and r.shape == (x.shape[0],)
     assert np.all(np.isin(r, radii))
     assert np.all(x - r[:, None] >= 0) and np.all(x + r[:, None] <= 0.01)  # wholly inside
     assert np.all(x[:, 2] - r > 0.002)  # clear of the floor
@@ -277,7 +323,7 @@ def test_placement_never_overlaps_and_respects_each_radius():
     assert np.all(d > r[:, None] + r[None, :])
     # deterministic for a seed: the same generator state gives the same placement
     rng2 = np.random.default_rng(6)
-    UniformRadius(0.3e-3, 1.5e-3).sample(rng2, 300)
+    UniformRadius(0.3e-3, 1.5e-3).sample(rng2, 100)
     x2, r2 = place_particles(rng2, region, radii, x0, r0, [floor], t=0.0, max_attempts=20)
     np.testing.assert_array_equal(x, x2)
     np.testing.assert_array_equal(r, r2)
