@@ -156,7 +156,14 @@ class SizeDistribution(ABC):
         if name not in DISTRIBUTIONS:
             raise InvalidParameterError(f"unknown size distribution {name!r}; known: {sorted(DISTRIBUTIONS)}")
         args = {k: v for k, v in d.items() if k != "distribution"}
-        return DISTRIBUTIONS[name](**args)
+        cls = DISTRIBUTIONS[name]
+        try:
+            return cls(**args)
+        except TypeError as e:  # a missing or unknown argument
+            import inspect
+
+            raise InvalidParameterError(
+                f"{name} takes {list(inspect.signature(cls).parameters)}, got {sorted(args)}: {e}") from None
 
     @property
     def is_monodisperse(self) -> bool:
@@ -466,6 +473,15 @@ class SieveCurve(SizeDistribution):
 
 #: every distribution by class name (``SizeDistribution.from_dict`` looks here)
 DISTRIBUTIONS: dict[str, type] = {c.__name__: c for c in (Monodisperse, UniformRadius, DiscreteSizes, SieveCurve)}
+
+
+def register_distribution(cls: type) -> type:
+    """Make a user's SizeDistribution subclass (a dataclass of its arguments) known to
+    :meth:`SizeDistribution.from_dict`; usable as a class decorator."""
+    if not (isinstance(cls, type) and issubclass(cls, SizeDistribution)):
+        raise InvalidParameterError(f"register_distribution needs a SizeDistribution subclass, got {cls!r}")
+    DISTRIBUTIONS[cls.__name__] = cls
+    return cls
 
 
 def as_distribution(value) -> SizeDistribution:

@@ -179,6 +179,7 @@ def test_sampling_is_reproducible_for_a_seed():
     (lambda: SieveCurve((1e-3,), (1.0,)), "at least two"),
     (lambda: SieveCurve((0.0, 1e-3), (0.0, 1.0)), "positive"),
     (lambda: SizeDistribution.from_dict({"distribution": "LogNormal"}), "unknown size distribution"),
+    (lambda: SizeDistribution.from_dict({"distribution": "UniformRadius", "r_min": 1e-3}), "takes"),
     (lambda: as_distribution("1mm"), "SizeDistribution"),
     (lambda: Insertion(region=Box((0, 0, 0), (1, 1, 1)), radius=-1e-3, material="x", rate=1.0), "positive"),
     (lambda: UniformRadius(1e-3, 2e-3).classes(0), "max_classes"),
