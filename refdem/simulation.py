@@ -65,8 +65,9 @@ class Insertion:
 
     Every ``interval`` seconds of simulated time the backend adds as many particles as the
     rate asks for since the last time, placed at random (non-overlapping with each other and
-    with particles already there), with velocity ``velocity``.  Placement that finds no room
-    after ``max_attempts`` tries per particle carries the deficit to the next interval.
+    with particles already there; :mod:`refdem.placement`), with velocity ``velocity``.
+    Placement that finds no room after ``max_attempts`` tries per particle carries the deficit
+    (with a size distribution: those particles' radii) to the next interval.
     Generation stops after ``total`` particles, at ``stop_time``, once ``stop_after_removed``
     particles have been removed, or — with ``stop_on_overflow`` — once the heap it feeds
     overflows: once it has inserted at least ``overflow_min_inserted`` particles, over the last
