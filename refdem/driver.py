@@ -149,6 +149,7 @@ class InsertionClock:
         self.finished_at: float | None = None
         self.interval = insertion.interval_for(gravity, dt)
         self.overflow = OverflowMonitor(insertion)
+        self.pending = np.zeros(0)  # radii drawn earlier that found no room: tried first next time
 
     def ends(self, t: float, removed: int) -> bool:
         """Whether one of the insertion's stop conditions holds at time ``t``: its stop time,
@@ -314,7 +315,7 @@ class Driver:
     # ------------------------------------------------------------------ insertion / removal
     def _insert(self) -> bool:
         """Run due insertions; True when particles were added."""
-        from refdem.placement import place_particles
+        from refdem.placement import place_particles, unplaced
 
         e, added = self.engine, False
         for c in self.clocks:
@@ -328,10 +329,16 @@ class Driver:
             if want <= 0:
                 continue
             s = e.state
-            dist = getattr(c.ins, "distribution", None)
-            radii = dist.sample(self.rng, want) if dist is not None else np.full(want, float(c.ins.radius))
-            pos, radii = place_particles(self.rng, c.ins.region, radii, s.x, s.radius, self.walls, self.t,
-                                         c.ins.max_attempts)
+            # radii that found no room before go first, so a crowded region delays large
+            # particles rather than leaving them out (which would bias the sizes towards small
+            # ones); one radius draws no random numbers, so a monodisperse insertion places as
+            # it always did
+            later, pending = c.pending[want:], c.pending[:want]
+            radii = np.concatenate([pending, c.ins.distribution.sample(self.rng, want - pending.shape[0])])
+            pos, placed = place_particles(self.rng, c.ins.region, radii, s.x, s.radius, self.walls, self.t,
+                                          c.ins.max_attempts)
+            c.pending = np.concatenate([unplaced(radii, placed), later])
+            radii = placed
             k = pos.shape[0]
             if k == 0:
                 continue

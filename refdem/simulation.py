@@ -65,8 +65,9 @@ class Insertion:
 
     Every ``interval`` seconds of simulated time the backend adds as many particles as the
     rate asks for since the last time, placed at random (non-overlapping with each other and
-    with particles already there), with velocity ``velocity``.  Placement that finds no room
-    after ``max_attempts`` tries per particle carries the deficit to the next interval.
+    with particles already there; :mod:`refdem.placement`), with velocity ``velocity``.
+    Placement that finds no room after ``max_attempts`` tries per particle carries the deficit
+    (with a size distribution: those particles' radii) to the next interval.
     Generation stops after ``total`` particles, at ``stop_time``, once ``stop_after_removed``
     particles have been removed, or — with ``stop_on_overflow`` — once the heap it feeds
     overflows: once it has inserted at least ``overflow_min_inserted`` particles, over the last
@@ -78,7 +79,9 @@ class Insertion:
     (:class:`~refdem.distributions.UniformRadius`, :class:`~refdem.distributions.DiscreteSizes`,
     :class:`~refdem.distributions.SieveCurve`, ...); each inserted particle draws its own radius
     from it (number-weighted).  ``rate`` and ``total`` count particles, whatever their size.
-    :attr:`distribution` is always a SizeDistribution (a float becomes ``Monodisperse``).
+    :attr:`distribution` is always a SizeDistribution (a float becomes ``Monodisperse``);
+    a distribution of one size (``Monodisperse``, or discrete classes with one non-zero
+    fraction) is stored in ``radius`` as that float.
     """
 
     region: object                      # a refdem.regions region
@@ -98,11 +101,12 @@ class Insertion:
     max_attempts: int = 50
 
     def __post_init__(self):
-        if not isinstance(self.radius, SizeDistribution):
-            try:
-                self.radius = as_distribution(self.radius).radius  # validates one radius
-            except InvalidParameterError as e:
-                raise InvalidParameterError(f"Insertion radius: {e}") from None
+        try:
+            dist = as_distribution(self.radius)  # validates; a dict is to_dict() output
+        except InvalidParameterError as e:
+            raise InvalidParameterError(f"Insertion radius: {e}") from None
+        # one size is kept as a plain float, so code reading ``radius`` as a number still works
+        self.radius = float(dist.min_radius) if dist.is_monodisperse else dist
         if not (self.rate > 0 and math.isfinite(self.rate)):
             raise InvalidParameterError(f"Insertion rate must be > 0 particles/s, got {self.rate}")
         self.velocity = np.asarray(self.velocity, float).reshape(3)
@@ -416,6 +420,8 @@ class Simulation:
             feats.add("wall:moving")
         if self.insertions:
             feats |= {f"insertion:{type(i.region).__name__}" for i in self.insertions}
+            if any(not i.distribution.is_monodisperse for i in self.insertions):
+                feats.add("insertion:size_distribution")  # more than one radius (refdem.distributions)
         if self.removals:
             feats.add("removal")
         stops = [self.stop] + [ph.stop for ph in self.phases]

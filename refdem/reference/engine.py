@@ -77,7 +77,8 @@ class NumpyBackend(BackendBase):
         return Capabilities(
             submodels={s: set(REGISTRY[s]) for s in SLOTS},
             features=frozenset({"wall:Plane", "wall:RevolvedSegment", "wall:moving", "insertion:Box",
-                                "insertion:CylinderRegion", "removal", "stop:callable", "stop:at_rest",
+                                "insertion:CylinderRegion", "insertion:size_distribution", "removal",
+                                "stop:callable", "stop:at_rest",
                                 "record:contacts", "record:energy"}),
             notes="vectorised NumPy reference, float64, neighbours from scipy.spatial.cKDTree")
 

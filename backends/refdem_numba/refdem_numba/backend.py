@@ -55,7 +55,8 @@ OPTIONS = {
     ("rolling", "epsd"): {"stiffness": {"tangent", "secant"}, "cap_force": {"elastic", "total"}},
 }
 FEATURES = frozenset({"wall:Plane", "wall:RevolvedSegment", "wall:moving", "insertion:Box", "insertion:CylinderRegion",
-                      "removal", "stop:callable", "stop:at_rest", "record:contacts", "record:energy"})
+                      "insertion:size_distribution", "removal", "stop:callable", "stop:at_rest", "record:contacts",
+                      "record:energy"})
 
 
 def encode_model(model) -> np.ndarray:
