@@ -6,9 +6,12 @@ ratio ν; the other follows from E = 2G(1+ν) (isotropic elasticity, e.g. Johnso
 Mechanics*, 1985, §2).
 
 A :class:`PairProperties` holds what belongs to a *pair* of materials (paper Table 1/2):
-coefficient of restitution, sliding (static) friction, rolling friction, and room for more
-(rolling damping for EPSD, cohesion energy density for SJKR).  A :class:`PairTable` maps
-unordered material pairs to their properties.
+coefficient of restitution, sliding (static) friction, rolling friction, rolling damping
+(EPSD) and cohesion energy density (SJKR) as fields, and every other sub-model's own
+coefficients in ``extra`` (e.g. ``PairProperties(extra={"work_of_adhesion": 0.1})`` for
+JKR), validated against what the registered sub-models declare
+(:mod:`refdem.contact.coefficients`).  A :class:`PairTable` maps unordered material pairs to
+their properties.
 """
 from __future__ import annotations
 
@@ -103,6 +106,13 @@ class PairProperties:
         Viscous damping ratio η_r of the EPSD rolling model (Ai et al. 2011), 0 ≤ η_r.
     cohesion_energy_density : float
         J/m³, for the SJKR cohesion sub-model (LIGGGHTS ``cohesion sjkr``), ≥ 0.
+    extra : mapping
+        Coefficients that a sub-model declares as its own (``SubModel.own_coefficients``),
+        name → value in SI units, e.g. ``{"work_of_adhesion": 0.1}`` (JKR, J/m²).  Each name
+        must be declared by some registered sub-model and lie in its declared range; an
+        unknown name is an error that lists the valid ones.  A coefficient the chosen model
+        needs but the pair does not give takes its declared default (or, without one, the
+        run refuses to start, naming it).
     """
 
     restitution: float = 0.5
@@ -110,6 +120,8 @@ class PairProperties:
     rolling_friction: float = 0.0
     rolling_damping: float = 0.3
     cohesion_energy_density: float = 0.0
+    # hash=False: a dict is unhashable; equal properties still hash alike (the fields above)
+    extra: Mapping = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         e = self.restitution
@@ -122,10 +134,57 @@ class PairProperties:
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise InvalidParameterError(
                     f"PairProperties: {name} must be a finite number ≥ 0, got {v!r}")
+        if not isinstance(self.extra, Mapping):
+            raise InvalidParameterError(
+                f"PairProperties: extra must be a mapping name -> value, got {self.extra!r}")
+        declared = declared_coefficients()
+        checked = {}
+        for name, value in dict(self.extra).items():
+            if name in _FIELDS:
+                raise InvalidParameterError(
+                    f"PairProperties: {name!r} is a field; give it as PairProperties({name}=...), not in extra")
+            if name not in declared:
+                raise InvalidParameterError(
+                    f"PairProperties: unknown coefficient {name!r} in extra; the registered sub-models "
+                    f"declare {sorted(declared) or 'none'} (and the fields {sorted(_FIELDS)})")
+            checked[name] = declared[name].check(value)
+        object.__setattr__(self, "extra", checked)
+
+    def coefficient(self, name: str, needed_by: str = "") -> float:
+        """The value of a coefficient, field or extra, or its declared default."""
+        if name in _FIELDS:
+            return getattr(self, name)
+        if name in self.extra:
+            return self.extra[name]
+        decl = declared_coefficients().get(name)
+        if decl is not None and decl.default is not None:
+            return decl.default
+        valid = f"{decl.unit}, {decl.describe_range()}" if decl else "not declared by any sub-model"
+        raise InvalidParameterError(
+            f"PairProperties has no {name!r} ({valid}){' needed by ' + needed_by if needed_by else ''}; "
+            f"give it as PairProperties(..., extra={{{name!r}: value}})")
 
     def with_(self, **changes) -> "PairProperties":
-        """A copy with some fields changed (validated again)."""
-        return replace(self, **changes)
+        """A copy with some fields or ``extra`` coefficients changed (validated again)."""
+        extra = dict(self.extra)
+        for name in [k for k in changes if k not in _FIELDS and k != "extra"]:
+            extra[name] = changes.pop(name)
+        if "extra" in changes:
+            extra.update(changes.pop("extra"))
+        return replace(self, extra=extra, **changes)
+
+
+#: the coefficients that are PairProperties fields (the original laws')
+_FIELDS = frozenset({"restitution", "friction", "rolling_friction", "rolling_damping",
+                     "cohesion_energy_density"})
+
+
+def declared_coefficients() -> dict:
+    """name -> :class:`~refdem.contact.coefficients.Coefficient` over every registered
+    sub-model's own coefficients (imported here, late: the contact package needs no materials)."""
+    from refdem.contact.submodels import own_coefficient_declarations
+
+    return own_coefficient_declarations()
 
 
 @dataclass

@@ -3,3 +3,6 @@ from refdem.contact.model import ContactModel, available_choices
 from refdem.contact.submodels import SLOTS, SubModel
 
 __all__ = ["ContactModel", "available_choices", "SLOTS", "SubModel"]
+
+# contact laws that live in their own modules register themselves on import
+from refdem.contact import jkr  # noqa: E402,F401  (cohesion="jkr")

@@ -77,6 +77,10 @@ class ContactForces:
     T_i: np.ndarray = None           # extra torque on i (rolling), N m, (M, 3)
     T_j: np.ndarray = None           # extra torque on j (rolling), N m, (M, 3); ignored for walls
     sliding: np.ndarray = None       # (M,) bool, tangential Coulomb limit reached
+    # F_ncrit − F_n,repulsive: what a cohesion law adds to the repulsive normal force to give
+    # the critical normal force of the Coulomb limits (2 F_pulloff − F_cohesion for JKR,
+    # LAMMPS set_fncrit); None: F_ncrit is the repulsive normal force itself (Hertz, SJKR)
+    F_ncrit_shift: np.ndarray = None
     extras: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -90,6 +94,16 @@ class ContactForces:
                 setattr(self, name, np.zeros((M, 3)))
         if self.sliding is None:
             self.sliding = np.zeros(M, dtype=bool)
+
+    def critical_force(self, kind: str) -> np.ndarray:
+        """Critical normal force F_ncrit that the tangential Coulomb limit and the rolling
+        torque scale with (LAMMPS GranularModel: Fncrit).  ``kind`` "elastic": from the
+        elastic normal force; "total": with the normal dashpot.  Without a cohesion law that
+        shifts it, exactly F_n_elastic or F_n (the same arrays, so the same numbers)."""
+        F = self.F_n_elastic if kind == "elastic" else self.F_n
+        if self.F_ncrit_shift is not None:
+            F = F + self.F_ncrit_shift
+        return F
 
     def force_on_i(self, n: np.ndarray) -> np.ndarray:
         """Total contact force on i: (F_n − F_cohesion) n + F_t."""

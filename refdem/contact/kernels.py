@@ -71,8 +71,10 @@ def hertz_normal(E_star, R_star, delta):
     F_n = 4/3 E* √R* δ^{3/2}                   (paper Eq. 2)
     S_n = dF_n/dδ = 2 E* √(R* δ)              (paper Eq. 7, the "k_n" of Eq. 5)
 
-    Returns (F_n, S_n); F_n is the repulsive magnitude (≥ 0) along n.
+    Returns (F_n, S_n); F_n is the repulsive magnitude (≥ 0) along n.  Outside contact
+    (δ < 0: a neck kept by an adhesion law) both are those of δ = 0, zero.
     """
+    delta = np.maximum(delta, 0.0)  # the same δ wherever δ > 0
     root = np.sqrt(R_star * delta)
     S_n = 2.0 * E_star * root
     F_n = (2.0 / 3.0) * S_n * delta  # = 4/3 E* √R* δ^{3/2}
@@ -81,7 +83,7 @@ def hertz_normal(E_star, R_star, delta):
 
 def hertz_normal_energy(E_star, R_star, delta):
     """Elastic energy stored in a Hertz contact: ∫F_n dδ = 8/15 E* √R* δ^{5/2}, J."""
-    return (8.0 / 15.0) * E_star * np.sqrt(R_star) * delta**2.5
+    return (8.0 / 15.0) * E_star * np.sqrt(R_star) * np.maximum(delta, 0.0)**2.5
 
 
 def dashpot_coefficient(beta, stiffness, m_star):
@@ -101,7 +103,7 @@ def mindlin_stiffness(G_star, R_star, delta):
     The paper's Eq. (9) is labelled "normal damping force" in its text; it is the
     tangential spring F_t = −S_t ξ (a slip of the paper's text, noted in DESIGN.md).
     """
-    return 8.0 * G_star * np.sqrt(R_star * delta)
+    return 8.0 * G_star * np.sqrt(R_star * np.maximum(delta, 0.0))  # 0 outside contact
 
 
 def project_shear(xi, n, restore_length: bool):

@@ -1,6 +1,8 @@
 """A contact law assembled from one sub-model per slot (PyBaMM-style named choices)."""
 from __future__ import annotations
 
+import numpy as np
+
 from refdem.contact import submodels as S
 from refdem.contact.batch import ContactBatch, ContactForces
 from refdem.errors import InvalidParameterError
@@ -72,7 +74,7 @@ class ContactModel:
 
     @property
     def coefficients(self) -> tuple[str, ...]:
-        """PairProperties fields the law reads."""
+        """Pair coefficients the law reads (PairProperties fields and ``extra`` names)."""
         seen: list[str] = []
         for sm in self.submodels.values():
             seen += [c for c in sm.coefficients if c not in seen]
@@ -83,11 +85,26 @@ class ContactModel:
         return {s: sm.name for s, sm in self.submodels.items()}
 
     def compute(self, batch: ContactBatch) -> ContactForces:
-        """Evaluate every sub-model on a batch, in slot order."""
+        """Evaluate every sub-model on a batch, in ``EVALUATION_ORDER``."""
         f = ContactForces(batch.size)
-        for slot in S.SLOTS:
+        for slot in S.EVALUATION_ORDER:
             self.submodels[slot].compute(batch, f)
         return f
+
+    @property
+    def beyond_contact(self) -> bool:
+        """Whether some sub-model keeps contacts after the surfaces separate (a JKR neck)."""
+        return any(sm.beyond_contact for sm in self.submodels.values())
+
+    def reach(self, R_star, E_star, coef: dict):
+        """Per contact, the separation −δ (m) beyond which a formed contact breaks: the
+        largest of the ``beyond_contact`` sub-models' (None when no sub-model has one)."""
+        out = None
+        for sm in self.submodels.values():
+            r = sm.reach(R_star, E_star, coef) if sm.beyond_contact else None
+            if r is not None:
+                out = r if out is None else np.maximum(out, r)
+        return out
 
     def describe(self) -> dict:
         return {s: sm.describe() for s, sm in self.submodels.items()}

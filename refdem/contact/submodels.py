@@ -1,18 +1,36 @@
 """Contact sub-models: one class per choice, one slot per physical effect.
 
-Slots, evaluated in this fixed order for every contact (as LAMMPS ``pair granular``):
+Slots (``SLOTS``, the order a user reads them): normal, damping, tangential, rolling,
+cohesion.  They are *evaluated* in the order ``EVALUATION_ORDER``:
 
-    normal → damping → tangential → rolling → cohesion
+    normal → damping → cohesion → tangential → rolling
+
+as LAMMPS ``pair granular`` (GranularModel::calculate_forces): the normal law and its
+adhesion first, because the Coulomb limits of the tangential force and of the rolling torque
+are set by the critical normal force F_ncrit they provide (LAMMPS GranSubModNormal::set_fncrit:
+F_ncrit = F_ne for Hertz, |F_ne + 2 F_pulloff| for JKR and DMT).  Moving cohesion before
+tangential changes no number of the laws that existed before: SJKR reads nothing that
+tangential or rolling write, and they do not read F_cohesion.
 
 Each sub-model declares
   * ``slot`` and ``name`` (the choice a user writes, e.g. ``rolling="epsd"``),
-  * ``coefficients``: the :class:`~refdem.materials.PairProperties` fields it reads,
+  * ``coefficients``: the pair coefficients it reads (filled in by :func:`register` with
+    the names of ``own_coefficients``),
+  * ``own_coefficients``: coefficients it owns, name → :class:`Coefficient` (unit, valid
+    range, default); their values travel in ``PairProperties.extra``,
   * ``history``: per-contact state it keeps across steps, name → width,
   * ``requires``: choices it needs in other slots,
-  * ``options``: its conventions, name → allowed values (the first is the default).
+  * ``options``: its conventions, name → allowed values (the first is the default),
+  * ``beyond_contact``: whether it keeps a contact after the surfaces separate (δ < 0; a
+    JKR neck), with :meth:`SubModel.reach` the separation at which such a contact breaks
+    (LAMMPS GranSubModNormal::beyond_contact, ::pulloff_distance).  A contact still forms
+    only at δ > 0; once formed it lasts while δ > −reach, and keeps its history.
 
 Every slot has a ``none`` choice.  The arithmetic lives in :mod:`refdem.contact.kernels`;
 a sub-model only wires batch arrays to kernels.
+
+Outside geometric contact (δ ≤ 0, only possible with a ``beyond_contact`` sub-model) the
+Hertz force and stiffness and the Mindlin stiffness are those of δ = 0, i.e. zero.
 
 Conventions where LIGGGHTS-PUBLIC 3.8.0 and EDEM (and the paper) differ are options; the
 defaults are LIGGGHTS's, because that backend is the reference's outside yardstick, except
@@ -27,17 +45,43 @@ import numpy as np
 
 from refdem.contact import kernels as K
 from refdem.contact.batch import ContactBatch, ContactForces
-from refdem.errors import UnknownChoiceError
+from refdem.contact.coefficients import Coefficient
+from refdem.errors import InvalidParameterError, UnknownChoiceError
 
 SLOTS = ("normal", "damping", "tangential", "rolling", "cohesion")
+#: the order ContactModel.compute evaluates the slots in (see the module docstring)
+EVALUATION_ORDER = ("normal", "damping", "cohesion", "tangential", "rolling")
 
 #: slot -> name -> class
 REGISTRY: dict[str, dict[str, type["SubModel"]]] = {s: {} for s in SLOTS}
 
 
 def register(cls):
+    """Add a sub-model class to :data:`REGISTRY` (use as a class decorator).
+
+    Its own coefficients are appended to ``coefficients``; a name another sub-model already
+    declares must mean the same thing (same unit and range), or registration fails."""
+    own = dict(cls.__dict__.get("own_coefficients", {}))
+    for name, decl in own.items():
+        if decl.name != name:
+            raise InvalidParameterError(f"{cls.__name__}: own_coefficients key {name!r} != {decl.name!r}")
+        prev = own_coefficient_declarations().get(name)
+        if prev is not None and prev != decl:
+            raise InvalidParameterError(
+                f"{cls.__name__} declares coefficient {name!r} differently from another sub-model "
+                f"({decl} vs {prev}); give it another name")
+    cls.coefficients = tuple(cls.coefficients) + tuple(n for n in own if n not in cls.coefficients)
     REGISTRY[cls.slot][cls.name] = cls
     return cls
+
+
+def own_coefficient_declarations() -> dict[str, Coefficient]:
+    """name -> Coefficient, over every registered sub-model's ``own_coefficients``."""
+    out: dict[str, Coefficient] = {}
+    for per_slot in REGISTRY.values():
+        for cls in per_slot.values():
+            out.update(cls.own_coefficients)
+    return out
 
 
 class SubModel:
@@ -46,9 +90,11 @@ class SubModel:
     slot: ClassVar[str]
     name: ClassVar[str]
     coefficients: ClassVar[tuple[str, ...]] = ()
+    own_coefficients: ClassVar[dict[str, Coefficient]] = {}
     history: ClassVar[dict[str, int]] = {}
     requires: ClassVar[dict[str, tuple[str, ...]]] = {}
     options: ClassVar[dict[str, tuple]] = {}
+    beyond_contact: ClassVar[bool] = False
 
     def __init__(self, **opts) -> None:
         unknown = set(opts) - set(self.options)
@@ -66,6 +112,12 @@ class SubModel:
 
     def compute(self, c: ContactBatch, f: ContactForces) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def reach(self, R_star, E_star, coef: dict):
+        """Separation −δ (m, ≥ 0) beyond which a formed contact breaks, per contact, for a
+        ``beyond_contact`` sub-model; None for the others (the contact ends at δ = 0).
+        ``coef``: coefficient name -> array, as ``ContactBatch.coef``."""
+        return None
 
     def describe(self) -> str:
         o = ", ".join(f"{k}={v!r}" for k, v in self.opts.items())
@@ -188,7 +240,7 @@ class MindlinTangential(SubModel):
         gamma_t = K.dashpot_coefficient(beta, S_t, c.m_star)
         F_spring = -S_t[:, None] * xi
         F_damp = -gamma_t[:, None] * v_t
-        F_n_lim = f.F_n if self.opts["coulomb_force"] == "total" else f.F_n_elastic
+        F_n_lim = f.critical_force(self.opts["coulomb_force"])
         mu = c.coef["friction"]
         if self.opts["damping_when_sliding"]:
             F_try = F_spring + F_damp
@@ -242,7 +294,8 @@ class CDTRolling(SubModel):
     }
 
     def compute(self, c, f):
-        F = f.F_n_elastic if self.opts["normal_force"] == "elastic" else np.maximum(f.F_n, 0.0)
+        F = f.critical_force("elastic") if self.opts["normal_force"] == "elastic" \
+            else np.maximum(f.critical_force("total"), 0.0)
         w_i, w_j = _rolling_omega(c, self.opts["omega"])
         mu_r = c.coef["rolling_friction"]
         if self.opts["lever"] == "effective":
@@ -293,7 +346,7 @@ class EPSDRolling(SubModel):
         I_ri = c.I_i + c.m_i * c.R_i**2
         I_rj = c.I_j + c.m_j * c.R_j**2  # ∞ for a wall
         I_r = 1.0 / (1.0 / I_ri + 1.0 / I_rj)
-        F_cap = f.F_n_elastic if self.opts["cap_force"] == "elastic" else f.F_n
+        F_cap = f.critical_force(self.opts["cap_force"])
         T, M_new = K.epsd_torque(M, w_r * c.dt, k_r, mu_r, c.R_star, F_cap, I_r,
                                  c.coef["rolling_damping"], w_r)
         c.history["rolling_torque"][...] = M_new

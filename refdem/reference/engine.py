@@ -56,13 +56,37 @@ class MaterialTables:
             for a in range(n):
                 for b in range(n):
                     try:
-                        tab[a, b] = getattr(sim.pairs[(self.names[a], self.names[b])], name)
+                        props = sim.pairs[(self.names[a], self.names[b])]
                     except InvalidParameterError:
-                        pass  # a pair that never meets (e.g. wall–wall); Simulation checks the rest
+                        continue  # a pair that never meets (e.g. wall–wall); Simulation checks the rest
+                    # a field, an ``extra`` coefficient or its declared default (else an error)
+                    tab[a, b] = props.coefficient(name, needed_by=f"the contact model {sim.model!r}")
             self.coef[name] = tab.ravel()
         self.n = n
         self.E_star = self.E_star.ravel()
         self.G_star = self.G_star.ravel()
+
+
+def max_reach(sim: Simulation, model, tables: MaterialTables) -> float:
+    """Largest break-off separation of the law over every material pair, m (0 for a law
+    without ``beyond_contact``): the margin the Verlet list adds so that a neck kept past
+    δ = 0 stays among the candidates.  Evaluated at R* = the largest radius the run can see
+    (a wall contact's R* = R_i), assuming, as for JKR (reach ∝ R*^{1/3}), that the reach
+    grows with R*."""
+    if not model.beyond_contact:
+        return 0.0
+    radii = [float(np.max(sim.particles.radius))] if len(sim.particles) else []
+    for ins in sim.insertions:
+        dist = getattr(ins, "distribution", None)
+        radii.append(float(dist.max_radius) if dist is not None else float(ins.radius))
+    if not radii:
+        return 0.0
+    n2 = tables.n * tables.n
+    coef = {k: tab for k, tab in tables.coef.items()}
+    with np.errstate(invalid="ignore"):
+        r = model.reach(np.full(n2, max(radii)), tables.E_star, coef)
+    r = np.asarray(r, float)
+    return float(np.max(r[np.isfinite(r)], initial=0.0))
 
 
 class NumpyBackend(BackendBase):
@@ -105,6 +129,8 @@ class _Run:
                            self.tables.density[mat])
         self.skin = sim.verlet_skin()
         self.nlist = NeighbourList(self.model.history, self.skin)
+        # a law that keeps contacts beyond δ = 0 (JKR neck) needs them in the Verlet list too
+        self.nlist.margin = max_reach(sim, self.model, self.tables)
         self.dt = sim.dt
         self.t = 0.0
         self.step = 0
@@ -135,6 +161,13 @@ class _Run:
         d2 = K.dot(d, d)
         rsum = take(s.radius, nl.i) + take(s.radius, nl.j)
         touching = d2 < rsum * rsum
+        if self.model.beyond_contact:  # a formed contact lasts while δ > −reach (JKR neck)
+            k = np.flatnonzero(~touching & nl.active[:P])
+            if k.size:
+                R_i, R_j = take(s.radius, take(nl.i, k)), take(s.radius, take(nl.j, k))
+                reach = self._reach(take(s.mat, take(nl.i, k)), take(s.mat, take(nl.j, k)),
+                                    1.0 / (1.0 / R_i + 1.0 / R_j))
+                touching[k] = take(rsum, k) - np.sqrt(take(d2, k)) > -reach
         pc = np.flatnonzero(touching)
         pi, pj = take(nl.i, pc), take(nl.j, pc)
         dist_p = np.sqrt(take(d2, pc))
@@ -150,6 +183,12 @@ class _Run:
             p = take(nl.wall_p, rows)
             delta, n = self.walls[w_index].contact(take(s.x, p, axis=0), take(s.radius, p))
             hit = delta > 0
+            if self.model.beyond_contact:  # kept necks (R* = R_i on a wall)
+                kept = ~hit & nl.active[P + rows]
+                if kept.any():
+                    pk = p[kept]
+                    hit[kept] = delta[kept] > -self._reach(
+                        take(s.mat, pk), np.full(pk.shape[0], self.wall_mat[w_index]), take(s.radius, pk))
             w_active[rows[hit]] = True
             w_rows.append(rows[hit])
             w_delta.append(delta[hit])
@@ -230,6 +269,12 @@ class _Run:
         if self.sim.record.energy_every:
             self.elastic_energy = float(K.hertz_normal_energy(batch.E_star, batch.R_star, delta).sum()) \
                 if self.model["normal"].name == "hertz" else 0.0
+
+    def _reach(self, mat_i, mat_j, R_star) -> np.ndarray:
+        """The law's break-off separation of contacts between materials mat_i, mat_j."""
+        pm = mat_i * self.tables.n + mat_j
+        return self.model.reach(R_star, take(self.tables.E_star, pm),
+                                {k: take(tab, pm) for k, tab in self.tables.coef.items()})
 
     def _check_finite(self) -> None:
         s = self.state

@@ -37,6 +37,9 @@ class NeighbourList:
     def __init__(self, history_widths: dict[str, int], skin: float) -> None:
         self.widths = dict(history_widths)
         self.skin = float(skin)
+        # extra reach of the candidates beyond the skin, m: the break-off separation of a law
+        # that keeps contacts past δ = 0 (JKR); the rebuild rule still uses skin/2
+        self.margin = 0.0
         self.i = np.zeros(0, dtype=np.intp)
         self.j = np.zeros(0, dtype=np.intp)
         self.wall = np.zeros(0, dtype=np.intp)
@@ -62,7 +65,7 @@ class NeighbourList:
     def build(self, x: np.ndarray, radius: np.ndarray, ids: np.ndarray, walls: list) -> None:
         """Find candidates anew and carry the history of surviving contacts over."""
         N = x.shape[0]
-        skin = self.skin
+        skin = self.skin + self.margin  # = self.skin for contact laws that end at δ = 0
         if N > 1:
             tree = cKDTree(x)
             cutoff = 2.0 * float(radius.max()) + skin
