@@ -115,7 +115,7 @@ def _random_batch(rng, M, dt):
     G_star = E_star * rng.uniform(0.2, 0.5, M)
     coef = {"restitution": rng.uniform(0.06, 1.0, M), "friction": rng.uniform(0.0, 1.2, M),
             "rolling_friction": rng.uniform(0.0, 0.5, M), "rolling_damping": rng.uniform(0.0, 1.0, M),
-            "cohesion_energy_density": rng.uniform(0.0, 1e5, M)}
+            "cohesion_energy_density": rng.uniform(0.0, 1e5, M), "work_of_adhesion": rng.uniform(1e-3, 1.0, M)}
     coef["restitution"][:3] = 1.0  # β = 0
     # Mindlin slides once |ξ| > μ E*/(6 G*) δ: these scales give sticking and sliding contacts
     shear = rng.normal(size=(M, 3)) * (rng.choice([1e-3, 1e-1, 10.0], M) * delta)[:, None]
@@ -127,6 +127,14 @@ def _random_batch(rng, M, dt):
     batch.arm_i = R_i - 0.5 * delta
     batch.arm_j = np.where(is_wall, 0.0, R_j - 0.5 * delta)
     return batch
+
+
+def _extra(b):
+    """The batch's sub-model-owned coefficients as numba's (M, n_extra) table."""
+    from refdem_numba.laws import EXTRA_NAMES
+
+    return np.ascontiguousarray(np.stack([b.coef[k] for k in EXTRA_NAMES], axis=1)
+                                if EXTRA_NAMES else np.zeros((b.size, 0)))
 
 
 def _rel_err(got, ref):
@@ -154,7 +162,7 @@ def test_kernels_match_reference(dt, record_property):
             nb.encode_model(model), b.n, b.delta, b.dist, b.R_i, b.R_j, b.m_i, b.m_j, b.I_i, b.I_j,
             b.v_rel, b.omega_i, b.omega_j, b.arm_i, b.arm_j, b.is_wall, b.E_star, b.G_star, beta,
             b.coef["friction"], b.coef["rolling_friction"], b.coef["rolling_damping"],
-            b.coef["cohesion_energy_density"], float(dt), shear, rolling)
+            b.coef["cohesion_energy_density"], _extra(b), float(dt), shear, rolling)
         pairs = [("F_n_elastic", sc[:, 0], f.F_n_elastic), ("S_n", sc[:, 1], f.S_n), ("F_n", sc[:, 2], f.F_n),
                  ("F_cohesion", sc[:, 3], f.F_cohesion), ("F_t", Ft, f.F_t), ("T_i", Ti, f.T_i),
                  ("T_j", Tj, f.T_j)]

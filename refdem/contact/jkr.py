@@ -47,8 +47,8 @@ import math
 import numpy as np
 
 from refdem.contact.coefficients import Coefficient
-from refdem.contact.scalar import clip_unit, select
-from refdem.contact.submodels import SubModel, register
+from refdem.contact.scalar import acos, cbrt, clip_unit, cos, select
+from refdem.contact.submodels import ScalarCohesion, register
 
 PI = math.pi
 CBRT_4 = 4.0 ** (1.0 / 3.0)
@@ -60,16 +60,17 @@ def contact_radius(delta, R_star, E_star, w):
     c = 2.0 * PI * w / E_star                      # √(2π w a/E*) = √(c a)
     P = R_star * delta                             # resolvent cubic m³ + P m + Q = 0
     Q = -0.125 * R_star * R_star * c
-    D = 0.25 * Q * Q + (P / 3.0) ** 3
+    p3 = P / 3.0
+    D = 0.25 * Q * Q + p3 * p3 * p3
     # one real root (D ≥ 0): Cardano, m = u + v with v = −P/(3u); for P > 0 written as
     # −Q/(u² − uv + v²), which avoids the cancellation of u + v when δ ≫ the adhesion range
-    u = np.cbrt(-0.5 * Q + np.sqrt(np.maximum(D, 0.0)))
+    u = cbrt(-0.5 * Q + np.sqrt(np.maximum(D, 0.0)))
     v = -P / (3.0 * u)
     m_one = select(P > 0.0, -Q / (u * u + P / 3.0 + v * v), u + v)
     # three real roots (D < 0, so P < 0): the largest is 2√(−P/3) cos(⅓ arccos(...))
     Pn = select(P < 0.0, P, -1.0)                  # keeps the unused branch finite
     r = np.sqrt(-Pn / 3.0)
-    m_three = 2.0 * r * np.cos(np.arccos(clip_unit((1.5 * Q / Pn) / r)) / 3.0)
+    m_three = 2.0 * r * cos(acos(clip_unit((1.5 * Q / Pn) / r)) / 3.0)
     m = select(D >= 0.0, m_one, m_three)
     s = np.sqrt(2.0 * m)
     x = 0.5 * (s + np.sqrt(np.maximum(2.0 * R_star * np.sqrt(c) / s - 2.0 * m, 0.0)))
@@ -89,7 +90,7 @@ def pulloff_force(R_star, w):
 
 def zero_load_radius(R_star, E_star, w):
     """a0 = (9π w R*²/(2E*))^{1/3}, m (Johnson 1985 §5.5)."""
-    return np.cbrt(4.5 * PI * w * R_star * R_star / E_star)
+    return cbrt(4.5 * PI * w * R_star * R_star / E_star)
 
 
 def scalar_force(delta, dist, R_i, R_j, R_star, E_star, is_wall, F_el, w, breakage):
@@ -116,7 +117,7 @@ def scalar_reach(R_star, E_star, w, breakage):
 
 
 @register
-class JKRCohesion(SubModel):
+class JKRCohesion(ScalarCohesion):
     """JKR adhesion with pull-off hysteresis (see :mod:`refdem.contact.jkr`).
 
     Coefficient ``work_of_adhesion`` w (J/m², in ``PairProperties.extra``).  Option
@@ -134,14 +135,3 @@ class JKRCohesion(SubModel):
     beyond_contact = True
     scalar_force = staticmethod(scalar_force)
     scalar_reach = staticmethod(scalar_reach)
-
-    def compute(self, c, f):
-        code = float(self.options["breakage"].index(self.opts["breakage"]))
-        F_coh, shift = scalar_force(c.delta, c.dist, c.R_i, c.R_j, c.R_star, c.E_star, c.is_wall,
-                                    f.F_n_elastic, c.coef["work_of_adhesion"], code)
-        f.F_cohesion = f.F_cohesion + F_coh
-        f.F_ncrit_shift = shift if f.F_ncrit_shift is None else f.F_ncrit_shift + shift
-
-    def reach(self, R_star, E_star, coef):
-        code = float(self.options["breakage"].index(self.opts["breakage"]))
-        return scalar_reach(R_star, E_star, coef["work_of_adhesion"], code)

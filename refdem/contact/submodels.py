@@ -372,6 +372,40 @@ class SJKRCohesion(SubModel):
         f.F_cohesion = f.F_cohesion + K.sjkr_force(c.coef["cohesion_energy_density"], area)
 
 
+class ScalarCohesion(SubModel):
+    """Base of a cohesion law written once as scalar kernels (:mod:`refdem.contact.scalar`
+    rules), which the reference evaluates on arrays and the numba backend compiles
+    (``refdem_numba.laws``).  A subclass sets, besides the usual declarations:
+
+    * ``scalar_force(delta, dist, R_i, R_j, R_star, E_star, is_wall, F_el, *coefs, *opts)``
+      → (F_cohesion, F_ncrit shift): the attraction (N, positive = attractive) and what it
+      adds to the repulsive normal force to give the critical normal force F_ncrit of the
+      Coulomb limits (0 where it adds none);
+    * ``scalar_reach(R_star, E_star, *coefs, *opts)`` → the separation −δ at which a formed
+      contact breaks (m; 0 for a law that ends at δ = 0, then ``beyond_contact`` is False).
+
+    ``coefs`` are the values of ``coefficients`` in their declared order (sub-model-owned
+    ones, from ``PairProperties.extra``), ``opts`` each option's value as its index in the
+    declared tuple (a float).  ``F_el`` is the normal sub-model's elastic force.
+    """
+
+    scalar_force: ClassVar = None
+    scalar_reach: ClassVar = None
+
+    def _args(self, coef) -> list:
+        codes = [float(list(allowed).index(self.opts[k])) for k, allowed in self.options.items()]
+        return [coef[name] for name in self.coefficients] + codes
+
+    def compute(self, c, f):
+        F_coh, shift = type(self).scalar_force(c.delta, c.dist, c.R_i, c.R_j, c.R_star, c.E_star, c.is_wall,
+                                               f.F_n_elastic, *self._args(c.coef))
+        f.F_cohesion = f.F_cohesion + F_coh
+        f.F_ncrit_shift = shift if f.F_ncrit_shift is None else f.F_ncrit_shift + shift
+
+    def reach(self, R_star, E_star, coef):
+        return type(self).scalar_reach(R_star, E_star, *self._args(coef)) if self.beyond_contact else None
+
+
 def build(slot: str, choice) -> SubModel:
     """Turn a user's choice (name, (name, options) or instance) into a sub-model instance."""
     if slot not in REGISTRY:

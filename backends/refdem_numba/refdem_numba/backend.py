@@ -32,26 +32,36 @@ import numpy as np
 from refdem.backend import BackendBase, Capabilities
 from refdem.contact import kernels as K
 from refdem.errors import UnsupportedModelError
-from refdem.reference.engine import _NO_CONTACTS, MaterialTables, _Run
+from refdem.reference.engine import _NO_CONTACTS, MaterialTables, _Run, max_reach
 from refdem.simulation import Simulation, SimulationResult
 from refdem.walls import Plane, RevolvedSegment
 
 INSTALL_HINT = "install it with: pip install numba"
 
-# Every sub-model and option value this backend implements (refdem_numba.kernels).  Kept
-# explicit, not copied from the reference's registry, so that a sub-model added to the
-# reference later is reported as missing here instead of silently ignored.
-SUBMODELS = {"normal": {"none", "hertz"}, "damping": {"none", "restitution"},
-             "tangential": {"none", "mindlin"}, "rolling": {"none", "cdt", "epsd"},
-             "cohesion": {"none", "sjkr"}}
-OPTIONS = {
-    ("damping", "restitution"): {"limit_force": {False, True}},
-    ("tangential", "mindlin"): {"coulomb_force": {"elastic", "total"}, "damping_when_sliding": {False, True},
-                                "restore_length": {False, True}},
-    ("rolling", "cdt"): {"omega": {"relative", "own"}, "normal_force": {"elastic", "total"},
-                         "lever": {"effective", "particle"}},
-    ("rolling", "epsd"): {"stiffness": {"tangent", "secant"}, "cap_force": {"elastic", "total"}},
-}
+# The sub-models this backend runs: the ones transcribed in refdem_numba.kernels
+# (NATIVE; a sub-model added to the reference is not in it, so it is reported as missing
+# instead of silently ignored) and every reference sub-model written as scalar kernels,
+# which refdem_numba.laws compiles from the reference's own code (JKR).  The option tables
+# are generated from what those sub-models declare (SubModel.options); that every declared
+# value is implemented is what tests/test_numba_backend.py::test_kernels_match_reference
+# proves, on every combination.
+NATIVE = {"normal": {"none", "hertz"}, "damping": {"none", "restitution"},
+          "tangential": {"none", "mindlin"}, "rolling": {"none", "cdt", "epsd"},
+          "cohesion": {"none", "sjkr"}}
+
+
+def _tables():
+    from refdem.contact.submodels import REGISTRY, SLOTS
+    from refdem_numba.laws import SCALAR_COHESION
+
+    subs = {s: set(NATIVE[s]) for s in SLOTS}
+    subs["cohesion"] |= set(SCALAR_COHESION)
+    opts = {(s, name): {o: set(vals) for o, vals in REGISTRY[s][name].options.items()}
+            for s in SLOTS for name in sorted(subs[s]) if REGISTRY[s][name].options}
+    return subs, opts
+
+
+SUBMODELS, OPTIONS = _tables()
 FEATURES = frozenset({"wall:Plane", "wall:RevolvedSegment", "insertion:Box", "insertion:CylinderRegion",
                       "removal", "stop:callable", "stop:at_rest", "record:contacts", "record:energy"})
 
@@ -59,6 +69,7 @@ FEATURES = frozenset({"wall:Plane", "wall:RevolvedSegment", "insertion:Box", "in
 def encode_model(model) -> np.ndarray:
     """The contact model as the integer codes of :data:`refdem_numba.kernels.OPT`."""
     from refdem_numba.kernels import N_OPTS, OPT, ROLL_CDT, ROLL_EPSD, ROLL_NONE
+    from refdem_numba.laws import OPT_SCALAR, SCALAR_COHESION
 
     sm = model.submodels
     o = np.zeros(N_OPTS, np.int64)
@@ -80,7 +91,12 @@ def encode_model(model) -> np.ndarray:
     if r.name == "epsd":
         o[OPT["epsd_secant"]] = int(r.opts["stiffness"] == "secant")
         o[OPT["epsd_cap_total"]] = int(r.opts["cap_force"] == "total")
-    o[OPT["cohesion"]] = {"none": 0, "sjkr": 1}[sm["cohesion"].name]
+    c = sm["cohesion"]
+    o[OPT["cohesion"]] = {"none": 0, "sjkr": 1, **SCALAR_COHESION}[c.name]
+    if c.name in SCALAR_COHESION:  # each option's value as its index in the declared tuple
+        for k, (opt, allowed) in enumerate(c.options.items()):
+            o[OPT_SCALAR + k] = list(allowed).index(c.opts[opt])
+    o[OPT["beyond_contact"]] = int(model.beyond_contact)
     return o
 
 
@@ -89,10 +105,10 @@ def pair_table(tables: MaterialTables) -> np.ndarray:
 
     β = ln e/√(ln²e + π²) (paper Eq. 6) is computed here once per pair with the reference's
     own kernel (refdem.contact.kernels.beta_from_restitution), not per contact."""
-    from refdem_numba.kernels import N_TAB, TAB
+    from refdem_numba.kernels import N_TAB_ALL, TAB, TAB_EXTRA
 
     n2 = tables.n * tables.n
-    tab = np.zeros((N_TAB, n2))
+    tab = np.zeros((N_TAB_ALL, n2))
     tab[TAB["E_star"]] = tables.E_star
     tab[TAB["G_star"]] = tables.G_star
     if "restitution" in tables.coef:
@@ -101,6 +117,9 @@ def pair_table(tables: MaterialTables) -> np.ndarray:
     for name in ("friction", "rolling_friction", "rolling_damping", "cohesion_energy_density"):
         if name in tables.coef:
             tab[TAB[name]] = tables.coef[name]
+    for name, row in TAB_EXTRA.items():  # sub-model-owned coefficients (PairProperties.extra)
+        if name in tables.coef:
+            tab[row] = tables.coef[name]
     return np.ascontiguousarray(tab)
 
 
@@ -134,6 +153,7 @@ class NumbaNeighbours:
         from refdem_numba.loop import HIST_W, OUT_W, REC_W
 
         self.skin = float(skin)
+        self.margin = 0.0  # extra candidate reach for beyond-contact laws (engine.max_reach)
         self.want_rec = want_rec
         # EPSD keeps a spring torque besides ξ; without it 3 history columns suffice
         HIST_W = HIST_W if epsd else 3
@@ -165,19 +185,21 @@ class NumbaNeighbours:
 
         HIST_W, OUT_W, REC_W = self.widths
         N = x.shape[0]
+        reach = self.skin + self.margin  # = skin for laws that end at δ = 0 (NeighbourList.build)
         if N > 1:
-            pi, pj = k.build_pairs(x, radius, self.skin)
+            pi, pj = k.build_pairs(x, radius, reach)
         else:
             pi = pj = np.zeros(0, np.int64)
-        ww, wp = L.build_wall_rows(x, radius, wkind, wpar, self.skin)
+        ww, wp = L.build_wall_rows(x, radius, wkind, wpar, reach)
         keys = L.row_keys(ids, pi, pj, ww, wp)
         rows = keys.shape[0]
         hist = np.zeros((rows, HIST_W))
-        if self.keys.shape[0] and rows:
-            k.carry_history(self.keys, self.touch, self.hist, keys, hist)
-        # the force pass that always follows a build sets which rows touch (and clears the
-        # history of those that no longer do, as the reference's "ended" contacts)
+        # carried contacts count as touching (a kept neck stays formed); the force pass that
+        # always follows a build sets which rows touch now (and clears the history of those
+        # that no longer do, as the reference's "ended" contacts)
         touch = np.zeros(rows, np.uint8)
+        if self.keys.shape[0] and rows:
+            k.carry_history(self.keys, self.touch, self.hist, keys, hist, touch)
         self.pi, self.pj, self.ww, self.wp, self.keys, self.hist, self.touch = pi, pj, ww, wp, keys, hist, touch
         self.off, self.ent = L.build_csr(N, pi, pj, wp)
         self.rowc = k.row_constants(radius, mass, inertia, pi, pj, wp)
@@ -197,6 +219,7 @@ class _NumbaRun(_Run):
         rec = sim.record
         self.want_rec = bool(rec.contacts or rec.energy_every)
         self.nlist = NumbaNeighbours(self.skin, self.want_rec, self.model["rolling"].name == "epsd")
+        self.nlist.margin = max_reach(sim, self.model, self.tables)
         self.opts = encode_model(self.model)
         self.pairtab = pair_table(self.tables)
         self.wkind, self.wpar = pack_walls(self.walls)

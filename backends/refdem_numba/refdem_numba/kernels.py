@@ -16,6 +16,11 @@ batch, so one code path serves both kinds of contact.
 
 The sub-model choices arrive as integer codes in ``opts`` (see :data:`OPT`), encoded by
 :func:`refdem_numba.backend.encode_model`.
+
+Laws written once as scalar kernels in the reference (JKR) are not retyped here: they are
+the reference's functions compiled by :mod:`refdem_numba.laws`, called through its
+generated dispatch (cohesion codes ≥ 2); their coefficients arrive in ``ex``, the contact's
+column of the extra rows of the pair table (:data:`refdem_numba.laws.EXTRA_NAMES`).
 """
 from __future__ import annotations
 
@@ -24,20 +29,26 @@ import math
 import numpy as np
 from numba import njit
 
+from refdem_numba.laws import EXTRA_NAMES, N_SCALAR_OPTS, OPT_SCALAR, cohesion_scalar
+
 SQRT_5_6 = math.sqrt(5.0 / 6.0)  # bit-identical to the reference's np.sqrt(5/6)
 PI = math.pi
 
 #: positions in the ``opts`` integer array
 OPT = dict(normal=0, damping=1, limit_force=2, tangential=3, coulomb_total=4, damping_when_sliding=5,
            restore_length=6, rolling=7, cdt_omega_own=8, cdt_normal_total=9, cdt_lever_particle=10,
-           epsd_secant=11, epsd_cap_total=12, cohesion=13)
-N_OPTS = 14
+           epsd_secant=11, epsd_cap_total=12, cohesion=13, beyond_contact=14)
+N_OPTS = OPT_SCALAR + N_SCALAR_OPTS   # then the scalar cohesion law's option codes
+COH_NONE, COH_SJKR = 0, 1             # codes ≥ 2: refdem_numba.laws.SCALAR_COHESION
 ROLL_NONE, ROLL_CDT, ROLL_EPSD = 0, 1, 2
 
 #: rows of the per-material-pair constant table (``pairtab[k, pair]``)
 TAB = dict(E_star=0, G_star=1, beta=2, friction=3, rolling_friction=4, rolling_damping=5,
            cohesion_energy_density=6)
 N_TAB = 7
+#: row of each sub-model-owned coefficient (refdem_numba.laws.EXTRA_NAMES) in the pair table
+TAB_EXTRA = {name: N_TAB + k for k, name in enumerate(EXTRA_NAMES)}
+N_TAB_ALL = N_TAB + len(EXTRA_NAMES)
 
 #: what :func:`contact_law` returns, in order (for the batch evaluator and the tests)
 OUT_SCALARS = ("F_n_elastic", "S_n", "F_n", "F_cohesion", "sliding")
@@ -140,13 +151,15 @@ def pair_constants(R_i, R_j, m_i, m_j, I_i, I_j):
 # in registers instead of travelling through a returned struct (≈ 15 % of the loop's time)
 @njit(cache=True, error_model="numpy", inline="always")
 def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i, w_j, arm_i, arm_j,
-                is_wall, E_star, G_star, beta, mu, mu_r, eta_r, k_c, dt, xi_old, M_old):
-    """Forces of one contact, sub-models in the slot order normal → damping → tangential →
-    rolling → cohesion (refdem.contact.model.ContactModel.compute).
+                is_wall, E_star, G_star, beta, mu, mu_r, eta_r, k_c, ex, dt, xi_old, M_old):
+    """Forces of one contact, sub-models in the order normal → damping → cohesion →
+    tangential → rolling (refdem.contact.submodels.EVALUATION_ORDER).
 
     ``n`` unit normal from j to i; ``v_rel`` velocity of i's contact point relative to j's;
     ``xi_old``, ``M_old`` the stored tangential displacement and EPSD spring torque;
-    ``R_star``, ``m_star``, ``I_r`` from :func:`pair_constants`.
+    ``R_star``, ``m_star``, ``I_r`` from :func:`pair_constants`; ``ex`` the sub-model-owned
+    coefficients of the pair (:data:`TAB_EXTRA` order).  δ ≤ 0 only occurs in a neck kept by
+    a beyond-contact law: there the Hertz and Mindlin terms are those of δ = 0.
     Returns (F_n_elastic, S_n, F_n, F_cohesion, F_t, T_i, T_j, sliding, xi_new, M_new):
     the ContactForces fields of the reference and the new history.
     """
@@ -156,10 +169,11 @@ def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i,
     F_el = 0.0
     S_n = 0.0
     F_n = 0.0
+    d_pos = delta if delta > 0.0 else 0.0   # np.maximum(δ, 0) of kernels.hertz_normal
     if opts[0] == 1:
-        root = math.sqrt(R_star * delta)
+        root = math.sqrt(R_star * d_pos)
         S_n = 2.0 * E_star * root
-        F_el = (2.0 / 3.0) * S_n * delta
+        F_el = (2.0 / 3.0) * S_n * d_pos
         F_n = F_el
 
     # ---- damping: paper Eqs. (5)–(8), F_n^d = −c_n v_n (submodels.RestitutionDamping);
@@ -170,6 +184,25 @@ def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i,
         F_n = F_n - gamma_n * v_n
         if opts[2] == 1 and F_n < 0.0:  # limit_force: no attraction (NaN passes, as np.maximum)
             F_n = 0.0
+
+    # ---- cohesion: simplified JKR, F_c = k_c A (submodels.SJKRCohesion)
+    # (evaluated before tangential: a law like JKR shifts the critical normal force F_ncrit
+    # of the Coulomb limits, ContactForces.critical_force)
+    F_coh = 0.0
+    has_shift = False
+    shift = 0.0
+    if opts[13] == COH_SJKR:
+        if is_wall:  # kernels.contact_area_wall: π(R² − (R − δ)²)
+            a2 = R_i * R_i - (R_i - delta) * (R_i - delta)
+        else:        # kernels.contact_area_pair: exact lens of two spheres
+            xl = (dist * dist + R_i * R_i - R_j * R_j) / (2.0 * dist)
+            a2 = R_i * R_i - xl * xl
+        area = PI * (a2 if a2 > 0.0 else 0.0)
+        F_coh = k_c * area
+    elif opts[13] > COH_SJKR:  # a reference scalar law, compiled (refdem_numba.laws)
+        F_coh, shift = cohesion_scalar(opts[13], opts, delta, dist, R_i, R_j, R_star, E_star, is_wall,
+                                       F_el, ex)
+        has_shift = True
 
     # ---- tangential: Mindlin no-slip, paper Eqs. (9)–(11) (submodels.MindlinTangential)
     F_t = ZERO3
@@ -185,11 +218,13 @@ def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i,
             s = old / new if new > 0.0 else 1.0
             xi = scale(s, xi)
         xi = add(xi, scale(dt, v_t))                       # ξ += v_t Δt
-        S_t = 8.0 * G_star * math.sqrt(R_star * delta)     # Eq. (10), kernels.mindlin_stiffness
+        S_t = 8.0 * G_star * math.sqrt(R_star * d_pos)     # Eq. (10), kernels.mindlin_stiffness
         gamma_t = dashpot_coefficient(beta, S_t, m_star)  # Eq. (11)
         F_spring = scale(-S_t, xi)                         # Eq. (9) F_t = −S_t ξ
         F_damp = scale(-gamma_t, v_t)
         F_lim = F_n if opts[4] == 1 else F_el              # coulomb_force total | elastic
+        if has_shift:                                      # F_ncrit (ContactForces.critical_force)
+            F_lim = F_lim + shift
         S_safe = S_t if S_t > 0.0 else 1.0
         if opts[5] == 1:  # damping_when_sliding: the dashpot is inside the capped force
             F_cap, sliding = coulomb_cap(add(F_spring, F_damp), mu, F_lim)
@@ -210,9 +245,10 @@ def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i,
     M_new = ZERO3
     if opts[7] == ROLL_CDT:
         # constant directional torque, paper Eq. (12) (submodels.CDTRolling)
-        F_roll = F_el                     # normal_force elastic (LIGGGHTS k_n δ)
+        F_roll = F_el + shift if has_shift else F_el       # normal_force elastic (LIGGGHTS k_n δ)
         if opts[9] == 1:                  # total, clipped at 0 as np.maximum(F_n, 0)
-            F_roll = 0.0 if F_n < 0.0 else F_n
+            F_tot = F_n + shift if has_shift else F_n
+            F_roll = 0.0 if F_tot < 0.0 else F_tot
         if opts[8] == 0:  # ω relative, torsion removed (submodels._rolling_omega)
             w = tangential_part(sub(w_i, w_j), n)
             wi_dir = w
@@ -239,6 +275,8 @@ def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i,
         k_n = S_n if opts[11] == 0 else (2.0 / 3.0) * S_n          # tangent | secant
         k_r = 2.25 * k_n * (mu_r * mu_r) * (R_star * R_star)       # k_r = 2.25 k_n μ_r² R*²
         F_cap_r = F_el if opts[12] == 0 else F_n
+        if has_shift:
+            F_cap_r = F_cap_r + shift
         M_try = sub(M, scale(k_r, scale(dt, w_r)))                 # ΔM = −k_r ω_r Δt
         M_max = mu_r * R_star * abs(F_cap_r)                       # full mobilisation
         mag = math.sqrt(dot(M_try, M_try))
@@ -251,16 +289,6 @@ def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i,
         T_i = T
         T_j = neg(T)
 
-    # ---- cohesion: simplified JKR, F_c = k_c A (submodels.SJKRCohesion)
-    F_coh = 0.0
-    if opts[13] == 1:
-        if is_wall:  # kernels.contact_area_wall: π(R² − (R − δ)²)
-            a2 = R_i * R_i - (R_i - delta) * (R_i - delta)
-        else:        # kernels.contact_area_pair: exact lens of two spheres
-            xl = (dist * dist + R_i * R_i - R_j * R_j) / (2.0 * dist)
-            a2 = R_i * R_i - xl * xl
-        area = PI * (a2 if a2 > 0.0 else 0.0)
-        F_coh = k_c * area
     return F_el, S_n, F_n, F_coh, F_t, T_i, T_j, sliding, xi, M_new
 
 
@@ -268,15 +296,16 @@ def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i,
 def hertz_energy(E_star, R_i, R_j, delta):
     """Elastic energy 8/15 E* √R* δ^{5/2} of a Hertz contact (kernels.hertz_normal_energy)."""
     R_star = 1.0 / (1.0 / R_i + 1.0 / R_j)
-    return (8.0 / 15.0) * E_star * math.sqrt(R_star) * delta ** 2.5
+    d_pos = delta if delta > 0.0 else 0.0  # a kept neck stores no Hertz energy
+    return (8.0 / 15.0) * E_star * math.sqrt(R_star) * d_pos ** 2.5
 
 
 # --------------------------------------------------------------------------- a batch, for tests
-@njit(cache=True, error_model="numpy")
 def evaluate_batch(opts, n, delta, dist, R_i, R_j, m_i, m_j, I_i, I_j, v_rel, omega_i, omega_j,
-                   arm_i, arm_j, is_wall, E_star, G_star, beta, mu, mu_r, eta_r, k_c, dt, shear, rolling):
+                   arm_i, arm_j, is_wall, E_star, G_star, beta, mu, mu_r, eta_r, k_c, ex, dt, shear, rolling):
     """:func:`contact_law` on M contacts given as arrays (the reference's ContactBatch
-    fields); ``shear`` and ``rolling`` (M, 3) histories are updated in place.  Returns
+    fields); ``ex`` (M, len(EXTRA_NAMES)) the sub-model-owned coefficients; ``shear`` and
+    ``rolling`` (M, 3) histories are updated in place.  Returns
     (scalars (M, 5) in the order of :data:`OUT_SCALARS`, F_t, T_i, T_j)."""
     M = delta.shape[0]
     sc = np.empty((M, 5))
@@ -291,7 +320,7 @@ def evaluate_batch(opts, n, delta, dist, R_i, R_j, m_i, m_j, I_i, I_j, v_rel, om
                         (omega_i[k, 0], omega_i[k, 1], omega_i[k, 2]),
                         (omega_j[k, 0], omega_j[k, 1], omega_j[k, 2]),
                         arm_i[k], arm_j[k], is_wall[k], E_star[k], G_star[k], beta[k], mu[k], mu_r[k],
-                        eta_r[k], k_c[k], dt,
+                        eta_r[k], k_c[k], ex[k], dt,
                         (shear[k, 0], shear[k, 1], shear[k, 2]),
                         (rolling[k, 0], rolling[k, 1], rolling[k, 2]))
         sc[k, 0] = r[0]
@@ -306,3 +335,23 @@ def evaluate_batch(opts, n, delta, dist, R_i, R_j, m_i, m_j, I_i, I_j, v_rel, om
             shear[k, c] = r[8][c]
             rolling[k, c] = r[9][c]
     return sc, Ft, Ti, Tj
+
+
+def _hashed(f):
+    """evaluate_batch compiled under a name carrying the hash of this file and of the
+    compiled reference laws (see refdem_numba.loop._twin: Numba's cache watches one file)."""
+    import hashlib
+    import inspect
+    import sys
+    import types
+
+    from refdem_numba.laws import LAW_HASH
+
+    h = hashlib.sha256((LAW_HASH + inspect.getsource(sys.modules[__name__])).encode()).hexdigest()[:12]
+    g = types.FunctionType(f.__code__, f.__globals__, f.__name__ + "_" + h, f.__defaults__, f.__closure__)
+    g.__qualname__ = f.__qualname__ + "_" + h
+    g.__doc__ = f.__doc__
+    return njit(cache=True, error_model="numpy")(g)
+
+
+evaluate_batch = _hashed(evaluate_batch)

@@ -19,6 +19,8 @@ Rows 0..P−1 are particle pairs (i < j, sorted by (i, j)); rows P..P+Q−1 are 
 """
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
 import types
 from types import SimpleNamespace
@@ -26,7 +28,11 @@ from types import SimpleNamespace
 import numpy as np
 from numba import njit, prange
 
-from refdem_numba.kernels import contact_law, dot, hertz_energy, pair_constants
+from refdem_numba import kernels as _kernels
+from refdem_numba.kernels import N_TAB, OPT, contact_law, dot, hertz_energy, pair_constants
+
+_OPT_BEYOND, _OPT_COHESION = OPT["beyond_contact"], OPT["cohesion"]  # global ints (Numba constants)
+from refdem_numba.laws import LAW_HASH, reach_scalar
 
 # wall kinds and the layout of a wall's parameter row (see backend.pack_walls)
 PLANE, REVOLVED = 0, 1
@@ -230,10 +236,11 @@ def row_keys(ids, pi, pj, ww, wp):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def carry_history(old_keys, old_touch, old_hist, new_keys, new_hist):
+def carry_history(old_keys, old_touch, old_hist, new_keys, new_hist, new_touch):
     """Copy the history of every contact that was touching at the last force evaluation to
     its row in the new list, matched by permanent key (so it survives rebuilds, insertions
-    and removals, as in NeighbourList.build).  Returns how many were carried."""
+    and removals, as in NeighbourList.build), and mark it as touching (a neck kept beyond
+    δ = 0 must stay formed across a rebuild).  Returns how many were carried."""
     n_act = 0
     for r in range(old_keys.shape[0]):
         if old_touch[r]:
@@ -256,6 +263,7 @@ def carry_history(old_keys, old_touch, old_hist, new_keys, new_hist):
             src = act[order[pos]]
             for c in range(new_hist.shape[1]):
                 new_hist[r, c] = old_hist[src, c]
+            new_touch[r] = 1
             found += 1
     return found
 
@@ -319,13 +327,17 @@ def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, 
     Geometry as in the reference's compute_forces: a pair touches when |d|² < (R_i + R_j)²,
     n = d/|d|, δ = R_i + R_j − |d|; lever arms R − δ/2 (ContactBatch.arm_i); the contact
     point's relative velocity v_i − v_j − (arm_i ω_i + arm_j ω_j) × n.  A row that does not
-    touch loses its history (the contact ended).  Returns the number of touching rows.
+    touch loses its history (the contact ended).  With a beyond-contact law (opts
+    "beyond_contact") a row that touched at the last evaluation still touches while
+    δ > −reach (the reference's compute_forces).  Returns the number of touching rows.
     """
     P = pi.shape[0]
     R = P + ww.shape[0]
     inf = np.inf
     hw = hist.shape[1]
     n_touch = 0
+    beyond = opts[_OPT_BEYOND] == 1
+    coh = opts[_OPT_COHESION]
     for r in prange(R):
         # defaults, overwritten below (every variable needs a value on every path)
         dist = 0.0
@@ -344,6 +356,10 @@ def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, 
             d2 = dot(d, d)
             rsum = radius[i] + radius[j]
             ok = d2 < rsum * rsum
+            if not ok and beyond and touch[r] == 1:   # a kept neck: δ > −reach
+                pk = mat[i] * n_mat + mat[j]
+                ok = rsum - math.sqrt(d2) > -reach_scalar(coh, opts, rowc[r, 0], pairtab[0, pk],
+                                                          pairtab[N_TAB:, pk])
             if ok:
                 dist = math.sqrt(d2)
                 n = (d[0] / dist, d[1] / dist, d[2] / dist)
@@ -361,6 +377,9 @@ def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, 
             ok = delta > 0.0
             dist = radius[i] - delta      # ContactBatch.dist of a wall contact: R_i − δ
             mj = wall_mat[ww[q]]          # R_j = ∞, v_j = ω_j = 0, arm_j = 0
+            if not ok and beyond and touch[r] == 1:   # a kept neck (R* = R_i, as the reference)
+                pk = mat[i] * n_mat + mj
+                ok = delta > -reach_scalar(coh, opts, radius[i], pairtab[0, pk], pairtab[N_TAB:, pk])
         if not ok:
             touch[r] = 0
             for c in range(hw):
@@ -381,7 +400,8 @@ def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, 
         M_old = (hist[r, 3], hist[r, 4], hist[r, 5]) if hw == 6 else (0.0, 0.0, 0.0)
         res = contact_law(opts, n, delta, dist, R_i, R_j, rowc[r, 0], rowc[r, 1], rowc[r, 2], v_rel, w_i, w_j,
                           arm_i, arm_j, is_wall, pairtab[0, pm], pairtab[1, pm], pairtab[2, pm],
-                          pairtab[3, pm], pairtab[4, pm], pairtab[5, pm], pairtab[6, pm], dt_hist,
+                          pairtab[3, pm], pairtab[4, pm], pairtab[5, pm], pairtab[6, pm], pairtab[N_TAB:, pm],
+                          dt_hist,
                           (hist[r, 0], hist[r, 1], hist[r, 2]), M_old)
         F_el, S_n, F_n, F_coh, F_t, T_i, T_j, sliding, xi, M = res
         # total force on i: (F_n − F_c) n + F_t (ContactForces.force_on_i)
@@ -500,21 +520,32 @@ def wall_contacts(kind, par, x, r):
 
 
 # --------------------------------------------------------------------------- serial twins
-def _serial_twin(dispatcher):
-    """The same function compiled without ``parallel`` (``prange`` then runs as ``range``).
+def _twin(dispatcher, parallel: bool):
+    """The same function compiled (with or without ``parallel``; without, ``prange`` runs as
+    ``range``) under a name that carries :data:`LAW_HASH` and the hash of
+    :mod:`refdem_numba.kernels`' source, so that Numba's on-disk cache (which only watches
+    this file) is never served a loop compiled with another version of the contact law.
+
+    Serial twins: starting a parallel region costs 5–100 µs (thread wake-up; most with TBB
+    on a virtual machine), which dominates below about a thousand particles, so small
+    systems use them.  The arithmetic is identical, so the results are the same bits.
 
     Starting a parallel region costs 5–100 µs (thread wake-up; most with TBB on a virtual
     machine), which dominates below about a thousand particles, so small systems use these.
     The arithmetic is identical, so the results are the same bits either way.  A renamed copy
     of the Python function keeps Numba's on-disk cache entries of the two versions apart."""
     f = dispatcher.py_func
-    g = types.FunctionType(f.__code__, f.__globals__, f.__name__ + "_serial", f.__defaults__, f.__closure__)
-    g.__qualname__ = f.__qualname__ + "_serial"
+    suffix = ("_par_" if parallel else "_serial_") + _SOURCE_HASH
+    g = types.FunctionType(f.__code__, f.__globals__, f.__name__ + suffix, f.__defaults__, f.__closure__)
+    g.__qualname__ = f.__qualname__ + suffix
     g.__doc__ = f.__doc__
-    return njit(cache=True, error_model="numpy")(g)
+    return njit(cache=True, parallel=parallel, error_model="numpy")(g)
+
+
+_SOURCE_HASH = hashlib.sha256((LAW_HASH + inspect.getsource(_kernels)).encode()).hexdigest()[:12]
 
 
 PARALLEL_KERNELS = ("build_pairs", "carry_history", "row_constants", "contact_forces", "gather_and_kick",
                     "kick_drift")
-SERIAL = SimpleNamespace(**{name: _serial_twin(globals()[name]) for name in PARALLEL_KERNELS})
-PARALLEL = SimpleNamespace(**{name: globals()[name] for name in PARALLEL_KERNELS})
+SERIAL = SimpleNamespace(**{name: _twin(globals()[name], False) for name in PARALLEL_KERNELS})
+PARALLEL = SimpleNamespace(**{name: _twin(globals()[name], True) for name in PARALLEL_KERNELS})
