@@ -81,6 +81,10 @@ class ContactForces:
     # the critical normal force of the Coulomb limits (2 F_pulloff − F_cohesion for JKR,
     # LAMMPS set_fncrit); None: F_ncrit is the repulsive normal force itself (Hertz, SJKR)
     F_ncrit_shift: np.ndarray = None
+    # contact radius a, m, from an adhesion law whose contact circle is not Hertz's (JKR);
+    # None: a = √(R*δ).  The Mindlin stiffness is 8 G* a (LAMMPS tangential mindlin uses the
+    # normal model's contact radius)
+    contact_radius: np.ndarray = None
     extras: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:

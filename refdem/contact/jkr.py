@@ -28,8 +28,10 @@ F_cohesion = F_el − F(a(δ)), so that the total normal force is the JKR force 
 normal dashpot; it declares ``beyond_contact`` with the reach −δ_c, so a contact formed at
 δ = 0 lasts (with its history) until δ < δ_c: pull-off hysteresis; and it shifts the
 critical normal force of the Coulomb limits to F_ncrit = |F_ne + 2 F_po| with
-F_ne = F_el − F_cohesion (LAMMPS GranSubModNormalJKR::set_fncrit).  In the neck the
-Hertz-based stiffnesses of the dashpot and of the Mindlin spring are those of δ = 0 (zero).
+F_ne = F_el − F_cohesion (LAMMPS GranSubModNormalJKR::set_fncrit); and it gives the Mindlin
+spring its contact radius, S_t = 8 G* a (LAMMPS: tangential mindlin with the JKR radius),
+so a neck resists sliding.  The normal dashpot and the EPSD rolling spring keep the Hertz
+stiffness S_n = 2E*√(R*δ): zero in the neck.
 
 a(δ) in closed form: with x = √a, δ(a) is the quartic x⁴ − R*√c x − R*δ = 0, c = 2πw/E*.
 Ferrari's resolvent cubic m³ + R*δ m − R*² c/8 = 0 gives the largest real root
@@ -94,13 +96,14 @@ def zero_load_radius(R_star, E_star, w):
 
 
 def scalar_force(delta, dist, R_i, R_j, R_star, E_star, is_wall, F_el, w, breakage):
-    """(F_cohesion, F_ncrit shift) of one contact or of arrays of them.
+    """(F_cohesion, F_ncrit shift, contact radius) of one contact or of arrays of them.
 
     F_cohesion = F_el − F(a(δ)) (attractive magnitude); shift = 2 F_po − F_cohesion, so that
-    F_el + shift = F_ne + 2 F_po (LAMMPS set_fncrit).  ``breakage`` only matters for the reach."""
+    F_el + shift = F_ne + 2 F_po (LAMMPS set_fncrit); a the JKR contact radius, which the
+    Mindlin stiffness 8 G* a uses.  ``breakage`` only matters for the reach."""
     a = contact_radius(delta, R_star, E_star, w)
     F_coh = F_el - normal_force(a, R_star, E_star, w)
-    return F_coh, 2.0 * pulloff_force(R_star, w) - F_coh
+    return F_coh, 2.0 * pulloff_force(R_star, w) - F_coh, a
 
 
 def scalar_reach(R_star, E_star, w, breakage):

@@ -106,6 +106,12 @@ def mindlin_stiffness(G_star, R_star, delta):
     return 8.0 * G_star * np.sqrt(R_star * np.maximum(delta, 0.0))  # 0 outside contact
 
 
+def mindlin_stiffness_from_radius(G_star, a):
+    """S_t = 8 G* a for a contact circle of radius a given by the normal+adhesion laws
+    (Mindlin 1949; for Hertz a = √(R*δ) and this is :func:`mindlin_stiffness`)."""
+    return 8.0 * G_star * a
+
+
 def project_shear(xi, n, restore_length: bool):
     """Rotate the stored tangential displacement ξ into the current tangent plane.
 

@@ -235,7 +235,8 @@ class MindlinTangential(SubModel):
         v_t = v_rel - K.dot(v_rel, n)[:, None] * n
         xi = K.project_shear(c.history["shear"], n, self.opts["restore_length"])
         xi = xi + v_t * c.dt
-        S_t = K.mindlin_stiffness(c.G_star, c.R_star, c.delta)
+        S_t = K.mindlin_stiffness(c.G_star, c.R_star, c.delta) if f.contact_radius is None \
+            else K.mindlin_stiffness_from_radius(c.G_star, f.contact_radius)  # an adhesion law's a
         beta = K.beta_from_restitution(c.coef["restitution"])
         gamma_t = K.dashpot_coefficient(beta, S_t, c.m_star)
         F_spring = -S_t[:, None] * xi
@@ -378,9 +379,10 @@ class ScalarCohesion(SubModel):
     (``refdem_numba.laws``).  A subclass sets, besides the usual declarations:
 
     * ``scalar_force(delta, dist, R_i, R_j, R_star, E_star, is_wall, F_el, *coefs, *opts)``
-      → (F_cohesion, F_ncrit shift): the attraction (N, positive = attractive) and what it
+      → (F_cohesion, F_ncrit shift, a): the attraction (N, positive = attractive), what it
       adds to the repulsive normal force to give the critical normal force F_ncrit of the
-      Coulomb limits (0 where it adds none);
+      Coulomb limits (0 where it adds none), and the contact radius a (m) that the Mindlin
+      stiffness 8 G* a uses (√(R*δ) for a law that keeps Hertz's circle);
     * ``scalar_reach(R_star, E_star, *coefs, *opts)`` → the separation −δ at which a formed
       contact breaks (m; 0 for a law that ends at δ = 0, then ``beyond_contact`` is False).
 
@@ -397,10 +399,11 @@ class ScalarCohesion(SubModel):
         return [coef[name] for name in self.coefficients] + codes
 
     def compute(self, c, f):
-        F_coh, shift = type(self).scalar_force(c.delta, c.dist, c.R_i, c.R_j, c.R_star, c.E_star, c.is_wall,
-                                               f.F_n_elastic, *self._args(c.coef))
+        F_coh, shift, a = type(self).scalar_force(c.delta, c.dist, c.R_i, c.R_j, c.R_star, c.E_star,
+                                                  c.is_wall, f.F_n_elastic, *self._args(c.coef))
         f.F_cohesion = f.F_cohesion + F_coh
         f.F_ncrit_shift = shift if f.F_ncrit_shift is None else f.F_ncrit_shift + shift
+        f.contact_radius = a
 
     def reach(self, R_star, E_star, coef):
         return type(self).scalar_reach(R_star, E_star, *self._args(coef)) if self.beyond_contact else None

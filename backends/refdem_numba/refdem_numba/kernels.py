@@ -191,6 +191,7 @@ def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i,
     F_coh = 0.0
     has_shift = False
     shift = 0.0
+    a_law = 0.0    # contact radius from the law (ContactForces.contact_radius)
     if opts[13] == COH_SJKR:
         if is_wall:  # kernels.contact_area_wall: π(R² − (R − δ)²)
             a2 = R_i * R_i - (R_i - delta) * (R_i - delta)
@@ -200,7 +201,7 @@ def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i,
         area = PI * (a2 if a2 > 0.0 else 0.0)
         F_coh = k_c * area
     elif opts[13] > COH_SJKR:  # a reference scalar law, compiled (refdem_numba.laws)
-        F_coh, shift = cohesion_scalar(opts[13], opts, delta, dist, R_i, R_j, R_star, E_star, is_wall,
+        F_coh, shift, a_law = cohesion_scalar(opts[13], opts, delta, dist, R_i, R_j, R_star, E_star, is_wall,
                                        F_el, ex)
         has_shift = True
 
@@ -218,7 +219,10 @@ def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i,
             s = old / new if new > 0.0 else 1.0
             xi = scale(s, xi)
         xi = add(xi, scale(dt, v_t))                       # ξ += v_t Δt
-        S_t = 8.0 * G_star * math.sqrt(R_star * d_pos)     # Eq. (10), kernels.mindlin_stiffness
+        if has_shift:  # an adhesion law's contact radius: 8 G* a (kernels.mindlin_stiffness_from_radius)
+            S_t = 8.0 * G_star * a_law
+        else:          # Eq. (10), kernels.mindlin_stiffness
+            S_t = 8.0 * G_star * math.sqrt(R_star * d_pos)
         gamma_t = dashpot_coefficient(beta, S_t, m_star)  # Eq. (11)
         F_spring = scale(-S_t, xi)                         # Eq. (9) F_t = −S_t ξ
         F_damp = scale(-gamma_t, v_t)

@@ -110,7 +110,7 @@ def _generate():
         force_lines += [f"    if code == {code}:",
                         f"        return force_{code}(delta, dist, R_i, R_j, R_star, E_star, is_wall, F_el, {args})"]
         reach_lines += [f"    if code == {code}:", f"        return reach_{code}(R_star, E_star, {args})"]
-    force_lines.append("    return 0.0, 0.0")
+    force_lines.append("    return 0.0, 0.0, 0.0")
     reach_lines.append("    return 0.0")
     src = "\n".join(force_lines + [""] + reach_lines) + "\n"
     exec(compile(src, "<refdem_numba.laws generated>", "exec"), ns)
