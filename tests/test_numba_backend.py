@@ -216,8 +216,9 @@ def _bed(n=100, model=None, steps=1000, seed=3, tilted=False, record=None):
         if len(pts) >= n:
             break
     x = np.array(pts[:n]) + rng.uniform(-0.05 * r, 0.05 * r, (n, 3))
+    # work_of_adhesion: JKR's pull-off 3/2 π w R* ≈ 3.5 mN for two spheres, 1.6 × their weight
     pp = dict(restitution=0.5, friction=0.5, rolling_friction=0.1, rolling_damping=0.3,
-              cohesion_energy_density=2e4)
+              cohesion_energy_density=2e4, extra={"work_of_adhesion": 0.5})
     pw = dict(pp, restitution=0.4, friction=0.3, rolling_friction=0.2)
     ws = [refdem.Disc(steel, center=(0, 0, 0), radius=0.03), refdem.Cylinder(steel, radius=0.02, height=0.1),
           refdem.Plane(material=steel, point=(0.0, 0.0, -0.002), normal=(0.15, 0.05, 1.0)) if tilted else
@@ -239,6 +240,7 @@ TRAJECTORY_MODELS = {
     "epsd + sjkr, restore_length": ContactModel(rolling="epsd", cohesion="sjkr",
                                                 tangential=("mindlin", {"restore_length": True})),
     "liggghts conventions": ContactModel.liggghts(rolling="epsd"),
+    "jkr + epsd": ContactModel(rolling="epsd", cohesion="jkr"),
 }
 
 # How closely the trajectories agree, and why.  The numba kernels keep the reference's order
@@ -286,6 +288,8 @@ def test_trajectory_follows_the_reference(label, tilted, record_property):
     assert len(got.frames) == len(ref.frames) == 11
     touched = set(np.concatenate([f["contacts"]["j"] for f in ref.frames]).tolist())
     assert {-1, -2, -3} <= touched  # the disc, the cylinder and the plane were all hit
+    if sim.model.beyond_contact:  # necks (δ < 0) were kept, and numba kept the same ones
+        assert min(float(f["contacts"]["delta"].min(initial=0.0)) for f in ref.frames) < 0
     assert got.info["contacts"] == ref.info["contacts"]
     worst = _compare(ref, got)
     for k, v in worst.items():
