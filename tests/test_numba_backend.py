@@ -145,9 +145,10 @@ def _rel_err(got, ref):
 @needs_numba
 @pytest.mark.parametrize("dt", [0.0, 2e-6])
 def test_kernels_match_reference(dt, record_property):
-    """numba's scalar law = ContactModel.compute (the reference) to 1e-12 relative, for every
-    sub-model and option combination, on particle pairs and wall contacts.  (In practice the
-    two agree bit for bit: the kernels keep the reference's order of operations.)"""
+    """numba's law = ContactModel.compute (the reference) bit for bit, for every sub-model and
+    option combination, on particle pairs and wall contacts: numba composes the reference's
+    own functions (refdem.contact.pointwise, refdem.contact.jkr) compiled, so both execute the
+    same operations in the same order (measured difference: 0.0)."""
     rng = np.random.default_rng(12)
     worst = 0.0
     n_models = 0
@@ -173,7 +174,7 @@ def test_kernels_match_reference(dt, record_property):
         for name, got, ref in pairs:
             err = _rel_err(got, ref)
             worst = max(worst, err)
-            assert err <= 1e-12, f"{model}: {name} differs by {err:.3g} relative"
+            assert err == 0.0, f"{model}: {name} differs by {err:.3g} relative"
         np.testing.assert_array_equal(sc[:, 4] > 0.5, f.sliding, err_msg=str(model))
         if model["tangential"].name == "mindlin":
             assert 0 < f.sliding.sum() < f.sliding.size  # both regimes were exercised

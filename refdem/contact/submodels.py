@@ -26,8 +26,10 @@ Each sub-model declares
     (LAMMPS GranSubModNormal::beyond_contact, ::pulloff_distance).  A contact still forms
     only at δ > 0; once formed it lasts while δ > −reach, and keeps its history.
 
-Every slot has a ``none`` choice.  The arithmetic lives in :mod:`refdem.contact.kernels`;
-a sub-model only wires batch arrays to kernels.
+Every slot has a ``none`` choice.  The arithmetic lives in :mod:`refdem.contact.pointwise`
+(and, for a law in its own module, there: :mod:`refdem.contact.jkr`), written once for one
+contact or many; a sub-model only wires batch arrays to it, and the numba backend compiles
+the same functions.
 
 Outside geometric contact (δ ≤ 0, only possible with a ``beyond_contact`` sub-model) the
 Hertz force and stiffness and the Mindlin stiffness are those of δ = 0, i.e. zero.
@@ -44,6 +46,7 @@ from typing import ClassVar
 import numpy as np
 
 from refdem.contact import kernels as K
+from refdem.contact import pointwise as P
 from refdem.contact.batch import ContactBatch, ContactForces
 from refdem.contact.coefficients import Coefficient
 from refdem.errors import InvalidParameterError, UnknownChoiceError
@@ -154,7 +157,7 @@ class HertzNormal(SubModel):
     slot, name = "normal", "hertz"
 
     def compute(self, c, f):
-        F, S = K.hertz_normal(c.E_star, c.R_star, c.delta)
+        F, S = P.hertz(c.E_star, c.R_star, c.delta)
         f.F_n_elastic = F
         f.S_n = S
         f.F_n = F.copy()
@@ -182,11 +185,8 @@ class RestitutionDamping(SubModel):
 
     def compute(self, c, f):
         beta = K.beta_from_restitution(c.coef["restitution"])
-        gamma_n = K.dashpot_coefficient(beta, f.S_n, c.m_star)
-        v_n = K.dot(c.v_rel, c.n)  # < 0 while approaching
-        f.F_n = f.F_n - gamma_n * v_n
-        if self.opts["limit_force"]:
-            f.F_n = np.maximum(f.F_n, 0.0)
+        v_n = P.v_dot(P.components(c.v_rel), P.components(c.n))  # < 0 while approaching
+        f.F_n = P.restitution_damping(f.F_n, beta, f.S_n, c.m_star, v_n, self.opts["limit_force"])
 
 
 # --------------------------------------------------------------------------- tangential
@@ -230,43 +230,21 @@ class MindlinTangential(SubModel):
     }
 
     def compute(self, c, f):
-        n = c.n
-        v_rel = c.v_rel
-        v_t = v_rel - K.dot(v_rel, n)[:, None] * n
-        xi = K.project_shear(c.history["shear"], n, self.opts["restore_length"])
-        xi = xi + v_t * c.dt
-        S_t = K.mindlin_stiffness(c.G_star, c.R_star, c.delta) if f.contact_radius is None \
+        n, v_rel = P.components(c.n), P.components(c.v_rel)
+        S_t = P.mindlin_stiffness(c.G_star, c.R_star, c.delta) if f.contact_radius is None \
             else K.mindlin_stiffness_from_radius(c.G_star, f.contact_radius)  # an adhesion law's a
         beta = K.beta_from_restitution(c.coef["restitution"])
-        gamma_t = K.dashpot_coefficient(beta, S_t, c.m_star)
-        F_spring = -S_t[:, None] * xi
-        F_damp = -gamma_t[:, None] * v_t
-        F_n_lim = f.critical_force(self.opts["coulomb_force"])
-        mu = c.coef["friction"]
-        if self.opts["damping_when_sliding"]:
-            F_try = F_spring + F_damp
-            F_cap, _, sliding = K.coulomb_limit(F_try, xi, S_t, mu, F_n_lim)
-            # keep the spring consistent with the capped force (dashpot part removed)
-            xi = np.where(sliding[:, None], -(F_cap - F_damp) / np.where(S_t > 0, S_t, 1.0)[:, None], xi)
-            f.F_t = F_cap
-        else:
-            F_cap, xi, sliding = K.coulomb_limit(F_spring, xi, S_t, mu, F_n_lim)
-            F_damp[sliding] = 0.0  # no tangential dashpot while sliding (LIGGGHTS)
-            f.F_t = F_cap + F_damp
-        f.sliding = sliding
-        c.history["shear"][...] = xi
+        hist = c.history["shear"]
+        F_t, xi, sliding = P.mindlin(
+            v_rel, n, P.v_dot(v_rel, n), P.components(hist), c.dt, S_t, beta, c.m_star, c.coef["friction"],
+            f.critical_force(self.opts["coulomb_force"]), self.opts["damping_when_sliding"],
+            self.opts["restore_length"])
+        f.F_t = P.stack(F_t, c.size)
+        f.sliding = np.asarray(sliding, bool)
+        hist[:, 0], hist[:, 1], hist[:, 2] = xi
 
 
 # --------------------------------------------------------------------------- rolling
-def _rolling_omega(c: ContactBatch, which: str) -> tuple[np.ndarray, np.ndarray]:
-    """Angular velocities the rolling torque opposes, for i and for j."""
-    if which == "relative":
-        w = c.omega_i - c.omega_j
-        w = w - K.dot(w, c.n)[:, None] * c.n  # torsion (spin about n) is not rolling
-        return w, -w
-    return c.omega_i, c.omega_j
-
-
 @register
 class CDTRolling(SubModel):
     """Constant directional torque (rolling model A), paper Eq. (12): T = −μ_r F_n R ω̂.
@@ -297,19 +275,11 @@ class CDTRolling(SubModel):
     def compute(self, c, f):
         F = f.critical_force("elastic") if self.opts["normal_force"] == "elastic" \
             else np.maximum(f.critical_force("total"), 0.0)
-        w_i, w_j = _rolling_omega(c, self.opts["omega"])
-        mu_r = c.coef["rolling_friction"]
-        if self.opts["lever"] == "effective":
-            lever_i = lever_j = c.R_star
-        else:
-            lever_i, lever_j = c.arm_i, c.arm_j
-        T_i = K.cdt_torque(mu_r, F, lever_i, w_i)
-        f.T_i = f.T_i + T_i
-        if self.opts["omega"] == "relative" and self.opts["lever"] == "effective":
-            T_j = -T_i  # equal and opposite: the case that conserves angular momentum
-        else:
-            T_j = K.cdt_torque(mu_r, F, lever_j, w_j)
-        f.T_j = f.T_j + T_j  # rows of wall contacts are ignored (a wall takes no torque)
+        T_i, T_j = P.cdt(P.components(c.omega_i), P.components(c.omega_j), P.components(c.n), F,
+                         c.coef["rolling_friction"], c.R_star, c.arm_i, c.arm_j,
+                         self.opts["omega"] == "relative", self.opts["lever"] == "effective")
+        f.T_i = f.T_i + P.stack(T_i, c.size)
+        f.T_j = f.T_j + P.stack(T_j, c.size)  # rows of wall contacts are ignored (a wall takes no torque)
 
 
 @register
@@ -337,20 +307,16 @@ class EPSDRolling(SubModel):
     options = {"stiffness": ("tangent", "secant"), "cap_force": ("elastic", "total")}
 
     def compute(self, c, f):
-        n = c.n
-        w_r, _ = _rolling_omega(c, "relative")
-        M = c.history["rolling_torque"]
-        M = M - K.dot(M, n)[:, None] * n
-        mu_r = c.coef["rolling_friction"]
-        k_n = f.S_n if self.opts["stiffness"] == "tangent" else (2.0 / 3.0) * f.S_n
-        k_r = K.epsd_stiffness(k_n, mu_r, c.R_star)
         I_ri = c.I_i + c.m_i * c.R_i**2
         I_rj = c.I_j + c.m_j * c.R_j**2  # ∞ for a wall
         I_r = 1.0 / (1.0 / I_ri + 1.0 / I_rj)
-        F_cap = f.critical_force(self.opts["cap_force"])
-        T, M_new = K.epsd_torque(M, w_r * c.dt, k_r, mu_r, c.R_star, F_cap, I_r,
-                                 c.coef["rolling_damping"], w_r)
-        c.history["rolling_torque"][...] = M_new
+        hist = c.history["rolling_torque"]
+        T, M_new = P.epsd(P.components(c.omega_i), P.components(c.omega_j), P.components(c.n),
+                          P.components(hist), f.S_n, c.coef["rolling_friction"], c.R_star, I_r,
+                          c.coef["rolling_damping"], f.critical_force(self.opts["cap_force"]), c.dt,
+                          self.opts["stiffness"] == "secant")
+        hist[:, 0], hist[:, 1], hist[:, 2] = M_new
+        T = P.stack(T, c.size)
         f.T_i = f.T_i + T
         f.T_j = f.T_j - T  # rows of wall contacts are ignored
 
@@ -368,9 +334,8 @@ class SJKRCohesion(SubModel):
     coefficients = ("cohesion_energy_density",)
 
     def compute(self, c, f):
-        area = np.where(c.is_wall, K.contact_area_wall(c.R_i, c.delta),
-                        K.contact_area_pair(c.R_i, np.where(c.is_wall, c.R_i, c.R_j), c.dist))
-        f.F_cohesion = f.F_cohesion + K.sjkr_force(c.coef["cohesion_energy_density"], area)
+        f.F_cohesion = f.F_cohesion + P.sjkr(c.delta, c.dist, c.R_i, c.R_j, c.is_wall,
+                                             c.coef["cohesion_energy_density"])
 
 
 class ScalarCohesion(SubModel):

@@ -11,9 +11,11 @@ Design
   "moved more than skin/2?" test in one parallel kernel, the Verlet rebuild (cell list), the
   contact loop and the gather + closing kick.  One time step is three compiled calls and a
   few Python comparisons (≈ 20 µs), small beside the ≈ 2 ms a step takes at 10,000 particles.
-* **One contact law**: :func:`refdem_numba.kernels.contact_law`, a scalar transcription of
-  the reference's sub-models in their operation order; ``tests/test_numba_backend.py``
-  proves it equal to ``ContactModel.compute`` for every sub-model and option.
+* **One contact law**: :func:`refdem_numba.kernels.contact_law` composes the reference's
+  own sub-model functions (:mod:`refdem.contact.pointwise`, and the scalar-kernel laws such
+  as :mod:`refdem.contact.jkr`), compiled by :mod:`refdem_numba.laws`; nothing is retyped.
+  ``tests/test_numba_backend.py`` proves it equal to ``ContactModel.compute``, bit for bit,
+  for every sub-model and option.
 * **Deterministic parallelism**: per-row then per-particle passes (see :mod:`refdem_numba.loop`),
   so results do not depend on the number of threads.
 * **Compile time is reported apart**: the kernels are compiled (or loaded from Numba's

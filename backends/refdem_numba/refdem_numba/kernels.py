@@ -1,26 +1,25 @@
-"""The contact law for ONE contact, as scalar Numba functions.
+"""The contact law for ONE contact, composed from the reference's compiled physics.
 
-This is the same physics as the reference's :mod:`refdem.contact.kernels` and
-:mod:`refdem.contact.submodels` (paper Eqs. 2–12; Ai et al. 2011; LIGGGHTS ``sjkr``), written
-for one contact at a time so that a compiled loop can evaluate every contact without
-temporary arrays.  Each line names the reference function it mirrors.  The arithmetic is
-written in the *same order of operations* as the reference (e.g. ``(2/3 · S_n) · δ``, not
-``2/3 · (S_n · δ)``): IEEE arithmetic is not associative, and keeping the order lets the two
-backends agree to the last bit wherever the reference does not call BLAS.  The test
-``tests/test_numba_backend.py::test_kernels_match_reference`` proves the equality (1e-12
-relative) for every sub-model and option, for particle pairs and wall contacts.
+No physics is retyped here: every sub-model's arithmetic is the reference's own
+(:mod:`refdem.contact.pointwise` for Hertz, the restitution dashpot, Mindlin + Coulomb, CDT,
+EPSD and SJKR; a law's own module such as :mod:`refdem.contact.jkr` for the scalar-kernel
+laws), compiled by :mod:`refdem_numba.laws`.  :func:`contact_law` only composes them for one
+contact in the reference's evaluation order (refdem.contact.submodels.EVALUATION_ORDER), with
+the sub-model choices as integer codes, so a compiled loop can evaluate every contact
+without temporary arrays.  Both backends execute the same lines in the same order of
+operations, so they agree to the last bit;
+``tests/test_numba_backend.py::test_kernels_match_reference`` checks it for every sub-model
+and option, for particle pairs and wall contacts.
 
 Vectors are 3-tuples of floats (they live in registers; no allocation).  A wall is a body
 with R_j = m_j = I_j = ∞, ω_j = 0 and arm_j = 0 (DESIGN.md), exactly as in the reference's
 batch, so one code path serves both kinds of contact.
 
 The sub-model choices arrive as integer codes in ``opts`` (see :data:`OPT`), encoded by
-:func:`refdem_numba.backend.encode_model`.
-
-Laws written once as scalar kernels in the reference (JKR) are not retyped here: they are
-the reference's functions compiled by :mod:`refdem_numba.laws`, called through its
-generated dispatch (cohesion codes ≥ 2); their coefficients arrive in ``ex``, the contact's
-column of the extra rows of the pair table (:data:`refdem_numba.laws.EXTRA_NAMES`).
+:func:`refdem_numba.backend.encode_model`; the scalar-kernel cohesion laws are called
+through the dispatch :mod:`refdem_numba.laws` generates from the registry (cohesion codes
+≥ 2), their coefficients in ``ex``, the contact's column of the extra rows of the pair
+table (:data:`refdem_numba.laws.EXTRA_NAMES`).
 """
 from __future__ import annotations
 
@@ -29,10 +28,18 @@ import math
 import numpy as np
 from numba import njit
 
-from refdem_numba.laws import EXTRA_NAMES, N_SCALAR_OPTS, OPT_SCALAR, cohesion_scalar
+from refdem_numba.laws import EXTRA_NAMES, N_SCALAR_OPTS, OPT_SCALAR, POINTWISE, cohesion_scalar
 
-SQRT_5_6 = math.sqrt(5.0 / 6.0)  # bit-identical to the reference's np.sqrt(5/6)
-PI = math.pi
+# the reference's own physics (refdem.contact.pointwise), compiled by refdem_numba.laws
+hertz = POINTWISE["hertz"]
+restitution_damping = POINTWISE["restitution_damping"]
+mindlin_stiffness = POINTWISE["mindlin_stiffness"]
+mindlin = POINTWISE["mindlin"]
+cdt = POINTWISE["cdt"]
+epsd = POINTWISE["epsd"]
+sjkr = POINTWISE["sjkr"]
+v_dot = POINTWISE["v_dot"]
+
 
 #: positions in the ``opts`` integer array
 OPT = dict(normal=0, damping=1, limit_force=2, tangential=3, coulomb_total=4, damping_when_sliding=5,
@@ -97,38 +104,6 @@ def tangential_part(a, n):
 ZERO3 = (0.0, 0.0, 0.0)
 
 
-# --------------------------------------------------------------------------- pieces of the law
-@njit(cache=True, error_model="numpy")
-def dashpot_coefficient(beta, stiffness, m_star):
-    """c = −2 √(5/6) β √(S m*), paper Eqs. (5) and (11) (kernels.dashpot_coefficient)."""
-    return -2.0 * SQRT_5_6 * beta * math.sqrt(stiffness * m_star)
-
-
-@njit(cache=True, error_model="numpy")
-def unit_or_zero(w):
-    """w/|w| as w · (1/|w|), or 0 for w = 0 (kernels.unit_or_zero)."""
-    mag = math.sqrt(dot(w, w))
-    inv = 1.0 / mag if mag > 0.0 else 0.0
-    return scale(inv, w)
-
-
-@njit(cache=True, error_model="numpy")
-def cdt_torque(mu_r, F_n, lever, w):
-    """Constant directional torque T = −μ_r F_n R ω̂, paper Eq. (12) (kernels.cdt_torque)."""
-    return scale(-(mu_r * F_n * lever), unit_or_zero(w))
-
-
-@njit(cache=True, error_model="numpy")
-def coulomb_cap(F, mu, F_n_for_limit):
-    """Coulomb's limit |F_t| ≤ μ|F_n| (paper Eq. 9; kernels.coulomb_limit): returns the
-    capped force and whether the contact slides."""
-    cap = mu * abs(F_n_for_limit)
-    mag2 = dot(F, F)
-    if mag2 > cap * cap:
-        return scale(cap / math.sqrt(mag2), F), True
-    return F, False
-
-
 # --------------------------------------------------------------------------- the whole law
 @njit(cache=True, error_model="numpy")
 def pair_constants(R_i, R_j, m_i, m_j, I_i, I_j):
@@ -164,135 +139,65 @@ def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i,
     the ContactForces fields of the reference and the new history.
     """
 
-    # ---- normal: Hertz, paper Eq. (2) F_n = 4/3 E* √R* δ^{3/2}, Eq. (7) S_n = 2E*√(R*δ)
-    #      (kernels.hertz_normal; F_n written as 2/3 S_n δ, the same number)
+    # ---- normal: Hertz, paper Eqs. (2), (7) (pointwise.hertz; 0 outside contact)
     F_el = 0.0
     S_n = 0.0
     F_n = 0.0
-    d_pos = delta if delta > 0.0 else 0.0   # np.maximum(δ, 0) of kernels.hertz_normal
     if opts[0] == 1:
-        root = math.sqrt(R_star * d_pos)
-        S_n = 2.0 * E_star * root
-        F_el = (2.0 / 3.0) * S_n * d_pos
+        F_el, S_n = hertz(E_star, R_star, delta)
         F_n = F_el
 
-    # ---- damping: paper Eqs. (5)–(8), F_n^d = −c_n v_n (submodels.RestitutionDamping);
-    #      β = ln e/√(ln²e + π²) (Eq. 6) arrives precomputed per material pair
-    v_n = dot(v_rel, n)  # < 0 while approaching
+    # ---- damping: paper Eqs. (5)–(8) (pointwise.restitution_damping); β = ln e/√(ln²e + π²)
+    #      (Eq. 6) arrives precomputed per material pair
+    v_n = v_dot(v_rel, n)  # < 0 while approaching
     if opts[1] == 1:
-        gamma_n = dashpot_coefficient(beta, S_n, m_star)
-        F_n = F_n - gamma_n * v_n
-        if opts[2] == 1 and F_n < 0.0:  # limit_force: no attraction (NaN passes, as np.maximum)
-            F_n = 0.0
+        F_n = restitution_damping(F_n, beta, S_n, m_star, v_n, opts[2] == 1)
 
-    # ---- cohesion: simplified JKR, F_c = k_c A (submodels.SJKRCohesion)
-    # (evaluated before tangential: a law like JKR shifts the critical normal force F_ncrit
-    # of the Coulomb limits, ContactForces.critical_force)
+    # ---- cohesion, before tangential: a law like JKR shifts the critical normal force
+    #      F_ncrit of the Coulomb limits (ContactForces.critical_force) and sets the contact
+    #      radius of the Mindlin spring
     F_coh = 0.0
     has_shift = False
     shift = 0.0
-    a_law = 0.0    # contact radius from the law (ContactForces.contact_radius)
-    if opts[13] == COH_SJKR:
-        if is_wall:  # kernels.contact_area_wall: π(R² − (R − δ)²)
-            a2 = R_i * R_i - (R_i - delta) * (R_i - delta)
-        else:        # kernels.contact_area_pair: exact lens of two spheres
-            xl = (dist * dist + R_i * R_i - R_j * R_j) / (2.0 * dist)
-            a2 = R_i * R_i - xl * xl
-        area = PI * (a2 if a2 > 0.0 else 0.0)
-        F_coh = k_c * area
+    a_law = 0.0
+    if opts[13] == COH_SJKR:   # pointwise.sjkr
+        F_coh = sjkr(delta, dist, R_i, R_j, is_wall, k_c)
     elif opts[13] > COH_SJKR:  # a reference scalar law, compiled (refdem_numba.laws)
-        F_coh, shift, a_law = cohesion_scalar(opts[13], opts, delta, dist, R_i, R_j, R_star, E_star, is_wall,
-                                       F_el, ex)
+        F_coh, shift, a_law = cohesion_scalar(opts[13], opts, delta, dist, R_i, R_j, R_star, E_star,
+                                              is_wall, F_el, ex)
         has_shift = True
 
-    # ---- tangential: Mindlin no-slip, paper Eqs. (9)–(11) (submodels.MindlinTangential)
+    # ---- tangential: Mindlin no-slip with Coulomb's limit, paper Eqs. (9)–(11) (pointwise.mindlin)
     F_t = ZERO3
     sliding = False
     xi = ZERO3
     if opts[3] == 1:
-        v_t = sub(v_rel, scale(v_n, n))
-        # rotate ξ into the current tangent plane (kernels.project_shear)
-        xi = tangential_part(xi_old, n)
-        if opts[6] == 1:  # restore_length (Luding 2008 §2.4)
-            old = math.sqrt(dot(xi_old, xi_old))
-            new = math.sqrt(dot(xi, xi))
-            s = old / new if new > 0.0 else 1.0
-            xi = scale(s, xi)
-        xi = add(xi, scale(dt, v_t))                       # ξ += v_t Δt
-        if has_shift:  # an adhesion law's contact radius: 8 G* a (kernels.mindlin_stiffness_from_radius)
+        if has_shift:   # an adhesion law's contact radius: 8 G* a (kernels.mindlin_stiffness_from_radius)
             S_t = 8.0 * G_star * a_law
-        else:          # Eq. (10), kernels.mindlin_stiffness
-            S_t = 8.0 * G_star * math.sqrt(R_star * d_pos)
-        gamma_t = dashpot_coefficient(beta, S_t, m_star)  # Eq. (11)
-        F_spring = scale(-S_t, xi)                         # Eq. (9) F_t = −S_t ξ
-        F_damp = scale(-gamma_t, v_t)
+        else:           # Eq. (10)
+            S_t = mindlin_stiffness(G_star, R_star, delta)
         F_lim = F_n if opts[4] == 1 else F_el              # coulomb_force total | elastic
-        if has_shift:                                      # F_ncrit (ContactForces.critical_force)
+        if has_shift:
             F_lim = F_lim + shift
-        S_safe = S_t if S_t > 0.0 else 1.0
-        if opts[5] == 1:  # damping_when_sliding: the dashpot is inside the capped force
-            F_cap, sliding = coulomb_cap(add(F_spring, F_damp), mu, F_lim)
-            if sliding:  # keep the spring consistent with the capped force, dashpot removed
-                xi = (-(F_cap[0] - F_damp[0]) / S_safe, -(F_cap[1] - F_damp[1]) / S_safe,
-                      -(F_cap[2] - F_damp[2]) / S_safe)
-            F_t = F_cap
-        else:             # LIGGGHTS: cap the spring; no dashpot while sliding
-            F_cap, sliding = coulomb_cap(F_spring, mu, F_lim)
-            if sliding:   # reset ξ so that −S_t ξ is the capped force (kernels.coulomb_limit)
-                xi = (-F_cap[0] / S_safe, -F_cap[1] / S_safe, -F_cap[2] / S_safe)
-                F_damp = ZERO3
-            F_t = add(F_cap, F_damp)
+        F_t, xi, sliding = mindlin(v_rel, n, v_n, xi_old, dt, S_t, beta, m_star, mu, F_lim,
+                                   opts[5] == 1, opts[6] == 1)
 
-    # ---- rolling resistance
+    # ---- rolling resistance (pointwise.cdt, pointwise.epsd)
     T_i = ZERO3
     T_j = ZERO3
     M_new = ZERO3
     if opts[7] == ROLL_CDT:
-        # constant directional torque, paper Eq. (12) (submodels.CDTRolling)
         F_roll = F_el + shift if has_shift else F_el       # normal_force elastic (LIGGGHTS k_n δ)
-        if opts[9] == 1:                  # total, clipped at 0 as np.maximum(F_n, 0)
-            F_tot = F_n + shift if has_shift else F_n
-            F_roll = 0.0 if F_tot < 0.0 else F_tot
-        if opts[8] == 0:  # ω relative, torsion removed (submodels._rolling_omega)
-            w = tangential_part(sub(w_i, w_j), n)
-            wi_dir = w
-            wj_dir = neg(w)
-        else:             # each particle's own ω
-            wi_dir = w_i
-            wj_dir = w_j
-        if opts[10] == 0:
-            lever_i = R_star
-            lever_j = R_star
-        else:
-            lever_i = arm_i
-            lever_j = arm_j
-        T_i = cdt_torque(mu_r, F_roll, lever_i, wi_dir)
-        if opts[8] == 0 and opts[10] == 0:
-            T_j = neg(T_i)  # equal and opposite: conserves angular momentum
-        else:
-            T_j = cdt_torque(mu_r, F_roll, lever_j, wj_dir)
+        if opts[9] == 1:                                    # total, clipped at 0
+            F_roll = np.maximum(F_n + shift if has_shift else F_n, 0.0)
+        T_i, T_j = cdt(w_i, w_j, n, F_roll, mu_r, R_star, arm_i, arm_j, opts[8] == 0, opts[10] == 0)
     elif opts[7] == ROLL_EPSD:
-        # elastic–plastic spring–dashpot, Ai et al. 2011 §2.3 model C (submodels.EPSDRolling,
-        # kernels.epsd_stiffness, kernels.epsd_torque)
-        w_r = tangential_part(sub(w_i, w_j), n)
-        M = tangential_part(M_old, n)
-        k_n = S_n if opts[11] == 0 else (2.0 / 3.0) * S_n          # tangent | secant
-        k_r = 2.25 * k_n * (mu_r * mu_r) * (R_star * R_star)       # k_r = 2.25 k_n μ_r² R*²
         F_cap_r = F_el if opts[12] == 0 else F_n
         if has_shift:
             F_cap_r = F_cap_r + shift
-        M_try = sub(M, scale(k_r, scale(dt, w_r)))                 # ΔM = −k_r ω_r Δt
-        M_max = mu_r * R_star * abs(F_cap_r)                       # full mobilisation
-        mag = math.sqrt(dot(M_try, M_try))
-        full = mag > M_max
-        s = M_max / (mag if mag > 0.0 else 1.0) if full else 1.0
-        M_new = scale(s, M_try)
-        C_r = 2.0 * eta_r * math.sqrt(I_r * k_r)                   # C_r = 2 η_r √(I_r k_r)
-        M_damp = ZERO3 if full else scale(-C_r, w_r)              # no damping when full
-        T = add(M_new, M_damp)
+        T, M_new = epsd(w_i, w_j, n, M_old, S_n, mu_r, R_star, I_r, eta_r, F_cap_r, dt, opts[11] == 1)
         T_i = T
         T_j = neg(T)
-
     return F_el, S_n, F_n, F_coh, F_t, T_i, T_j, sliding, xi, M_new
 
 

@@ -1,8 +1,10 @@
 """The reference's scalar contact kernels, compiled: no second copy of their physics.
 
-A sub-model whose physics is written once as scalar kernels (:mod:`refdem.contact.scalar`
-rules; today the cohesion laws with ``scalar_force``/``scalar_reach``, e.g. JKR) is compiled
-here from the reference's own functions: every function of its module is re-created with the
+The Hertz–Mindlin family (:mod:`refdem.contact.pointwise`: Hertz, the restitution dashpot,
+Mindlin with Coulomb, CDT, EPSD, SJKR) and every sub-model written as scalar kernels
+(:mod:`refdem.contact.scalar` rules; today the cohesion laws with
+``scalar_force``/``scalar_reach``, e.g. JKR) are compiled here from the reference's own
+functions: every function of its module is re-created with the
 same bytecode over a namespace where the array primitives (``select``, ``cbrt``, …) are
 their scalar Numba versions and every sibling function is its compiled twin, then
 ``numba.njit``-ed.  The contact law of :mod:`refdem_numba.kernels` calls them through a
@@ -31,10 +33,13 @@ import types
 import numpy as np
 from numba import njit
 
+from refdem.contact import pointwise as _pointwise
 from refdem.contact import scalar as _primitives
 from refdem.contact.submodels import REGISTRY, own_coefficient_declarations
 
-_JIT = dict(cache=False, error_model="numpy", inline="always")
+# not inline="always": Numba's parfor array analysis fails on tuples inlined into the parallel
+# loop ("Dimension mismatch"); LLVM still inlines these small functions
+_JIT = dict(cache=False, error_model="numpy")
 
 
 @njit(**_JIT)
@@ -117,11 +122,15 @@ def _generate():
     return ns, src, sources
 
 
+#: the Hertz–Mindlin family (refdem.contact.pointwise), compiled: name -> dispatcher
+POINTWISE = compile_module(_pointwise)
+
 _ns, GENERATED_SOURCE, _law_sources = _generate()
 cohesion_scalar = njit(**_JIT)(_ns["cohesion_scalar"])
 reach_scalar = njit(**_JIT)(_ns["reach_scalar"])
 
 _here = sys.modules[__name__]
 LAW_HASH = hashlib.sha256("\n".join(
-    [inspect.getsource(_here), inspect.getsource(_primitives), GENERATED_SOURCE] + _law_sources
+    [inspect.getsource(_here), inspect.getsource(_primitives), inspect.getsource(_pointwise),
+     GENERATED_SOURCE] + _law_sources
 ).encode()).hexdigest()[:12]
