@@ -21,6 +21,10 @@ class ContactModel:
 
     Defaults: Hertz normal, restitution dashpot (limit_force off), Mindlin tangential,
     no rolling resistance, no cohesion.
+
+    A sub-model's own coefficients come from ``PairProperties.extra``, e.g. JKR adhesion:
+    ``ContactModel(cohesion="jkr")`` with ``PairProperties(extra={"work_of_adhesion": 0.1})``
+    (J/m²; :mod:`refdem.contact.jkr`).  :attr:`coefficients` lists what the law reads.
     """
 
     def __init__(self, normal="hertz", damping="restitution", tangential="mindlin",
