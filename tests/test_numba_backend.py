@@ -115,7 +115,7 @@ def _random_batch(rng, M, dt):
     G_star = E_star * rng.uniform(0.2, 0.5, M)
     coef = {"restitution": rng.uniform(0.06, 1.0, M), "friction": rng.uniform(0.0, 1.2, M),
             "rolling_friction": rng.uniform(0.0, 0.5, M), "rolling_damping": rng.uniform(0.0, 1.0, M),
-            "cohesion_energy_density": rng.uniform(0.0, 1e5, M)}
+            "cohesion_energy_density": rng.uniform(0.0, 1e5, M), "work_of_adhesion": rng.uniform(1e-3, 1.0, M)}
     coef["restitution"][:3] = 1.0  # β = 0
     # Mindlin slides once |ξ| > μ E*/(6 G*) δ: these scales give sticking and sliding contacts
     shear = rng.normal(size=(M, 3)) * (rng.choice([1e-3, 1e-1, 10.0], M) * delta)[:, None]
@@ -129,6 +129,14 @@ def _random_batch(rng, M, dt):
     return batch
 
 
+def _extra(b):
+    """The batch's sub-model-owned coefficients as numba's (M, n_extra) table."""
+    from refdem_numba.laws import EXTRA_NAMES
+
+    return np.ascontiguousarray(np.stack([b.coef[k] for k in EXTRA_NAMES], axis=1)
+                                if EXTRA_NAMES else np.zeros((b.size, 0)))
+
+
 def _rel_err(got, ref):
     scale = max(float(np.max(np.abs(ref), initial=0.0)), 1e-300)
     return float(np.max(np.abs(np.asarray(got, float) - np.asarray(ref, float)), initial=0.0)) / scale
@@ -137,9 +145,10 @@ def _rel_err(got, ref):
 @needs_numba
 @pytest.mark.parametrize("dt", [0.0, 2e-6])
 def test_kernels_match_reference(dt, record_property):
-    """numba's scalar law = ContactModel.compute (the reference) to 1e-12 relative, for every
-    sub-model and option combination, on particle pairs and wall contacts.  (In practice the
-    two agree bit for bit: the kernels keep the reference's order of operations.)"""
+    """numba's law = ContactModel.compute (the reference) bit for bit, for every sub-model and
+    option combination, on particle pairs and wall contacts: numba composes the reference's
+    own functions (refdem.contact.pointwise, refdem.contact.jkr) compiled, so both execute the
+    same operations in the same order (measured difference: 0.0)."""
     rng = np.random.default_rng(12)
     worst = 0.0
     n_models = 0
@@ -154,7 +163,7 @@ def test_kernels_match_reference(dt, record_property):
             nb.encode_model(model), b.n, b.delta, b.dist, b.R_i, b.R_j, b.m_i, b.m_j, b.I_i, b.I_j,
             b.v_rel, b.omega_i, b.omega_j, b.arm_i, b.arm_j, b.is_wall, b.E_star, b.G_star, beta,
             b.coef["friction"], b.coef["rolling_friction"], b.coef["rolling_damping"],
-            b.coef["cohesion_energy_density"], float(dt), shear, rolling)
+            b.coef["cohesion_energy_density"], _extra(b), float(dt), shear, rolling)
         pairs = [("F_n_elastic", sc[:, 0], f.F_n_elastic), ("S_n", sc[:, 1], f.S_n), ("F_n", sc[:, 2], f.F_n),
                  ("F_cohesion", sc[:, 3], f.F_cohesion), ("F_t", Ft, f.F_t), ("T_i", Ti, f.T_i),
                  ("T_j", Tj, f.T_j)]
@@ -165,7 +174,7 @@ def test_kernels_match_reference(dt, record_property):
         for name, got, ref in pairs:
             err = _rel_err(got, ref)
             worst = max(worst, err)
-            assert err <= 1e-12, f"{model}: {name} differs by {err:.3g} relative"
+            assert err == 0.0, f"{model}: {name} differs by {err:.3g} relative"
         np.testing.assert_array_equal(sc[:, 4] > 0.5, f.sliding, err_msg=str(model))
         if model["tangential"].name == "mindlin":
             assert 0 < f.sliding.sum() < f.sliding.size  # both regimes were exercised
@@ -208,8 +217,9 @@ def _bed(n=100, model=None, steps=1000, seed=3, tilted=False, record=None):
         if len(pts) >= n:
             break
     x = np.array(pts[:n]) + rng.uniform(-0.05 * r, 0.05 * r, (n, 3))
+    # work_of_adhesion: JKR's pull-off 3/2 π w R* ≈ 3.5 mN for two spheres, 1.6 × their weight
     pp = dict(restitution=0.5, friction=0.5, rolling_friction=0.1, rolling_damping=0.3,
-              cohesion_energy_density=2e4)
+              cohesion_energy_density=2e4, extra={"work_of_adhesion": 0.5})
     pw = dict(pp, restitution=0.4, friction=0.3, rolling_friction=0.2)
     ws = [refdem.Disc(steel, center=(0, 0, 0), radius=0.03), refdem.Cylinder(steel, radius=0.02, height=0.1),
           refdem.Plane(material=steel, point=(0.0, 0.0, -0.002), normal=(0.15, 0.05, 1.0)) if tilted else
@@ -231,6 +241,7 @@ TRAJECTORY_MODELS = {
     "epsd + sjkr, restore_length": ContactModel(rolling="epsd", cohesion="sjkr",
                                                 tangential=("mindlin", {"restore_length": True})),
     "liggghts conventions": ContactModel.liggghts(rolling="epsd"),
+    "jkr + epsd": ContactModel(rolling="epsd", cohesion="jkr"),
 }
 
 # How closely the trajectories agree, and why.  The numba kernels keep the reference's order
@@ -278,6 +289,8 @@ def test_trajectory_follows_the_reference(label, tilted, record_property):
     assert len(got.frames) == len(ref.frames) == 11
     touched = set(np.concatenate([f["contacts"]["j"] for f in ref.frames]).tolist())
     assert {-1, -2, -3} <= touched  # the disc, the cylinder and the plane were all hit
+    if sim.model.beyond_contact:  # necks (δ < 0) were kept, and numba kept the same ones
+        assert min(float(f["contacts"]["delta"].min(initial=0.0)) for f in ref.frames) < 0
     assert got.info["contacts"] == ref.info["contacts"]
     worst = _compare(ref, got)
     for k, v in worst.items():

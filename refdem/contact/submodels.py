@@ -1,18 +1,38 @@
 """Contact sub-models: one class per choice, one slot per physical effect.
 
-Slots, evaluated in this fixed order for every contact (as LAMMPS ``pair granular``):
+Slots (``SLOTS``, the order a user reads them): normal, damping, tangential, rolling,
+cohesion.  They are *evaluated* in the order ``EVALUATION_ORDER``:
 
-    normal → damping → tangential → rolling → cohesion
+    normal → damping → cohesion → tangential → rolling
+
+as LAMMPS ``pair granular`` (GranularModel::calculate_forces): the normal law and its
+adhesion first, because the Coulomb limits of the tangential force and of the rolling torque
+are set by the critical normal force F_ncrit they provide (LAMMPS GranSubModNormal::set_fncrit:
+F_ncrit = F_ne for Hertz, |F_ne + 2 F_pulloff| for JKR and DMT).  Moving cohesion before
+tangential changes no number of the laws that existed before: SJKR reads nothing that
+tangential or rolling write, and they do not read F_cohesion.
 
 Each sub-model declares
   * ``slot`` and ``name`` (the choice a user writes, e.g. ``rolling="epsd"``),
-  * ``coefficients``: the :class:`~refdem.materials.PairProperties` fields it reads,
+  * ``coefficients``: the pair coefficients it reads (filled in by :func:`register` with
+    the names of ``own_coefficients``),
+  * ``own_coefficients``: coefficients it owns, name → :class:`Coefficient` (unit, valid
+    range, default); their values travel in ``PairProperties.extra``,
   * ``history``: per-contact state it keeps across steps, name → width,
   * ``requires``: choices it needs in other slots,
-  * ``options``: its conventions, name → allowed values (the first is the default).
+  * ``options``: its conventions, name → allowed values (the first is the default),
+  * ``beyond_contact``: whether it keeps a contact after the surfaces separate (δ < 0; a
+    JKR neck), with :meth:`SubModel.reach` the separation at which such a contact breaks
+    (LAMMPS GranSubModNormal::beyond_contact, ::pulloff_distance).  A contact still forms
+    only at δ > 0; once formed it lasts while δ > −reach, and keeps its history.
 
-Every slot has a ``none`` choice.  The arithmetic lives in :mod:`refdem.contact.kernels`;
-a sub-model only wires batch arrays to kernels.
+Every slot has a ``none`` choice.  The arithmetic lives in :mod:`refdem.contact.pointwise`
+(and, for a law in its own module, there: :mod:`refdem.contact.jkr`), written once for one
+contact or many; a sub-model only wires batch arrays to it, and the numba backend compiles
+the same functions.
+
+Outside geometric contact (δ ≤ 0, only possible with a ``beyond_contact`` sub-model) the
+Hertz force and stiffness and the Mindlin stiffness are those of δ = 0, i.e. zero.
 
 Conventions where LIGGGHTS-PUBLIC 3.8.0 and EDEM (and the paper) differ are options; the
 defaults are LIGGGHTS's, because that backend is the reference's outside yardstick, except
@@ -26,18 +46,45 @@ from typing import ClassVar
 import numpy as np
 
 from refdem.contact import kernels as K
+from refdem.contact import pointwise as P
 from refdem.contact.batch import ContactBatch, ContactForces
-from refdem.errors import UnknownChoiceError
+from refdem.contact.coefficients import Coefficient
+from refdem.errors import InvalidParameterError, UnknownChoiceError
 
 SLOTS = ("normal", "damping", "tangential", "rolling", "cohesion")
+#: the order ContactModel.compute evaluates the slots in (see the module docstring)
+EVALUATION_ORDER = ("normal", "damping", "cohesion", "tangential", "rolling")
 
 #: slot -> name -> class
 REGISTRY: dict[str, dict[str, type["SubModel"]]] = {s: {} for s in SLOTS}
 
 
 def register(cls):
+    """Add a sub-model class to :data:`REGISTRY` (use as a class decorator).
+
+    Its own coefficients are appended to ``coefficients``; a name another sub-model already
+    declares must mean the same thing (same unit and range), or registration fails."""
+    own = dict(cls.__dict__.get("own_coefficients", {}))
+    for name, decl in own.items():
+        if decl.name != name:
+            raise InvalidParameterError(f"{cls.__name__}: own_coefficients key {name!r} != {decl.name!r}")
+        prev = own_coefficient_declarations().get(name)
+        if prev is not None and prev != decl:
+            raise InvalidParameterError(
+                f"{cls.__name__} declares coefficient {name!r} differently from another sub-model "
+                f"({decl} vs {prev}); give it another name")
+    cls.coefficients = tuple(cls.coefficients) + tuple(n for n in own if n not in cls.coefficients)
     REGISTRY[cls.slot][cls.name] = cls
     return cls
+
+
+def own_coefficient_declarations() -> dict[str, Coefficient]:
+    """name -> Coefficient, over every registered sub-model's ``own_coefficients``."""
+    out: dict[str, Coefficient] = {}
+    for per_slot in REGISTRY.values():
+        for cls in per_slot.values():
+            out.update(cls.own_coefficients)
+    return out
 
 
 class SubModel:
@@ -46,9 +93,11 @@ class SubModel:
     slot: ClassVar[str]
     name: ClassVar[str]
     coefficients: ClassVar[tuple[str, ...]] = ()
+    own_coefficients: ClassVar[dict[str, Coefficient]] = {}
     history: ClassVar[dict[str, int]] = {}
     requires: ClassVar[dict[str, tuple[str, ...]]] = {}
     options: ClassVar[dict[str, tuple]] = {}
+    beyond_contact: ClassVar[bool] = False
 
     def __init__(self, **opts) -> None:
         unknown = set(opts) - set(self.options)
@@ -66,6 +115,12 @@ class SubModel:
 
     def compute(self, c: ContactBatch, f: ContactForces) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def reach(self, R_star, E_star, coef: dict):
+        """Separation −δ (m, ≥ 0) beyond which a formed contact breaks, per contact, for a
+        ``beyond_contact`` sub-model; None for the others (the contact ends at δ = 0).
+        ``coef``: coefficient name -> array, as ``ContactBatch.coef``."""
+        return None
 
     def describe(self) -> str:
         o = ", ".join(f"{k}={v!r}" for k, v in self.opts.items())
@@ -102,7 +157,7 @@ class HertzNormal(SubModel):
     slot, name = "normal", "hertz"
 
     def compute(self, c, f):
-        F, S = K.hertz_normal(c.E_star, c.R_star, c.delta)
+        F, S = P.hertz(c.E_star, c.R_star, c.delta)
         f.F_n_elastic = F
         f.S_n = S
         f.F_n = F.copy()
@@ -130,11 +185,8 @@ class RestitutionDamping(SubModel):
 
     def compute(self, c, f):
         beta = K.beta_from_restitution(c.coef["restitution"])
-        gamma_n = K.dashpot_coefficient(beta, f.S_n, c.m_star)
-        v_n = K.dot(c.v_rel, c.n)  # < 0 while approaching
-        f.F_n = f.F_n - gamma_n * v_n
-        if self.opts["limit_force"]:
-            f.F_n = np.maximum(f.F_n, 0.0)
+        v_n = P.v_dot(P.components(c.v_rel), P.components(c.n))  # < 0 while approaching
+        f.F_n = P.restitution_damping(f.F_n, beta, f.S_n, c.m_star, v_n, self.opts["limit_force"])
 
 
 # --------------------------------------------------------------------------- tangential
@@ -178,42 +230,21 @@ class MindlinTangential(SubModel):
     }
 
     def compute(self, c, f):
-        n = c.n
-        v_rel = c.v_rel
-        v_t = v_rel - K.dot(v_rel, n)[:, None] * n
-        xi = K.project_shear(c.history["shear"], n, self.opts["restore_length"])
-        xi = xi + v_t * c.dt
-        S_t = K.mindlin_stiffness(c.G_star, c.R_star, c.delta)
+        n, v_rel = P.components(c.n), P.components(c.v_rel)
+        S_t = P.mindlin_stiffness(c.G_star, c.R_star, c.delta) if f.contact_radius is None \
+            else K.mindlin_stiffness_from_radius(c.G_star, f.contact_radius)  # an adhesion law's a
         beta = K.beta_from_restitution(c.coef["restitution"])
-        gamma_t = K.dashpot_coefficient(beta, S_t, c.m_star)
-        F_spring = -S_t[:, None] * xi
-        F_damp = -gamma_t[:, None] * v_t
-        F_n_lim = f.F_n if self.opts["coulomb_force"] == "total" else f.F_n_elastic
-        mu = c.coef["friction"]
-        if self.opts["damping_when_sliding"]:
-            F_try = F_spring + F_damp
-            F_cap, _, sliding = K.coulomb_limit(F_try, xi, S_t, mu, F_n_lim)
-            # keep the spring consistent with the capped force (dashpot part removed)
-            xi = np.where(sliding[:, None], -(F_cap - F_damp) / np.where(S_t > 0, S_t, 1.0)[:, None], xi)
-            f.F_t = F_cap
-        else:
-            F_cap, xi, sliding = K.coulomb_limit(F_spring, xi, S_t, mu, F_n_lim)
-            F_damp[sliding] = 0.0  # no tangential dashpot while sliding (LIGGGHTS)
-            f.F_t = F_cap + F_damp
-        f.sliding = sliding
-        c.history["shear"][...] = xi
+        hist = c.history["shear"]
+        F_t, xi, sliding = P.mindlin(
+            v_rel, n, P.v_dot(v_rel, n), P.components(hist), c.dt, S_t, beta, c.m_star, c.coef["friction"],
+            f.critical_force(self.opts["coulomb_force"]), self.opts["damping_when_sliding"],
+            self.opts["restore_length"])
+        f.F_t = P.stack(F_t, c.size)
+        f.sliding = np.asarray(sliding, bool)
+        hist[:, 0], hist[:, 1], hist[:, 2] = xi
 
 
 # --------------------------------------------------------------------------- rolling
-def _rolling_omega(c: ContactBatch, which: str) -> tuple[np.ndarray, np.ndarray]:
-    """Angular velocities the rolling torque opposes, for i and for j."""
-    if which == "relative":
-        w = c.omega_i - c.omega_j
-        w = w - K.dot(w, c.n)[:, None] * c.n  # torsion (spin about n) is not rolling
-        return w, -w
-    return c.omega_i, c.omega_j
-
-
 @register
 class CDTRolling(SubModel):
     """Constant directional torque (rolling model A), paper Eq. (12): T = −μ_r F_n R ω̂.
@@ -242,20 +273,13 @@ class CDTRolling(SubModel):
     }
 
     def compute(self, c, f):
-        F = f.F_n_elastic if self.opts["normal_force"] == "elastic" else np.maximum(f.F_n, 0.0)
-        w_i, w_j = _rolling_omega(c, self.opts["omega"])
-        mu_r = c.coef["rolling_friction"]
-        if self.opts["lever"] == "effective":
-            lever_i = lever_j = c.R_star
-        else:
-            lever_i, lever_j = c.arm_i, c.arm_j
-        T_i = K.cdt_torque(mu_r, F, lever_i, w_i)
-        f.T_i = f.T_i + T_i
-        if self.opts["omega"] == "relative" and self.opts["lever"] == "effective":
-            T_j = -T_i  # equal and opposite: the case that conserves angular momentum
-        else:
-            T_j = K.cdt_torque(mu_r, F, lever_j, w_j)
-        f.T_j = f.T_j + T_j  # rows of wall contacts are ignored (a wall takes no torque)
+        F = f.critical_force("elastic") if self.opts["normal_force"] == "elastic" \
+            else np.maximum(f.critical_force("total"), 0.0)
+        T_i, T_j = P.cdt(P.components(c.omega_i), P.components(c.omega_j), P.components(c.n), F,
+                         c.coef["rolling_friction"], c.R_star, c.arm_i, c.arm_j,
+                         self.opts["omega"] == "relative", self.opts["lever"] == "effective")
+        f.T_i = f.T_i + P.stack(T_i, c.size)
+        f.T_j = f.T_j + P.stack(T_j, c.size)  # rows of wall contacts are ignored (a wall takes no torque)
 
 
 @register
@@ -283,20 +307,16 @@ class EPSDRolling(SubModel):
     options = {"stiffness": ("tangent", "secant"), "cap_force": ("elastic", "total")}
 
     def compute(self, c, f):
-        n = c.n
-        w_r, _ = _rolling_omega(c, "relative")
-        M = c.history["rolling_torque"]
-        M = M - K.dot(M, n)[:, None] * n
-        mu_r = c.coef["rolling_friction"]
-        k_n = f.S_n if self.opts["stiffness"] == "tangent" else (2.0 / 3.0) * f.S_n
-        k_r = K.epsd_stiffness(k_n, mu_r, c.R_star)
         I_ri = c.I_i + c.m_i * c.R_i**2
         I_rj = c.I_j + c.m_j * c.R_j**2  # ∞ for a wall
         I_r = 1.0 / (1.0 / I_ri + 1.0 / I_rj)
-        F_cap = f.F_n_elastic if self.opts["cap_force"] == "elastic" else f.F_n
-        T, M_new = K.epsd_torque(M, w_r * c.dt, k_r, mu_r, c.R_star, F_cap, I_r,
-                                 c.coef["rolling_damping"], w_r)
-        c.history["rolling_torque"][...] = M_new
+        hist = c.history["rolling_torque"]
+        T, M_new = P.epsd(P.components(c.omega_i), P.components(c.omega_j), P.components(c.n),
+                          P.components(hist), f.S_n, c.coef["rolling_friction"], c.R_star, I_r,
+                          c.coef["rolling_damping"], f.critical_force(self.opts["cap_force"]), c.dt,
+                          self.opts["stiffness"] == "secant")
+        hist[:, 0], hist[:, 1], hist[:, 2] = M_new
+        T = P.stack(T, c.size)
         f.T_i = f.T_i + T
         f.T_j = f.T_j - T  # rows of wall contacts are ignored
 
@@ -314,9 +334,44 @@ class SJKRCohesion(SubModel):
     coefficients = ("cohesion_energy_density",)
 
     def compute(self, c, f):
-        area = np.where(c.is_wall, K.contact_area_wall(c.R_i, c.delta),
-                        K.contact_area_pair(c.R_i, np.where(c.is_wall, c.R_i, c.R_j), c.dist))
-        f.F_cohesion = f.F_cohesion + K.sjkr_force(c.coef["cohesion_energy_density"], area)
+        f.F_cohesion = f.F_cohesion + P.sjkr(c.delta, c.dist, c.R_i, c.R_j, c.is_wall,
+                                             c.coef["cohesion_energy_density"])
+
+
+class ScalarCohesion(SubModel):
+    """Base of a cohesion law written once as scalar kernels (:mod:`refdem.contact.scalar`
+    rules), which the reference evaluates on arrays and the numba backend compiles
+    (``refdem_numba.laws``).  A subclass sets, besides the usual declarations:
+
+    * ``scalar_force(delta, dist, R_i, R_j, R_star, E_star, is_wall, F_el, *coefs, *opts)``
+      → (F_cohesion, F_ncrit shift, a): the attraction (N, positive = attractive), what it
+      adds to the repulsive normal force to give the critical normal force F_ncrit of the
+      Coulomb limits (0 where it adds none), and the contact radius a (m) that the Mindlin
+      stiffness 8 G* a uses (√(R*δ) for a law that keeps Hertz's circle);
+    * ``scalar_reach(R_star, E_star, *coefs, *opts)`` → the separation −δ at which a formed
+      contact breaks (m; 0 for a law that ends at δ = 0, then ``beyond_contact`` is False).
+
+    ``coefs`` are the values of ``coefficients`` in their declared order (sub-model-owned
+    ones, from ``PairProperties.extra``), ``opts`` each option's value as its index in the
+    declared tuple (a float).  ``F_el`` is the normal sub-model's elastic force.
+    """
+
+    scalar_force: ClassVar = None
+    scalar_reach: ClassVar = None
+
+    def _args(self, coef) -> list:
+        codes = [float(list(allowed).index(self.opts[k])) for k, allowed in self.options.items()]
+        return [coef[name] for name in self.coefficients] + codes
+
+    def compute(self, c, f):
+        F_coh, shift, a = type(self).scalar_force(c.delta, c.dist, c.R_i, c.R_j, c.R_star, c.E_star,
+                                                  c.is_wall, f.F_n_elastic, *self._args(c.coef))
+        f.F_cohesion = f.F_cohesion + F_coh
+        f.F_ncrit_shift = shift if f.F_ncrit_shift is None else f.F_ncrit_shift + shift
+        f.contact_radius = a
+
+    def reach(self, R_star, E_star, coef):
+        return type(self).scalar_reach(R_star, E_star, *self._args(coef)) if self.beyond_contact else None
 
 
 def build(slot: str, choice) -> SubModel:

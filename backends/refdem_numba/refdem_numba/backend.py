@@ -11,9 +11,11 @@ Design
   "moved more than skin/2?" test in one parallel kernel, the Verlet rebuild (cell list), the
   contact loop and the gather + closing kick.  One time step is three compiled calls and a
   few Python comparisons (≈ 20 µs), small beside the ≈ 2 ms a step takes at 10,000 particles.
-* **One contact law**: :func:`refdem_numba.kernels.contact_law`, a scalar transcription of
-  the reference's sub-models in their operation order; ``tests/test_numba_backend.py``
-  proves it equal to ``ContactModel.compute`` for every sub-model and option.
+* **One contact law**: :func:`refdem_numba.kernels.contact_law` composes the reference's
+  own sub-model functions (:mod:`refdem.contact.pointwise`, and the scalar-kernel laws such
+  as :mod:`refdem.contact.jkr`), compiled by :mod:`refdem_numba.laws`; nothing is retyped.
+  ``tests/test_numba_backend.py`` proves it equal to ``ContactModel.compute``, bit for bit,
+  for every sub-model and option.
 * **Deterministic parallelism**: per-row then per-particle passes (see :mod:`refdem_numba.loop`),
   so results do not depend on the number of threads.
 * **Compile time is reported apart**: the kernels are compiled (or loaded from Numba's
@@ -32,7 +34,7 @@ from refdem.backend import BackendBase, Capabilities
 from refdem.contact import kernels as K
 from refdem.errors import UnsupportedModelError
 from refdem.driver import NO_CONTACTS, Driver, check_finite
-from refdem.reference.engine import MaterialTables
+from refdem.reference.engine import MaterialTables, max_reach
 from refdem.reference.neighbours import NeighbourList
 from refdem.reference.state import ParticleState
 from refdem.simulation import Simulation, SimulationResult
@@ -40,20 +42,30 @@ from refdem.walls import Plane, RevolvedSegment
 
 INSTALL_HINT = "install it with: pip install numba"
 
-# Every sub-model and option value this backend implements (refdem_numba.kernels).  Kept
-# explicit, not copied from the reference's registry, so that a sub-model added to the
-# reference later is reported as missing here instead of silently ignored.
-SUBMODELS = {"normal": {"none", "hertz"}, "damping": {"none", "restitution"},
-             "tangential": {"none", "mindlin"}, "rolling": {"none", "cdt", "epsd"},
-             "cohesion": {"none", "sjkr"}}
-OPTIONS = {
-    ("damping", "restitution"): {"limit_force": {False, True}},
-    ("tangential", "mindlin"): {"coulomb_force": {"elastic", "total"}, "damping_when_sliding": {False, True},
-                                "restore_length": {False, True}},
-    ("rolling", "cdt"): {"omega": {"relative", "own"}, "normal_force": {"elastic", "total"},
-                         "lever": {"effective", "particle"}},
-    ("rolling", "epsd"): {"stiffness": {"tangent", "secant"}, "cap_force": {"elastic", "total"}},
-}
+# The sub-models this backend runs: the ones transcribed in refdem_numba.kernels
+# (NATIVE; a sub-model added to the reference is not in it, so it is reported as missing
+# instead of silently ignored) and every reference sub-model written as scalar kernels,
+# which refdem_numba.laws compiles from the reference's own code (JKR).  The option tables
+# are generated from what those sub-models declare (SubModel.options); that every declared
+# value is implemented is what tests/test_numba_backend.py::test_kernels_match_reference
+# proves, on every combination.
+NATIVE = {"normal": {"none", "hertz"}, "damping": {"none", "restitution"},
+          "tangential": {"none", "mindlin"}, "rolling": {"none", "cdt", "epsd"},
+          "cohesion": {"none", "sjkr"}}
+
+
+def _tables():
+    from refdem.contact.submodels import REGISTRY, SLOTS
+    from refdem_numba.laws import SCALAR_COHESION
+
+    subs = {s: set(NATIVE[s]) for s in SLOTS}
+    subs["cohesion"] |= set(SCALAR_COHESION)
+    opts = {(s, name): {o: set(vals) for o, vals in REGISTRY[s][name].options.items()}
+            for s in SLOTS for name in sorted(subs[s]) if REGISTRY[s][name].options}
+    return subs, opts
+
+
+SUBMODELS, OPTIONS = _tables()
 FEATURES = frozenset({"wall:Plane", "wall:RevolvedSegment", "wall:moving", "insertion:Box", "insertion:CylinderRegion",
                       "insertion:size_distribution", "removal", "stop:callable", "stop:at_rest", "record:contacts",
                       "record:energy"})
@@ -62,6 +74,7 @@ FEATURES = frozenset({"wall:Plane", "wall:RevolvedSegment", "wall:moving", "inse
 def encode_model(model) -> np.ndarray:
     """The contact model as the integer codes of :data:`refdem_numba.kernels.OPT`."""
     from refdem_numba.kernels import N_OPTS, OPT, ROLL_CDT, ROLL_EPSD, ROLL_NONE
+    from refdem_numba.laws import OPT_SCALAR, SCALAR_COHESION
 
     sm = model.submodels
     o = np.zeros(N_OPTS, np.int64)
@@ -83,7 +96,12 @@ def encode_model(model) -> np.ndarray:
     if r.name == "epsd":
         o[OPT["epsd_secant"]] = int(r.opts["stiffness"] == "secant")
         o[OPT["epsd_cap_total"]] = int(r.opts["cap_force"] == "total")
-    o[OPT["cohesion"]] = {"none": 0, "sjkr": 1}[sm["cohesion"].name]
+    c = sm["cohesion"]
+    o[OPT["cohesion"]] = {"none": 0, "sjkr": 1, **SCALAR_COHESION}[c.name]
+    if c.name in SCALAR_COHESION:  # each option's value as its index in the declared tuple
+        for k, (opt, allowed) in enumerate(c.options.items()):
+            o[OPT_SCALAR + k] = list(allowed).index(c.opts[opt])
+    o[OPT["beyond_contact"]] = int(model.beyond_contact)
     return o
 
 
@@ -92,10 +110,10 @@ def pair_table(tables: MaterialTables) -> np.ndarray:
 
     β = ln e/√(ln²e + π²) (paper Eq. 6) is computed here once per pair with the reference's
     own kernel (refdem.contact.kernels.beta_from_restitution), not per contact."""
-    from refdem_numba.kernels import N_TAB, TAB
+    from refdem_numba.kernels import N_TAB_ALL, TAB, TAB_EXTRA
 
     n2 = tables.n * tables.n
-    tab = np.zeros((N_TAB, n2))
+    tab = np.zeros((N_TAB_ALL, n2))
     tab[TAB["E_star"]] = tables.E_star
     tab[TAB["G_star"]] = tables.G_star
     if "restitution" in tables.coef:
@@ -104,6 +122,9 @@ def pair_table(tables: MaterialTables) -> np.ndarray:
     for name in ("friction", "rolling_friction", "rolling_damping", "cohesion_energy_density"):
         if name in tables.coef:
             tab[TAB[name]] = tables.coef[name]
+    for name, row in TAB_EXTRA.items():  # sub-model-owned coefficients (PairProperties.extra)
+        if name in tables.coef:
+            tab[row] = tables.coef[name]
     return np.ascontiguousarray(tab)
 
 
@@ -145,6 +166,7 @@ class NumbaNeighbours:
         from refdem_numba.loop import HIST_W, OUT_W, REC_W
 
         self.skin = float(skin)
+        self.margin = 0.0  # extra candidate reach for beyond-contact laws (engine.max_reach)
         self.want_rec = want_rec
         # EPSD keeps a spring torque besides ξ; without it 3 history columns suffice
         HIST_W = HIST_W if epsd else 3
@@ -182,19 +204,21 @@ class NumbaNeighbours:
 
         HIST_W, OUT_W, REC_W = self.widths
         N = x.shape[0]
+        reach = self.skin + self.margin  # = skin for laws that end at δ = 0 (NeighbourList.build)
         if N > 1:
-            pi, pj = k.build_pairs(x, radius, self.skin)
+            pi, pj = k.build_pairs(x, radius, reach)
         else:
             pi = pj = np.zeros(0, np.int64)
-        ww, wp = L.build_wall_rows(x, radius, wkind, wpar, self.skin, float(t))
+        ww, wp = L.build_wall_rows(x, radius, wkind, wpar, reach, float(t))
         keys = L.row_keys(ids, pi, pj, ww, wp)
         rows = keys.shape[0]
         hist = np.zeros((rows, HIST_W))
-        if self.keys.shape[0] and rows:
-            k.carry_history(self.keys, self.touch, self.hist, keys, hist)
-        # the force pass that always follows a build sets which rows touch (and clears the
-        # history of those that no longer do, as the reference's "ended" contacts)
+        # carried contacts count as touching (a kept neck stays formed); the force pass that
+        # always follows a build sets which rows touch now (and clears the history of those
+        # that no longer do, as the reference's "ended" contacts)
         touch = np.zeros(rows, np.uint8)
+        if self.keys.shape[0] and rows:
+            k.carry_history(self.keys, self.touch, self.hist, keys, hist, touch)
         self.pi, self.pj, self.ww, self.wp, self.keys, self.hist, self.touch = pi, pj, ww, wp, keys, hist, touch
         self.off, self.ent = L.build_csr(N, pi, pj, wp)
         self.rowc = k.row_constants(radius, mass, inertia, pi, pj, wp)
@@ -227,6 +251,8 @@ class NumbaEngine:
         rec = sim.record
         self.want_rec = bool(rec.contacts or rec.energy_every)
         self.nlist = NumbaNeighbours(self.skin, self.want_rec, self.model["rolling"].name == "epsd")
+        self.nlist.margin = max_reach(sim, self.model, self.tables)
+        self.nlist.margin = max_reach(sim, self.model, self.tables)
         self.opts = encode_model(self.model)
         self.pairtab = pair_table(self.tables)
         self.set_walls(sim.walls)

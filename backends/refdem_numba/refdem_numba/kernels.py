@@ -1,21 +1,25 @@
-"""The contact law for ONE contact, as scalar Numba functions.
+"""The contact law for ONE contact, composed from the reference's compiled physics.
 
-This is the same physics as the reference's :mod:`refdem.contact.kernels` and
-:mod:`refdem.contact.submodels` (paper Eqs. 2–12; Ai et al. 2011; LIGGGHTS ``sjkr``), written
-for one contact at a time so that a compiled loop can evaluate every contact without
-temporary arrays.  Each line names the reference function it mirrors.  The arithmetic is
-written in the *same order of operations* as the reference (e.g. ``(2/3 · S_n) · δ``, not
-``2/3 · (S_n · δ)``): IEEE arithmetic is not associative, and keeping the order lets the two
-backends agree to the last bit wherever the reference does not call BLAS.  The test
-``tests/test_numba_backend.py::test_kernels_match_reference`` proves the equality (1e-12
-relative) for every sub-model and option, for particle pairs and wall contacts.
+No physics is retyped here: every sub-model's arithmetic is the reference's own
+(:mod:`refdem.contact.pointwise` for Hertz, the restitution dashpot, Mindlin + Coulomb, CDT,
+EPSD and SJKR; a law's own module such as :mod:`refdem.contact.jkr` for the scalar-kernel
+laws), compiled by :mod:`refdem_numba.laws`.  :func:`contact_law` only composes them for one
+contact in the reference's evaluation order (refdem.contact.submodels.EVALUATION_ORDER), with
+the sub-model choices as integer codes, so a compiled loop can evaluate every contact
+without temporary arrays.  Both backends execute the same lines in the same order of
+operations, so they agree to the last bit;
+``tests/test_numba_backend.py::test_kernels_match_reference`` checks it for every sub-model
+and option, for particle pairs and wall contacts.
 
 Vectors are 3-tuples of floats (they live in registers; no allocation).  A wall is a body
 with R_j = m_j = I_j = ∞, ω_j = 0 and arm_j = 0 (DESIGN.md), exactly as in the reference's
 batch, so one code path serves both kinds of contact.
 
 The sub-model choices arrive as integer codes in ``opts`` (see :data:`OPT`), encoded by
-:func:`refdem_numba.backend.encode_model`.
+:func:`refdem_numba.backend.encode_model`; the scalar-kernel cohesion laws are called
+through the dispatch :mod:`refdem_numba.laws` generates from the registry (cohesion codes
+≥ 2), their coefficients in ``ex``, the contact's column of the extra rows of the pair
+table (:data:`refdem_numba.laws.EXTRA_NAMES`).
 """
 from __future__ import annotations
 
@@ -24,20 +28,34 @@ import math
 import numpy as np
 from numba import njit
 
-SQRT_5_6 = math.sqrt(5.0 / 6.0)  # bit-identical to the reference's np.sqrt(5/6)
-PI = math.pi
+from refdem_numba.laws import EXTRA_NAMES, N_SCALAR_OPTS, OPT_SCALAR, POINTWISE, cohesion_scalar
+
+# the reference's own physics (refdem.contact.pointwise), compiled by refdem_numba.laws
+hertz = POINTWISE["hertz"]
+restitution_damping = POINTWISE["restitution_damping"]
+mindlin_stiffness = POINTWISE["mindlin_stiffness"]
+mindlin = POINTWISE["mindlin"]
+cdt = POINTWISE["cdt"]
+epsd = POINTWISE["epsd"]
+sjkr = POINTWISE["sjkr"]
+v_dot = POINTWISE["v_dot"]
+
 
 #: positions in the ``opts`` integer array
 OPT = dict(normal=0, damping=1, limit_force=2, tangential=3, coulomb_total=4, damping_when_sliding=5,
            restore_length=6, rolling=7, cdt_omega_own=8, cdt_normal_total=9, cdt_lever_particle=10,
-           epsd_secant=11, epsd_cap_total=12, cohesion=13)
-N_OPTS = 14
+           epsd_secant=11, epsd_cap_total=12, cohesion=13, beyond_contact=14)
+N_OPTS = OPT_SCALAR + N_SCALAR_OPTS   # then the scalar cohesion law's option codes
+COH_NONE, COH_SJKR = 0, 1             # codes ≥ 2: refdem_numba.laws.SCALAR_COHESION
 ROLL_NONE, ROLL_CDT, ROLL_EPSD = 0, 1, 2
 
 #: rows of the per-material-pair constant table (``pairtab[k, pair]``)
 TAB = dict(E_star=0, G_star=1, beta=2, friction=3, rolling_friction=4, rolling_damping=5,
            cohesion_energy_density=6)
 N_TAB = 7
+#: row of each sub-model-owned coefficient (refdem_numba.laws.EXTRA_NAMES) in the pair table
+TAB_EXTRA = {name: N_TAB + k for k, name in enumerate(EXTRA_NAMES)}
+N_TAB_ALL = N_TAB + len(EXTRA_NAMES)
 
 #: what :func:`contact_law` returns, in order (for the batch evaluator and the tests)
 OUT_SCALARS = ("F_n_elastic", "S_n", "F_n", "F_cohesion", "sliding")
@@ -86,38 +104,6 @@ def tangential_part(a, n):
 ZERO3 = (0.0, 0.0, 0.0)
 
 
-# --------------------------------------------------------------------------- pieces of the law
-@njit(cache=True, error_model="numpy")
-def dashpot_coefficient(beta, stiffness, m_star):
-    """c = −2 √(5/6) β √(S m*), paper Eqs. (5) and (11) (kernels.dashpot_coefficient)."""
-    return -2.0 * SQRT_5_6 * beta * math.sqrt(stiffness * m_star)
-
-
-@njit(cache=True, error_model="numpy")
-def unit_or_zero(w):
-    """w/|w| as w · (1/|w|), or 0 for w = 0 (kernels.unit_or_zero)."""
-    mag = math.sqrt(dot(w, w))
-    inv = 1.0 / mag if mag > 0.0 else 0.0
-    return scale(inv, w)
-
-
-@njit(cache=True, error_model="numpy")
-def cdt_torque(mu_r, F_n, lever, w):
-    """Constant directional torque T = −μ_r F_n R ω̂, paper Eq. (12) (kernels.cdt_torque)."""
-    return scale(-(mu_r * F_n * lever), unit_or_zero(w))
-
-
-@njit(cache=True, error_model="numpy")
-def coulomb_cap(F, mu, F_n_for_limit):
-    """Coulomb's limit |F_t| ≤ μ|F_n| (paper Eq. 9; kernels.coulomb_limit): returns the
-    capped force and whether the contact slides."""
-    cap = mu * abs(F_n_for_limit)
-    mag2 = dot(F, F)
-    if mag2 > cap * cap:
-        return scale(cap / math.sqrt(mag2), F), True
-    return F, False
-
-
 # --------------------------------------------------------------------------- the whole law
 @njit(cache=True, error_model="numpy")
 def pair_constants(R_i, R_j, m_i, m_j, I_i, I_j):
@@ -140,127 +126,78 @@ def pair_constants(R_i, R_j, m_i, m_j, I_i, I_j):
 # in registers instead of travelling through a returned struct (≈ 15 % of the loop's time)
 @njit(cache=True, error_model="numpy", inline="always")
 def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i, w_j, arm_i, arm_j,
-                is_wall, E_star, G_star, beta, mu, mu_r, eta_r, k_c, dt, xi_old, M_old):
-    """Forces of one contact, sub-models in the slot order normal → damping → tangential →
-    rolling → cohesion (refdem.contact.model.ContactModel.compute).
+                is_wall, E_star, G_star, beta, mu, mu_r, eta_r, k_c, ex, dt, xi_old, M_old):
+    """Forces of one contact, sub-models in the order normal → damping → cohesion →
+    tangential → rolling (refdem.contact.submodels.EVALUATION_ORDER).
 
     ``n`` unit normal from j to i; ``v_rel`` velocity of i's contact point relative to j's;
     ``xi_old``, ``M_old`` the stored tangential displacement and EPSD spring torque;
-    ``R_star``, ``m_star``, ``I_r`` from :func:`pair_constants`.
+    ``R_star``, ``m_star``, ``I_r`` from :func:`pair_constants`; ``ex`` the sub-model-owned
+    coefficients of the pair (:data:`TAB_EXTRA` order).  δ ≤ 0 only occurs in a neck kept by
+    a beyond-contact law: there the Hertz and Mindlin terms are those of δ = 0.
     Returns (F_n_elastic, S_n, F_n, F_cohesion, F_t, T_i, T_j, sliding, xi_new, M_new):
     the ContactForces fields of the reference and the new history.
     """
 
-    # ---- normal: Hertz, paper Eq. (2) F_n = 4/3 E* √R* δ^{3/2}, Eq. (7) S_n = 2E*√(R*δ)
-    #      (kernels.hertz_normal; F_n written as 2/3 S_n δ, the same number)
+    # ---- normal: Hertz, paper Eqs. (2), (7) (pointwise.hertz; 0 outside contact)
     F_el = 0.0
     S_n = 0.0
     F_n = 0.0
     if opts[0] == 1:
-        root = math.sqrt(R_star * delta)
-        S_n = 2.0 * E_star * root
-        F_el = (2.0 / 3.0) * S_n * delta
+        F_el, S_n = hertz(E_star, R_star, delta)
         F_n = F_el
 
-    # ---- damping: paper Eqs. (5)–(8), F_n^d = −c_n v_n (submodels.RestitutionDamping);
-    #      β = ln e/√(ln²e + π²) (Eq. 6) arrives precomputed per material pair
-    v_n = dot(v_rel, n)  # < 0 while approaching
+    # ---- damping: paper Eqs. (5)–(8) (pointwise.restitution_damping); β = ln e/√(ln²e + π²)
+    #      (Eq. 6) arrives precomputed per material pair
+    v_n = v_dot(v_rel, n)  # < 0 while approaching
     if opts[1] == 1:
-        gamma_n = dashpot_coefficient(beta, S_n, m_star)
-        F_n = F_n - gamma_n * v_n
-        if opts[2] == 1 and F_n < 0.0:  # limit_force: no attraction (NaN passes, as np.maximum)
-            F_n = 0.0
+        F_n = restitution_damping(F_n, beta, S_n, m_star, v_n, opts[2] == 1)
 
-    # ---- tangential: Mindlin no-slip, paper Eqs. (9)–(11) (submodels.MindlinTangential)
+    # ---- cohesion, before tangential: a law like JKR shifts the critical normal force
+    #      F_ncrit of the Coulomb limits (ContactForces.critical_force) and sets the contact
+    #      radius of the Mindlin spring
+    F_coh = 0.0
+    has_shift = False
+    shift = 0.0
+    a_law = 0.0
+    if opts[13] == COH_SJKR:   # pointwise.sjkr
+        F_coh = sjkr(delta, dist, R_i, R_j, is_wall, k_c)
+    elif opts[13] > COH_SJKR:  # a reference scalar law, compiled (refdem_numba.laws)
+        F_coh, shift, a_law = cohesion_scalar(opts[13], opts, delta, dist, R_i, R_j, R_star, E_star,
+                                              is_wall, F_el, ex)
+        has_shift = True
+
+    # ---- tangential: Mindlin no-slip with Coulomb's limit, paper Eqs. (9)–(11) (pointwise.mindlin)
     F_t = ZERO3
     sliding = False
     xi = ZERO3
     if opts[3] == 1:
-        v_t = sub(v_rel, scale(v_n, n))
-        # rotate ξ into the current tangent plane (kernels.project_shear)
-        xi = tangential_part(xi_old, n)
-        if opts[6] == 1:  # restore_length (Luding 2008 §2.4)
-            old = math.sqrt(dot(xi_old, xi_old))
-            new = math.sqrt(dot(xi, xi))
-            s = old / new if new > 0.0 else 1.0
-            xi = scale(s, xi)
-        xi = add(xi, scale(dt, v_t))                       # ξ += v_t Δt
-        S_t = 8.0 * G_star * math.sqrt(R_star * delta)     # Eq. (10), kernels.mindlin_stiffness
-        gamma_t = dashpot_coefficient(beta, S_t, m_star)  # Eq. (11)
-        F_spring = scale(-S_t, xi)                         # Eq. (9) F_t = −S_t ξ
-        F_damp = scale(-gamma_t, v_t)
+        if has_shift:   # an adhesion law's contact radius: 8 G* a (kernels.mindlin_stiffness_from_radius)
+            S_t = 8.0 * G_star * a_law
+        else:           # Eq. (10)
+            S_t = mindlin_stiffness(G_star, R_star, delta)
         F_lim = F_n if opts[4] == 1 else F_el              # coulomb_force total | elastic
-        S_safe = S_t if S_t > 0.0 else 1.0
-        if opts[5] == 1:  # damping_when_sliding: the dashpot is inside the capped force
-            F_cap, sliding = coulomb_cap(add(F_spring, F_damp), mu, F_lim)
-            if sliding:  # keep the spring consistent with the capped force, dashpot removed
-                xi = (-(F_cap[0] - F_damp[0]) / S_safe, -(F_cap[1] - F_damp[1]) / S_safe,
-                      -(F_cap[2] - F_damp[2]) / S_safe)
-            F_t = F_cap
-        else:             # LIGGGHTS: cap the spring; no dashpot while sliding
-            F_cap, sliding = coulomb_cap(F_spring, mu, F_lim)
-            if sliding:   # reset ξ so that −S_t ξ is the capped force (kernels.coulomb_limit)
-                xi = (-F_cap[0] / S_safe, -F_cap[1] / S_safe, -F_cap[2] / S_safe)
-                F_damp = ZERO3
-            F_t = add(F_cap, F_damp)
+        if has_shift:
+            F_lim = F_lim + shift
+        F_t, xi, sliding = mindlin(v_rel, n, v_n, xi_old, dt, S_t, beta, m_star, mu, F_lim,
+                                   opts[5] == 1, opts[6] == 1)
 
-    # ---- rolling resistance
+    # ---- rolling resistance (pointwise.cdt, pointwise.epsd)
     T_i = ZERO3
     T_j = ZERO3
     M_new = ZERO3
     if opts[7] == ROLL_CDT:
-        # constant directional torque, paper Eq. (12) (submodels.CDTRolling)
-        F_roll = F_el                     # normal_force elastic (LIGGGHTS k_n δ)
-        if opts[9] == 1:                  # total, clipped at 0 as np.maximum(F_n, 0)
-            F_roll = 0.0 if F_n < 0.0 else F_n
-        if opts[8] == 0:  # ω relative, torsion removed (submodels._rolling_omega)
-            w = tangential_part(sub(w_i, w_j), n)
-            wi_dir = w
-            wj_dir = neg(w)
-        else:             # each particle's own ω
-            wi_dir = w_i
-            wj_dir = w_j
-        if opts[10] == 0:
-            lever_i = R_star
-            lever_j = R_star
-        else:
-            lever_i = arm_i
-            lever_j = arm_j
-        T_i = cdt_torque(mu_r, F_roll, lever_i, wi_dir)
-        if opts[8] == 0 and opts[10] == 0:
-            T_j = neg(T_i)  # equal and opposite: conserves angular momentum
-        else:
-            T_j = cdt_torque(mu_r, F_roll, lever_j, wj_dir)
+        F_roll = F_el + shift if has_shift else F_el       # normal_force elastic (LIGGGHTS k_n δ)
+        if opts[9] == 1:                                    # total, clipped at 0
+            F_roll = np.maximum(F_n + shift if has_shift else F_n, 0.0)
+        T_i, T_j = cdt(w_i, w_j, n, F_roll, mu_r, R_star, arm_i, arm_j, opts[8] == 0, opts[10] == 0)
     elif opts[7] == ROLL_EPSD:
-        # elastic–plastic spring–dashpot, Ai et al. 2011 §2.3 model C (submodels.EPSDRolling,
-        # kernels.epsd_stiffness, kernels.epsd_torque)
-        w_r = tangential_part(sub(w_i, w_j), n)
-        M = tangential_part(M_old, n)
-        k_n = S_n if opts[11] == 0 else (2.0 / 3.0) * S_n          # tangent | secant
-        k_r = 2.25 * k_n * (mu_r * mu_r) * (R_star * R_star)       # k_r = 2.25 k_n μ_r² R*²
         F_cap_r = F_el if opts[12] == 0 else F_n
-        M_try = sub(M, scale(k_r, scale(dt, w_r)))                 # ΔM = −k_r ω_r Δt
-        M_max = mu_r * R_star * abs(F_cap_r)                       # full mobilisation
-        mag = math.sqrt(dot(M_try, M_try))
-        full = mag > M_max
-        s = M_max / (mag if mag > 0.0 else 1.0) if full else 1.0
-        M_new = scale(s, M_try)
-        C_r = 2.0 * eta_r * math.sqrt(I_r * k_r)                   # C_r = 2 η_r √(I_r k_r)
-        M_damp = ZERO3 if full else scale(-C_r, w_r)              # no damping when full
-        T = add(M_new, M_damp)
+        if has_shift:
+            F_cap_r = F_cap_r + shift
+        T, M_new = epsd(w_i, w_j, n, M_old, S_n, mu_r, R_star, I_r, eta_r, F_cap_r, dt, opts[11] == 1)
         T_i = T
         T_j = neg(T)
-
-    # ---- cohesion: simplified JKR, F_c = k_c A (submodels.SJKRCohesion)
-    F_coh = 0.0
-    if opts[13] == 1:
-        if is_wall:  # kernels.contact_area_wall: π(R² − (R − δ)²)
-            a2 = R_i * R_i - (R_i - delta) * (R_i - delta)
-        else:        # kernels.contact_area_pair: exact lens of two spheres
-            xl = (dist * dist + R_i * R_i - R_j * R_j) / (2.0 * dist)
-            a2 = R_i * R_i - xl * xl
-        area = PI * (a2 if a2 > 0.0 else 0.0)
-        F_coh = k_c * area
     return F_el, S_n, F_n, F_coh, F_t, T_i, T_j, sliding, xi, M_new
 
 
@@ -268,15 +205,16 @@ def contact_law(opts, n, delta, dist, R_i, R_j, R_star, m_star, I_r, v_rel, w_i,
 def hertz_energy(E_star, R_i, R_j, delta):
     """Elastic energy 8/15 E* √R* δ^{5/2} of a Hertz contact (kernels.hertz_normal_energy)."""
     R_star = 1.0 / (1.0 / R_i + 1.0 / R_j)
-    return (8.0 / 15.0) * E_star * math.sqrt(R_star) * delta ** 2.5
+    d_pos = delta if delta > 0.0 else 0.0  # a kept neck stores no Hertz energy
+    return (8.0 / 15.0) * E_star * math.sqrt(R_star) * d_pos ** 2.5
 
 
 # --------------------------------------------------------------------------- a batch, for tests
-@njit(cache=True, error_model="numpy")
 def evaluate_batch(opts, n, delta, dist, R_i, R_j, m_i, m_j, I_i, I_j, v_rel, omega_i, omega_j,
-                   arm_i, arm_j, is_wall, E_star, G_star, beta, mu, mu_r, eta_r, k_c, dt, shear, rolling):
+                   arm_i, arm_j, is_wall, E_star, G_star, beta, mu, mu_r, eta_r, k_c, ex, dt, shear, rolling):
     """:func:`contact_law` on M contacts given as arrays (the reference's ContactBatch
-    fields); ``shear`` and ``rolling`` (M, 3) histories are updated in place.  Returns
+    fields); ``ex`` (M, len(EXTRA_NAMES)) the sub-model-owned coefficients; ``shear`` and
+    ``rolling`` (M, 3) histories are updated in place.  Returns
     (scalars (M, 5) in the order of :data:`OUT_SCALARS`, F_t, T_i, T_j)."""
     M = delta.shape[0]
     sc = np.empty((M, 5))
@@ -291,7 +229,7 @@ def evaluate_batch(opts, n, delta, dist, R_i, R_j, m_i, m_j, I_i, I_j, v_rel, om
                         (omega_i[k, 0], omega_i[k, 1], omega_i[k, 2]),
                         (omega_j[k, 0], omega_j[k, 1], omega_j[k, 2]),
                         arm_i[k], arm_j[k], is_wall[k], E_star[k], G_star[k], beta[k], mu[k], mu_r[k],
-                        eta_r[k], k_c[k], dt,
+                        eta_r[k], k_c[k], ex[k], dt,
                         (shear[k, 0], shear[k, 1], shear[k, 2]),
                         (rolling[k, 0], rolling[k, 1], rolling[k, 2]))
         sc[k, 0] = r[0]
@@ -306,3 +244,23 @@ def evaluate_batch(opts, n, delta, dist, R_i, R_j, m_i, m_j, I_i, I_j, v_rel, om
             shear[k, c] = r[8][c]
             rolling[k, c] = r[9][c]
     return sc, Ft, Ti, Tj
+
+
+def _hashed(f):
+    """evaluate_batch compiled under a name carrying the hash of this file and of the
+    compiled reference laws (see refdem_numba.loop._twin: Numba's cache watches one file)."""
+    import hashlib
+    import inspect
+    import sys
+    import types
+
+    from refdem_numba.laws import LAW_HASH
+
+    h = hashlib.sha256((LAW_HASH + inspect.getsource(sys.modules[__name__])).encode()).hexdigest()[:12]
+    g = types.FunctionType(f.__code__, f.__globals__, f.__name__ + "_" + h, f.__defaults__, f.__closure__)
+    g.__qualname__ = f.__qualname__ + "_" + h
+    g.__doc__ = f.__doc__
+    return njit(cache=True, error_model="numpy")(g)
+
+
+evaluate_batch = _hashed(evaluate_batch)
