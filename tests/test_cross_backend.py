@@ -1,5 +1,5 @@
 """Cross-validation: every other backend against the reference, in that backend's own
-conventions (the reference can take any of them), within 0.5 %."""
+conventions (the reference can take any of them), within ~10× the measured agreement."""
 import math
 
 import numpy as np
@@ -10,6 +10,11 @@ from benchcases import material_from_row, rows
 from refdem.experiments import BinaryImpact, RollingSphere
 
 OTHERS = [b for b in refdem.list_backends() if b != "numpy"]
+# numba keeps the reference's order of operations: measured 0 difference (bit for bit) in every
+# test here; 1e-12 relative leaves room for round-off only.
+# LIGGGHTS integrates the same law in its own code (and meshes revolved walls); the measured
+# worst relative differences are in the comments at each tolerance.
+NUMBA_TOL = 1e-12
 KEYS = ("contact_duration", "max_overlap", "max_normal_force", "restitution",
         "tangential_restitution", "rebound_angular_velocity")
 
@@ -43,7 +48,8 @@ def test_binary_impact_matches_reference(other, case, limit_force):
         if math.isnan(ref[k]):
             assert math.isnan(got[k]), k
             continue
-        assert got[k] == pytest.approx(ref[k], rel=5e-3, abs=1e-9), k
+        # liggghts: measured 4.1e-5 (contact duration, overlap, force), 1.5e-5 (e_t), 1.6e-7 (ω)
+        assert got[k] == pytest.approx(ref[k], rel=NUMBA_TOL if other == "numba" else 5e-4), k
 
 
 @pytest.mark.parametrize("other", OTHERS)
@@ -54,8 +60,10 @@ def test_rolling_matches_reference(other, rolling):
                        refdem.PairProperties(restitution=0.5, friction=0.8, rolling_friction=0.1),
                        speed=0.2, model=model)
     ref, got = ex.run(backend="numpy"), ex.run(backend=other)
+    # liggghts: measured 6.3e-16 (cdt; round-off), 1.2e-4 (epsd, stop distance)
+    tol = NUMBA_TOL if other == "numba" or rolling == "cdt" else 1e-3
     for k in ("deceleration", "stop_time", "stop_distance"):
-        assert got[k] == pytest.approx(ref[k], rel=5e-3), k
+        assert got[k] == pytest.approx(ref[k], rel=tol), k
 
 
 def _wall_impact(wall, x0, v0, model, radius=0.005):
@@ -96,7 +104,9 @@ def _revolved_cases():
 @pytest.mark.parametrize("case", list(_revolved_cases()))
 def test_revolved_wall_bounce_matches_reference(other, case):
     """A disc and a cone (analytic surfaces on the reference; STL meshes on LIGGGHTS): the
-    velocity and spin after the bounce agree within 0.5 % of the impact speed."""
+    velocity and spin after the bounce agree within 3e-4 of the impact speed (liggghts; the
+    cone's facets: measured 2.7e-5 of the speed for v, 2.5e-5 of speed/R for ω; the disc 2e-16)
+    and to round-off on numba (measured 0)."""
     wall, x0, v0 = _revolved_cases()[case]
     model = type(refdem.get_backend(other)).native_model(rolling="cdt")
     ref = refdem.get_backend("numpy").run(_wall_impact(wall, x0, v0, model))
@@ -104,9 +114,10 @@ def test_revolved_wall_bounce_matches_reference(other, case):
     speed = float(np.linalg.norm(v0))
     v_ref = ref.final["v"][0]
     assert np.dot(v_ref, v0) < 0  # it did bounce
-    np.testing.assert_allclose(got.final["v"][0], v_ref, atol=5e-3 * speed)
+    tol = NUMBA_TOL if other == "numba" else 3e-4
+    np.testing.assert_allclose(got.final["v"][0], v_ref, rtol=0, atol=tol * speed)
     w_scale = speed / 0.005
-    np.testing.assert_allclose(got.final["omega"][0], ref.final["omega"][0], atol=5e-3 * w_scale)
+    np.testing.assert_allclose(got.final["omega"][0], ref.final["omega"][0], rtol=0, atol=tol * w_scale)
 
 
 @pytest.mark.slow

@@ -1,5 +1,5 @@
 """Elastic Hertz impacts (e = 1) against the closed form (Johnson 1985 §11.4) and the
-published Chung & Ooi (2011) values, within 0.5 %."""
+published Chung & Ooi (2011) values (to their printed rounding)."""
 import pytest
 
 import refdem
@@ -8,13 +8,21 @@ from refdem import analytic
 from refdem.experiments import BinaryImpact
 
 ELASTIC = refdem.PairProperties(restitution=1.0, friction=0.0)
-TOL = 0.005
 KEYS = ("contact_duration", "max_overlap", "max_normal_force")
+# Against the closed form: the time-integration error of the run (dt = dt_fraction × the
+# Rayleigh time). Measured 5.1e-7 relative (numpy, numba, liggghts; every case but one) and
+# 4.2e-5 (liggghts, sphere onto a wall: Chung & Ooi test 2); asserted ~10× that.
+TOL_CLOSED = 5e-6
+TOL_CLOSED_LIGGGHTS_WALL = 5e-4
+# Against the published numbers: they are printed to 3–4 significant digits, so half a unit
+# of the last digit is up to 9.2e-4 relative (limestone, 5.42e-05 s); measured 2.9e-4
+# (glass, max force 1.070e+04 N) on every backend. The bound is the printed rounding.
+TOL_PUBLISHED = 1e-3
 
 
-def _check(obs, expected):
+def _check(obs, expected, tol=TOL_CLOSED):
     for k in KEYS:
-        assert obs[k] == pytest.approx(expected[k], rel=TOL), k
+        assert obs[k] == pytest.approx(expected[k], rel=tol), k
 
 
 def _published(row):
@@ -28,7 +36,7 @@ def test_paper_black_soil_pair(backend, model_for):
                        model=model_for())
     obs = imp.run(backend=backend)
     _check(obs, imp.closed_form())
-    assert obs["restitution"] == pytest.approx(1.0, abs=1e-6)
+    assert obs["restitution"] == pytest.approx(1.0, abs=2e-7)  # measured 2.2e-8 (all three)
 
 
 @pytest.mark.parametrize("row", rows("chung_ooi_2011/test1"), ids=lambda r: r["material"])
@@ -39,7 +47,7 @@ def test_chung_ooi_test1_pair(backend, model_for, row):
                        properties=ELASTIC, model=model_for())
     obs = imp.run(backend=backend)
     _check(obs, imp.closed_form())
-    _check(obs, _published(row))
+    _check(obs, _published(row), TOL_PUBLISHED)
 
 
 @pytest.mark.parametrize("row", rows("chung_ooi_2011/test2"), ids=lambda r: r["material"])
@@ -49,8 +57,8 @@ def test_chung_ooi_test2_wall(backend, model_for, row):
     imp = BinaryImpact(radius=row["radius_m"], material=mat, speed=row["speed_m_s"], target="wall",
                        properties=ELASTIC, model=model_for())
     obs = imp.run(backend=backend)
-    _check(obs, imp.closed_form())
-    _check(obs, _published(row))
+    _check(obs, imp.closed_form(), TOL_CLOSED_LIGGGHTS_WALL if backend == "liggghts" else TOL_CLOSED)
+    _check(obs, _published(row), TOL_PUBLISHED)
 
 
 def test_unequal_spheres_and_materials(backend, model_for):
