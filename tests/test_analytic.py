@@ -105,7 +105,8 @@ def test_hertz_impact_energy_and_scaling():
     assert 8 / 15 * Es * math.sqrt(Rs) * r["max_overlap"] ** 2.5 == pytest.approx(
         0.5 * ms * v**2, rel=1e-13)
     assert r["contact_duration"] == pytest.approx(
-        2.8682656992 * (ms**2 / (Rs * Es**2 * v)) ** 0.2, rel=1e-9)
+        # the constant is written to 11 digits (<= 1.7e-11 relative); measured 1.6e-12
+        2.8682656992 * (ms**2 / (Rs * Es**2 * v)) ** 0.2, rel=5e-11)
 
 
 # --------------------------------------------------------------------------------------
@@ -180,7 +181,7 @@ def test_beta_from_restitution():
 def test_unclipped_restitution_is_exact_at_any_speed(e, v, E, R, m):
     achieved = A.damped_hertz_restitution(e, limit_force=False, v=v, E_star=E, R_star=R,
                                           m_star=m)
-    assert achieved == pytest.approx(e, abs=1e-6)
+    assert achieved == pytest.approx(e, abs=2e-8)  # measured 1.6e-9 (ODE at rtol 1e-10)
 
 
 @pytest.mark.parametrize("row", read_rows("analytic/restitution_clipped"),
@@ -207,13 +208,15 @@ def test_clipped_restitution_increases_with_e():
     es = [0.1, 0.3, 0.5, 0.7, 0.9, 1.0]
     got = [A.damped_hertz_restitution(e, True) for e in es]
     assert all(b > a for a, b in zip(got, got[1:]))
-    assert got[-1] == pytest.approx(1.0, abs=1e-6)
+    assert got[-1] == pytest.approx(1.0, abs=1e-9)  # measured 1.0e-10
 
 
 @pytest.mark.parametrize("e", [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9])
 def test_thornton_correction_restores_e_under_clipping(e):
     gamma = A.thornton_damping_ratio(e)
     achieved = A.damped_hertz_restitution_from_ratio(gamma, limit_force=True)
+    # Thornton's damping ratio is a fitted correction, not exact: measured 2.5e-4 at worst
+    # (e = 0.1 ... 0.9); kept at 3e-4, since 10x the measured would loosen it
     assert achieved == pytest.approx(e, abs=3e-4)
 
 
@@ -350,4 +353,6 @@ def test_rayleigh_fit_against_rayleigh_equation(nu):
 
     ratio = optimize.brentq(rayleigh, 0.5, 0.999999)
     T_R = A.rayleigh_time(1.0, 1.0, 1.0, nu)
+    # a linear fit to the root: measured 3.0e-3 at worst over these nu; kept at 5e-3, since
+    # 10x the measured would loosen it
     assert math.pi / ratio == pytest.approx(T_R, rel=5e-3)

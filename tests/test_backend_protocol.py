@@ -25,7 +25,15 @@ def test_list_backends_with_detail():
 
 def test_every_backend_satisfies_the_protocol(backend):
     be = refdem.get_backend(backend)
-    assert isinstance(be, Backend)
+    assert isinstance(be, Backend)  # the methods exist; what they return is checked below
+    assert be.name == backend
+    ok, why = type(be).available()
+    assert ok is True and isinstance(why, str)  # list_backends lists only usable backends
+    caps = type(be).capabilities()
+    assert isinstance(caps, Capabilities)
+    # a backend can at least run its own conventions, sub-model by sub-model
+    for slot, sub in type(be).native_model().submodels.items():
+        assert sub.name in caps.submodels[slot], (backend, slot, sub.name)
 
 
 def test_unknown_backend_named():

@@ -33,9 +33,12 @@ def test_hertz_force_is_derivative_of_energy():
     F, S = K.hertz_normal(E, R, d)
     h = 1e-9
     dE = (K.hertz_normal_energy(E, R, d + h) - K.hertz_normal_energy(E, R, d - h)) / (2 * h)
+    # central difference: truncation error h^2 f'''/(6 f') = 0.125 (h/d)^2 = 1.25e-7 relative
+    # for the energy (∝ d^2.5) at d = 1e-6, measured 1.3e-7; asserted 1e-6
     np.testing.assert_allclose(F, dE, rtol=1e-6)
     dF = (K.hertz_normal(E, R, d + h)[0] - K.hertz_normal(E, R, d - h)[0]) / (2 * h)
-    np.testing.assert_allclose(S, dF, rtol=1e-6)
+    # the force (∝ d^1.5): 0.042 (h/d)^2 = 4.2e-8, measured 4.2e-8; asserted 5e-7
+    np.testing.assert_allclose(S, dF, rtol=5e-7)
 
 
 def test_coulomb_limit_caps_and_keeps_direction():
