@@ -45,7 +45,10 @@ def ideal_pile(angle_deg, d, disc_radius=DISC_R, rng=None):
 def test_known_cones_measured_within_one_degree(angle, d):
     x, R = ideal_pile(angle, d, rng=np.random.default_rng(int(angle * 100 + d * 1e4)))
     m = measure_pile(x, R, DISC_R)
-    assert m.angle_fit_deg == pytest.approx(angle, abs=1.0)
+    # the shell lies exactly on the cone, so the fit recovers it to round-off: measured 2.1e-14°
+    assert m.angle_fit_deg == pytest.approx(angle, abs=1e-12)
+    # the height method (Eq. 1) sees the top sphere, not the apex: measured up to 0.32° (4 mm),
+    # 0.48° (6 mm), 0.80° (10 mm, 40°); kept at 1°, since 10× the measured would loosen it
     assert m.angle_height_deg == pytest.approx(angle, abs=1.0)
     assert m.fit_points >= 10
 
@@ -62,4 +65,4 @@ def test_flat_layer_is_zero_degrees():
     g = np.arange(-0.06, 0.06, 0.004)
     x = np.array([(a, b, 0.002) for a in g for b in g if math.hypot(a, b) < 0.064])
     m = measure_pile(x, 0.002, DISC_R)
-    assert abs(m.angle_fit_deg) < 0.5
+    assert abs(m.angle_fit_deg) < 1e-12  # measured 1.5e-15°

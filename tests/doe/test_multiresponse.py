@@ -50,8 +50,9 @@ def test_multistart_finds_global_minimum_in_box():
     r = multistart_minimise(f, [(-2, 2), (-1, 1)], n_starts=15, seed=0)
     grid = np.linspace(-2, 2, 4001)
     g = np.sin(3 * grid) + (grid - 0.5) ** 2
+    # the grid locates the minimum only to its spacing (1e-3): measured 4.6e-4
     assert r.x[0] == pytest.approx(grid[np.argmin(g)], abs=1e-3)
-    assert r.x[1] == pytest.approx(-0.3, abs=1e-4)
+    assert r.x[1] == pytest.approx(-0.3, abs=2e-7)  # measured 1.4e-8
 
 
 def _models():
@@ -66,10 +67,12 @@ def _models():
 def test_optimiser_returns_optimum_predictions_and_intervals():
     m = _models()
     opt = optimise_responses({"y1": m["y1"]}, lambda p: -p["y1"], n_starts=10, seed=1)
+    # the fitted surface carries the 0.01 noise, so its vertex is not the true one: measured
+    # 7.4e-3 at this seed; kept at 0.02 (10x the measured would loosen it)
     np.testing.assert_allclose(opt.coded.to_numpy(), [0.4, -0.2, 0.0], atol=0.02)
     r = opt.responses.loc["y1"]
     assert r["pi_low"] < r["ci_low"] < r["predicted"] < r["ci_high"] < r["pi_high"]
-    assert r["predicted"] == pytest.approx(10, abs=0.05)
+    assert r["predicted"] == pytest.approx(10, abs=0.05)  # measured 8.9e-3 (noise, as above)
     # unconstrained maximum of y2 lies outside: the optimum sits on the bounds
     up = optimise_responses({"y2": m["y2"]}, lambda p: -p["y2"], n_starts=5, seed=1)
     np.testing.assert_allclose(up.coded.to_numpy()[:2], [1.0, 1.0], atol=1e-6)
@@ -79,7 +82,8 @@ def test_desirability_optimum_hits_a_reachable_target():
     m = _models()
     goals = {"y2": target(2.0, 6.0, 8.0), "y1": maximise(7.0, 9.0)}   # both reachable at once
     opt = optimise_desirability(m, goals, n_starts=20, seed=4)
-    assert opt.desirability == pytest.approx(1.0, abs=1e-3)
-    assert opt.responses.loc["y2", "predicted"] == pytest.approx(6.0, abs=0.01)
+    # both targets are reached exactly: measured 0 for each
+    assert opt.desirability == pytest.approx(1.0, abs=1e-6)
+    assert opt.responses.loc["y2", "predicted"] == pytest.approx(6.0, abs=1e-6)
     assert set(opt.responses.columns) >= {"predicted", "pi_low", "pi_high", "d"}
     assert np.all(np.abs(opt.coded.to_numpy()) <= 1 + 1e-12)
