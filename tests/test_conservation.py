@@ -42,7 +42,7 @@ def test_elastic_gas_in_a_box_conserves_energy(backend):
     total = e["kinetic_translational"] + e["kinetic_rotational"] + e["elastic"]
     drift = np.max(np.abs(total - total[0])) / total[0]
     print(f"\nrelative energy excursion over 10^4 steps: {drift:.2e}")
-    assert drift < 1e-4
+    assert drift < 1e-4  # measured 7.05e-6 (numpy, numba; liggghts lacks damping "none")
     assert e["elastic"].max() > 0  # there were collisions to test
 
 
@@ -72,7 +72,9 @@ def test_free_cluster_conserves_momentum(backend, model_for):
     p1, L1 = momenta(res.final["x"], res.final["v"], res.final["omega"])
     p_scale = m * np.abs(v).sum()
     L_scale = m * np.abs(np.cross(x, v)).sum() + I * np.abs(w).sum()
-    assert np.max(np.abs(p1 - p0)) < 1e-12 * p_scale
-    assert np.max(np.abs(L1 - L0)) < 1e-12 * L_scale
+    # round-off of 2000 steps of 200 particles: measured 2.4e-17 (numpy, numba), 1.2e-17
+    # (liggghts) of p_scale; 2.0e-15 (numpy, numba), 2.1e-15 (liggghts) of L_scale
+    assert np.max(np.abs(p1 - p0)) < 3e-16 * p_scale
+    assert np.max(np.abs(L1 - L0)) < 3e-14 * L_scale
     # and the test is not vacuous: contacts did change the velocities
     assert np.max(np.abs(res.final["v"] - v)) > 1e-3
