@@ -107,7 +107,10 @@ def test_meshes_are_fine_enough_and_merged_into_one_surface():
     td = mesh.revolved_triangles(disc, nd)
     assert mesh.curvature_deg(disc, nd, td) == pytest.approx(mesh.DEFAULT_CURVATURE_DEG)
     area = 0.5 * np.linalg.norm(np.cross(td[:, 1] - td[:, 0], td[:, 2] - td[:, 0]), axis=1).sum()
-    assert area == pytest.approx(math.pi * 0.065**2, rel=2 * (math.pi / nd) ** 2)
+    # a regular nd-gon inscribed in the rim: area π r² sin(2π/nd)/(2π/nd), 1e-3 below the
+    # circle's; the fan's area matches the polygon's to round-off (measured 1.3e-16)
+    polygon = math.pi * 0.065**2 * math.sin(2 * math.pi / nd) / (2 * math.pi / nd)
+    assert area == pytest.approx(polygon, rel=2e-15)
 
 
 @needs_binary
@@ -115,7 +118,8 @@ def test_meshes_are_fine_enough_and_merged_into_one_surface():
 def test_two_mpi_ranks_match_the_reference(target):
     """Under ``mpirun -np 2`` the box is split between two processes, so the colliding pair
     (or the sphere and the floor) meet across the ranks' boundary through ghost atoms; the
-    impact must still match the reference in LIGGGHTS's conventions within 0.5 %."""
+    impact must still match the reference in LIGGGHTS's conventions: measured 4.5e-16 (sphere)
+    and 4.6e-5 (wall; as on one rank, see test_cross_backend), asserted 5e-4."""
     from refdem.experiments import BinaryImpact
 
     imp = BinaryImpact(radius=0.005, material=refdem.BLACK_SOIL, speed=1.0, angle_deg=40.0, target=target,
@@ -126,7 +130,7 @@ def test_two_mpi_ranks_match_the_reference(target):
     assert got.result.info["mpi_ranks"] == 2
     for k in ("contact_duration", "max_normal_force", "restitution", "tangential_restitution",
               "rebound_angular_velocity"):
-        assert got[k] == pytest.approx(ref[k], rel=5e-3), k
+        assert got[k] == pytest.approx(ref[k], rel=5e-4), k
 
 
 @needs_binary
