@@ -236,7 +236,9 @@ TRAJECTORY_MODELS = {
 # How closely the trajectories agree, and why.  The numba kernels keep the reference's order
 # of operations (even numpy.einsum's order inside a dot product), so particle pairs, discs,
 # cylinders, cones and axis-aligned planes give the same bits: with those walls the two
-# trajectories are identical after 1000 steps (measured: 0.0), far inside the 1e-9 asked for.
+# trajectories are identical after 1000 steps (measured: 0.0 in every particle and contact
+# field, 2e-16 in the recorded energies; the pour and the funnel pour below: 0.0), so those
+# are asked to agree to AXIS_ALIGNED_RTOL = 2e-15, about 10x the energies' round-off.
 # The one exception is a Plane with a tilted normal: the reference computes (x − p)·n̂ with a
 # BLAS matrix–vector product, whose summation order and use of fused multiply–add depend on
 # the number of rows and on the CPU, so the distance to that plane can differ in its last
@@ -247,6 +249,7 @@ TRAJECTORY_MODELS = {
 # plane the test asks positions to 1e-9 and every field to 1e-6.
 TRAJECTORY_RTOL = 1e-9
 TILTED_FIELD_RTOL = 1e-6
+AXIS_ALIGNED_RTOL = 2e-15
 
 
 def _compare(ref, got):
@@ -283,7 +286,7 @@ def test_trajectory_follows_the_reference(label, tilted, record_property):
     for k, v in worst.items():
         record_property(f"worst_{k}", v)
     if not tilted:
-        assert max(worst.values()) <= TRAJECTORY_RTOL, worst
+        assert max(worst.values()) <= AXIS_ALIGNED_RTOL, worst
     else:
         assert worst["x"] <= TRAJECTORY_RTOL, worst
         assert max(worst.values()) <= TILTED_FIELD_RTOL, worst
@@ -315,7 +318,7 @@ def test_pour_with_insertion_removal_and_rest_matches_reference():
     assert ref.removed > 0 and ref.inserted == 75
     np.testing.assert_array_equal(got.final["ids"], ref.final["ids"])
     for k in ("x", "v", "omega"):
-        assert _rel_err(got.final[k], ref.final[k]) <= TRAJECTORY_RTOL, k
+        assert _rel_err(got.final[k], ref.final[k]) <= AXIS_ALIGNED_RTOL, k  # measured 0.0
 
 
 @needs_numba
@@ -381,5 +384,5 @@ def test_the_first_seconds_of_a_funnel_pour_match_the_reference():
     assert (got["inserted"], got["removed"], got["steps"]) == (ref["inserted"], ref["removed"], ref["steps"])
     assert ref["inserted"] > 50
     np.testing.assert_array_equal(got.result.final["ids"], ref.result.final["ids"])
-    for k in ("x", "v"):
-        assert _rel_err(got.result.final[k], ref.result.final[k]) <= TRAJECTORY_RTOL, k
+    for k in ("x", "v"):  # measured 0.0 (a disc and a cone: the same bits)
+        assert _rel_err(got.result.final[k], ref.result.final[k]) <= AXIS_ALIGNED_RTOL, k
