@@ -160,7 +160,10 @@ def test_chung_ooi_test2_duration_discrepancy_is_small(material):
     row = next(r for r in read_rows("chung_ooi_2011/test2") if r["material"] == material)
     published = float(row["contact_duration_s"])
     computed = _closed_form("test2", row)["contact_duration"]
-    assert 0 < (published - computed) / published < 2.5e-4
+    # measured 1.96e-4 (aluminium), 1.75e-4 (magnesium): above the printed rounding (half a
+    # unit of the last digit, 6.8e-5 and 6.5e-5 relative), below 2.5e-4
+    rounding = float(half_unit(row["contact_duration_s"])) / published
+    assert rounding < (published - computed) / published < 2.5e-4
 
 
 # --------------------------------------------------------------------------------------
