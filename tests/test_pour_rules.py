@@ -61,7 +61,8 @@ def test_a_small_sump_overflows_and_stops_generation(backend, model_for):
     require(backend, sim)
     res = refdem.get_backend(backend).run(sim, seed=5)
     t_stop = res.info["insertion_finished_at"][0]
-    assert t_stop is not None and t_stop < 4.0, "generation never stopped"
+    # stopped by the overflow, before the run ended (t_stop < 4.0 = max_time could not fail)
+    assert t_stop is not None and t_stop < res.time, "generation never stopped"
     assert res.inserted >= 20 and res.removed > 0
     assert res.inserted == res.removed + res.final["x"].shape[0]
     assert np.all(keep.contains(res.final["x"]))
