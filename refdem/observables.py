@@ -1,6 +1,7 @@
 """Named observables with units: what an experiment returns."""
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 
@@ -9,6 +10,10 @@ class Observables(Mapping):
 
     ``units[name]`` gives the unit, ``info`` how the values were obtained (backend, time step,
     steps, wall time …), ``result`` the backend's raw :class:`~refdem.SimulationResult`.
+
+    :meth:`to_dict` is plain JSON (``{"values", "units", "info"}``, non-finite floats as in
+    :mod:`refdem.serialize`) without the result; :meth:`from_dict` reads it back (``result``
+    is then None).
     """
 
     def __init__(self, values: dict, units: dict, info: dict | None = None, result=None) -> None:
@@ -32,6 +37,32 @@ class Observables(Mapping):
     def __len__(self) -> int:
         return len(self._values)
 
+    def to_dict(self) -> dict:
+        """``{"values": {…}, "units": {…}, "info": {…}}``, plain JSON (no result object)."""
+        from refdem.serialize import to_jsonable
+
+        return {"values": to_jsonable(self._values), "units": dict(self.units),
+                "info": to_jsonable(self.info)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Observables":
+        """Rebuild from :meth:`to_dict` (``result`` is None: the raw result is not kept)."""
+        from refdem.serialize import from_jsonable
+
+        missing = [k for k in ("values", "units") if k not in data]
+        if missing:
+            raise ValueError(f"Observables.from_dict: the dict lacks {missing}")
+        return cls(from_jsonable(data["values"]), dict(data["units"]),
+                   info=_plain(data.get("info", {})))
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, Observables):
+            return NotImplemented
+        return self.units == other.units and _same(self._values, other._values) and \
+            _same(self.info, other.info)
+
+    __hash__ = None
+
     def table(self) -> str:
         """Aligned text table of name, value and unit."""
         w = max(len(k) for k in self._values) if self._values else 0
@@ -40,3 +71,28 @@ class Observables(Mapping):
 
     def __repr__(self) -> str:
         return f"Observables({self._values!r})"
+
+
+def _plain(info):
+    """info back from JSON: non-finite floats restored, described objects left as dicts
+    (info["model"], info["experiment"] stay the plain descriptions they were written as)."""
+    from refdem.serialize import from_jsonable
+
+    if isinstance(info, dict):
+        if info.get("type") == "float" and set(info) == {"type", "value"}:
+            return from_jsonable(info)
+        return {k: _plain(v) for k, v in info.items()}
+    if isinstance(info, list):
+        return [_plain(v) for v in info]
+    return info
+
+
+def _same(a, b) -> bool:
+    """Equality that counts NaN equal to NaN (a NaN observable is a value, e.g. "no slip")."""
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (math.isnan(a) and math.isnan(b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return a == b

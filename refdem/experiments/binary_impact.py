@@ -26,6 +26,7 @@ slip_ratio                  –      −u_t'/u_t, the contact-point tangential v
 from __future__ import annotations
 
 import math
+from dataclasses import KW_ONLY, dataclass
 
 import numpy as np
 
@@ -38,6 +39,7 @@ from refdem.simulation import Particles, Record, Simulation, StopRule
 from refdem.walls import Plane
 
 
+@dataclass(frozen=True)
 class BinaryImpact(Experiment):
     """A single collision, resolved with ``steps_per_contact`` time steps per elastic contact time.
 
@@ -46,15 +48,37 @@ class BinaryImpact(Experiment):
     radius, material : sphere 1 (m, Material).
     speed : float
         Relative speed |v| (m/s); with ``angle_deg`` (from the normal) it splits into
-        v_n = |v| cos θ and v_t = |v| sin θ.  Or give ``normal_speed``/``tangential_speed``.
+        v_n = |v| cos θ and v_t = |v| sin θ.  Or give ``normal_speed``/``tangential_speed``
+        (then ``speed`` and ``angle_deg`` are not used).
     target : "sphere" or "wall".
     radius2, material2 : sphere 2 (default: the same as sphere 1).
     wall_material : the wall's Material (default rigid: E = ∞).
-    properties : PairProperties of the contact.
+    properties : PairProperties of the contact (default elastic, frictionless).
     spin, spin2 : initial angular velocity vectors of sphere 1 and 2, rad/s.
-    model : ContactModel (default Hertz + restitution dashpot + Mindlin, no rolling, in the
-        conventions of the backend that runs it).
+    model : ContactModel, None (Hertz + restitution dashpot + Mindlin, no rolling, in the
+        reference's conventions on every backend) or ``"native"`` (the running backend's).
+    steps_per_contact : time steps per elastic Hertz contact time.
+
+    ``normal_speed``, ``tangential_speed``, ``radius2``, ``material2``, ``wall_material`` and
+    ``properties`` are filled in from the others when not given.
     """
+
+    radius: float
+    material: Material
+    speed: float | None = None
+    _: KW_ONLY
+    angle_deg: float = 0.0
+    normal_speed: float | None = None
+    tangential_speed: float | None = None
+    target: str = "sphere"
+    radius2: float | None = None
+    material2: Material | None = None
+    wall_material: Material | None = None
+    properties: PairProperties | None = None
+    spin: tuple = (0.0, 0.0, 0.0)
+    spin2: tuple = (0.0, 0.0, 0.0)
+    model: ContactModel | str | None = None
+    steps_per_contact: int = 1000
 
     MODEL_CHOICES = {}
     UNITS = {
@@ -64,36 +88,44 @@ class BinaryImpact(Experiment):
         "sliding_fraction": "1",
     }
 
-    def __init__(self, radius: float, material: Material, speed: float | None = None, *,
-                 angle_deg: float = 0.0, normal_speed: float | None = None,
-                 tangential_speed: float | None = None, target: str = "sphere",
-                 radius2: float | None = None, material2: Material | None = None,
-                 wall_material: Material | None = None,
-                 properties: PairProperties | None = None, spin=(0.0, 0.0, 0.0),
-                 spin2=(0.0, 0.0, 0.0), model: ContactModel | None = None,
-                 steps_per_contact: int = 1000) -> None:
-        if target not in ("sphere", "wall"):
-            raise InvalidParameterError(f"target must be 'sphere' or 'wall', got {target!r}")
+    def __post_init__(self) -> None:
+        if self.target not in ("sphere", "wall"):
+            raise InvalidParameterError(f"target must be 'sphere' or 'wall', got {self.target!r}")
+        normal_speed, tangential_speed = self.normal_speed, self.tangential_speed
         if normal_speed is None:
-            if speed is None or not speed > 0:
+            if self.speed is None or not self.speed > 0:
                 raise InvalidParameterError("give speed > 0 (m/s) or normal_speed > 0")
-            th = math.radians(angle_deg)
-            normal_speed, tangential_speed = speed * math.cos(th), speed * math.sin(th)
+            th = math.radians(self.angle_deg)
+            normal_speed, tangential_speed = self.speed * math.cos(th), self.speed * math.sin(th)
         if not normal_speed > 0:
             raise InvalidParameterError(f"the normal approach speed must be > 0 m/s, got {normal_speed}")
-        self.radius = float(radius)
-        self.material = material
-        self.target = target
-        self.radius2 = float(radius2 if radius2 is not None else radius)
-        self.material2 = material2 or material
-        self.wall_material = wall_material or Material.rigid("rigid_wall")
-        self.properties = properties or PairProperties(restitution=1.0, friction=0.0)
-        self.v_n = float(normal_speed)
-        self.v_t = float(tangential_speed or 0.0)
-        self.spin = np.asarray(spin, float).reshape(3)
-        self.spin2 = np.asarray(spin2, float).reshape(3)
-        self.model = model  # None: MODEL_CHOICES in the running backend's conventions
-        self.steps_per_contact = int(steps_per_contact)
+        spin = tuple(float(c) for c in np.asarray(self.spin, float).reshape(3))
+        spin2 = tuple(float(c) for c in np.asarray(self.spin2, float).reshape(3))
+        filled = dict(normal_speed=float(normal_speed), tangential_speed=float(tangential_speed or 0.0),
+                      radius=float(self.radius),
+                      radius2=float(self.radius2 if self.radius2 is not None else self.radius),
+                      material2=self.material2 or self.material,
+                      wall_material=self.wall_material or Material.rigid("rigid_wall"),
+                      properties=self.properties or PairProperties(restitution=1.0, friction=0.0),
+                      spin=spin, spin2=spin2, steps_per_contact=int(self.steps_per_contact))
+        for k, v in filled.items():
+            object.__setattr__(self, k, v)
+        super().__post_init__()
+
+    @property
+    def NOT_IN_KEY(self) -> tuple[str, ...]:
+        # once v_n and v_t are known, |v| and the angle were only a way of typing them
+        return ("speed", "angle_deg")
+
+    @property
+    def v_n(self) -> float:
+        """Relative normal approach speed, m/s."""
+        return self.normal_speed
+
+    @property
+    def v_t(self) -> float:
+        """Relative tangential speed along +x, m/s."""
+        return self.tangential_speed
 
     # ---------------------------------------------------------------- set-up
     def _masses(self):
@@ -130,7 +162,7 @@ class BinaryImpact(Experiment):
         if self.target == "wall":
             x = np.array([[0.0, 0.0, self.radius + gap]])
             particles = Particles(x=x, radius=self.radius, material=self.material.name,
-                                  v=v_rel[None, :], omega=self.spin[None, :])
+                                  v=v_rel[None, :], omega=np.array([self.spin]))
             walls = [Plane(material=self.wall_material, name="wall", point=(0, 0, 0), normal=(0, 0, 1))]
             mats.append(self.wall_material)
             pairs = {(self.material.name, self.wall_material.name): self.properties,
@@ -147,7 +179,7 @@ class BinaryImpact(Experiment):
             walls = []
             pairs = {(a.name, b.name): self.properties for a in mats for b in mats}
         return Simulation(
-            materials=mats, pairs=PairTable(pairs), model=model or self.model or self.default_model(),
+            materials=mats, pairs=PairTable(pairs), model=self.chosen_model(model),
             particles=particles,
             walls=walls, gravity=(0.0, 0.0, 0.0), dt=dt,
             stop=StopRule(max_time=t_end), record=Record(every=1, fields=("x", "v", "omega", "force"), contacts=True),

@@ -49,11 +49,14 @@ wall_time                   s
 """
 from __future__ import annotations
 
+import functools
 import math
+from dataclasses import KW_ONLY, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from refdem import paper
 from refdem.contact.model import ContactModel
 from refdem.experiments.base import Experiment
 from refdem.experiments.pile_measure import measure_pile, on_disc
@@ -63,62 +66,88 @@ from refdem.simulation import Insertion, Record, Removal, Simulation, StopRule
 from refdem.walls import Cone, Disc
 
 #: particle generation rates of the paper's §2.4, particles/s, by diameter in mm
-PAPER_RATES = {0.75: 50_000.0, 2.0: 10_000.0, 4.0: 10_000.0, 6.0: 5_000.0, 8.0: 1_000.0, 10.0: 40.0}
+PAPER_RATES = paper.GENERATION_RATES
 
 
+@dataclass(frozen=True)
 class FunnelRepose(Experiment):
     """Pour monodisperse spheres through a funnel onto a disc; measure the pile's angle.
 
     Parameters (SI): ``particle_diameter`` (0.75–10 mm in the paper), ``soil_soil`` and
-    ``soil_wall`` pair properties, ``model`` (default Hertz–Mindlin + CDT rolling, in the
-    running backend's conventions), ``material``/``wall_material`` (paper Table 1), geometry
-    as in the module docstring, ``rate`` (particles/s; default the paper's rate for that size, or 40/s × (10 mm/d)³
-    otherwise), ``max_time`` (s), ``dt_fraction`` of the Rayleigh time (paper: 0.22),
+    ``soil_wall`` pair properties (default: the paper's optimum, :mod:`refdem.paper`),
+    ``model`` (default Hertz–Mindlin + CDT rolling in the reference's conventions on every
+    backend; ``"native"``: in the running backend's), ``material``/``wall_material`` (paper
+    Table 1), geometry as in the module docstring, ``rate`` (particles/s; default the paper's
+    rate for that size, or 40/s × (10 mm/d)³ otherwise, at most half of Beverloo's discharge
+    rate), ``max_time`` (s), ``dt_fraction`` of the Rayleigh time (paper: 0.22),
+    ``overflow_window`` (s) and ``overflow_fraction`` of the stop-on-overflow rule,
     ``snapshot_every`` (steps; 0 = none) to keep frames for VTK output.
     """
 
+    particle_diameter: float = 0.010
+    _: KW_ONLY
+    soil_soil: PairProperties | None = None
+    soil_wall: PairProperties | None = None
+    model: ContactModel | str | None = None
+    material: Material = BLACK_SOIL
+    wall_material: Material = STAINLESS_STEEL
+    disc_diameter: float = paper.DISC_DIAMETER
+    outlet_diameter: float = paper.OUTLET_DIAMETER
+    drop_height: float = paper.DROP_HEIGHT
+    upper_diameter: float = 0.150
+    funnel_half_angle_deg: float = 30.0
+    rate: float | None = None
+    max_time: float = 60.0
+    dt_fraction: float = paper.DT_FRACTION
+    overflow_window: float | None = None
+    overflow_fraction: float = 0.8
+    snapshot_every: int = 0
+
     MODEL_CHOICES = {"rolling": "cdt"}
+    NOT_IN_KEY = ("snapshot_every",)  # frames for pictures; the observables use the final state
     UNITS = {
         "angle_height_deg": "deg", "angle_fit_deg": "deg", "pile_height": "m", "fit_rms": "m",
         "particles_on_disc": "1", "mass_on_disc": "kg", "inserted": "1", "removed": "1",
         "physical_time": "s", "insertion_time": "s", "steps": "1", "wall_time": "s",
     }
 
-    def __init__(self, particle_diameter: float = 0.010, *,
-                 soil_soil: PairProperties | None = None, soil_wall: PairProperties | None = None,
-                 model: ContactModel | None = None, material: Material = BLACK_SOIL,
-                 wall_material: Material = STAINLESS_STEEL, disc_diameter: float = 0.130,
-                 outlet_diameter: float = 0.050, drop_height: float = 0.100,
-                 upper_diameter: float = 0.150, funnel_half_angle_deg: float = 30.0,
-                 rate: float | None = None, max_time: float = 60.0, dt_fraction: float = 0.22,
-                 overflow_window: float | None = None, overflow_fraction: float = 0.8,
-                 snapshot_every: int = 0) -> None:
+    def __post_init__(self) -> None:
         from refdem.errors import InvalidParameterError
 
-        if not (0 < particle_diameter < outlet_diameter):
+        if not (0 < self.particle_diameter < self.outlet_diameter):
             raise InvalidParameterError(
-                f"particle_diameter must be > 0 and below the outlet diameter {outlet_diameter} m")
-        if not (0 < funnel_half_angle_deg < 90):
+                f"particle_diameter must be > 0 and below the outlet diameter {self.outlet_diameter} m")
+        if not (0 < self.funnel_half_angle_deg < 90):
             raise InvalidParameterError("funnel_half_angle_deg must lie in (0, 90)")
-        if upper_diameter <= outlet_diameter:
+        if self.upper_diameter <= self.outlet_diameter:
             raise InvalidParameterError("upper_diameter must exceed outlet_diameter")
-        self.d = float(particle_diameter)
+        set_ = functools.partial(object.__setattr__, self)
+        for name in ("particle_diameter", "disc_diameter", "outlet_diameter", "drop_height",
+                     "upper_diameter", "funnel_half_angle_deg", "max_time", "dt_fraction",
+                     "overflow_fraction"):
+            set_(name, float(getattr(self, name)))
+        set_("snapshot_every", int(self.snapshot_every))
         # paper §3.1: the non-significant parameters at their chosen values; μ's at the optimum
-        self.soil_soil = soil_soil or PairProperties(restitution=0.6, friction=1.045, rolling_friction=0.464)
-        self.soil_wall = soil_wall or PairProperties(restitution=0.38, friction=0.8, rolling_friction=0.215)
-        self.model = model  # None: MODEL_CHOICES in the running backend's conventions
-        self.material, self.wall_material = material, wall_material
-        self.disc_diameter, self.outlet_diameter = float(disc_diameter), float(outlet_diameter)
-        self.drop_height, self.upper_diameter = float(drop_height), float(upper_diameter)
-        self.half_angle = math.radians(funnel_half_angle_deg)
-        key = round(self.d * 1e3, 2)
-        if rate is None:
-            rate = min(PAPER_RATES.get(key, 40.0 * (0.010 / self.d) ** 3), 0.5 * self.discharge_rate())
-        self.rate = float(rate)
-        self.max_time, self.dt_fraction = float(max_time), float(dt_fraction)
-        self.overflow_window = overflow_window if overflow_window is not None else max(300.0 / self.rate, 1.0)
-        self.overflow_fraction = float(overflow_fraction)
-        self.snapshot_every = int(snapshot_every)
+        set_("soil_soil", self.soil_soil or paper.soil_soil_properties())
+        set_("soil_wall", self.soil_wall or paper.soil_steel_properties())
+        if self.rate is None:
+            key = round(self.d * 1e3, 2)
+            set_("rate", min(PAPER_RATES.get(key, 40.0 * (0.010 / self.d) ** 3), 0.5 * self.discharge_rate()))
+        set_("rate", float(self.rate))
+        if self.overflow_window is None:
+            set_("overflow_window", max(300.0 / self.rate, 1.0))
+        set_("overflow_window", float(self.overflow_window))
+        super().__post_init__()
+
+    @property
+    def d(self) -> float:
+        """Particle diameter, m."""
+        return self.particle_diameter
+
+    @property
+    def half_angle(self) -> float:
+        """The funnel wall's angle from the vertical, rad."""
+        return math.radians(self.funnel_half_angle_deg)
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -167,7 +196,7 @@ class FunnelRepose(Experiment):
         return Simulation(
             materials=[soil, steel],
             pairs={(soil.name, soil.name): self.soil_soil, (soil.name, steel.name): self.soil_wall},
-            model=model or self.model or self.default_model(), walls=[disc, funnel], insertions=[insert],
+            model=self.chosen_model(model), walls=[disc, funnel], insertions=[insert],
             removals=[Removal(keep=keep, every=20)], dt_fraction=self.dt_fraction,
             stop=StopRule(max_time=self.max_time, at_rest=True,
                           kinetic_energy_per_particle=self.rest_energy(), min_time=0.5,

@@ -19,7 +19,9 @@ final_kinetic_energy J       at the end of the run
 """
 from __future__ import annotations
 
+import functools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,28 +32,41 @@ from refdem.simulation import Particles, Record, Simulation, StopRule
 from refdem.walls import Plane
 
 
+@dataclass(frozen=True)
 class RollingSphere(Experiment):
     """Parameters: ``radius`` (m), ``material``, ``wall_material``, ``properties`` (pair),
-    ``speed`` (initial rolling speed, m/s), ``model`` (ContactModel with a rolling law),
-    ``g`` (m/s²), ``run_time`` (s; default 1.5 × the model-A stop time), ``rest_window`` (s),
-    ``dt_fraction`` of the Rayleigh time."""
+    ``speed`` (initial rolling speed, m/s), ``model`` (ContactModel with a rolling law; None:
+    CDT in the reference's conventions; ``"native"``: in the running backend's), ``g``
+    (m/s²), ``run_time`` (s; default 1.5 × the model-A stop time), ``rest_window`` (s;
+    default a quarter of that stop time), ``dt_fraction`` of the Rayleigh time,
+    ``record_every`` (steps between the recorded samples the fits use)."""
+
+    radius: float
+    material: Material
+    wall_material: Material
+    properties: PairProperties
+    speed: float = 0.1
+    model: ContactModel | str | None = None
+    g: float = 9.81
+    run_time: float | None = None
+    rest_window: float | None = None
+    dt_fraction: float = 0.1
+    record_every: int = 1
 
     MODEL_CHOICES = {"rolling": "cdt"}
     UNITS = {"deceleration": "m/s^2", "stop_time": "s", "stop_distance": "m",
              "residual_speed": "m/s", "residual_spin": "rad/s", "final_kinetic_energy": "J"}
 
-    def __init__(self, radius: float, material: Material, wall_material: Material,
-                 properties: PairProperties, speed: float = 0.1, model: ContactModel | None = None,
-                 g: float = 9.81, run_time: float | None = None, rest_window: float | None = None,
-                 dt_fraction: float = 0.1, record_every: int = 1) -> None:
-        self.radius, self.material, self.wall_material = float(radius), material, wall_material
-        self.properties, self.speed, self.g = properties, float(speed), float(g)
-        self.model = model  # None: MODEL_CHOICES in the running backend's conventions
-        mu_r = properties.rolling_friction
-        t_stop = 7.0 * self.speed / (5.0 * mu_r * g) if mu_r > 0 else 1.0
-        self.run_time = run_time if run_time is not None else 1.5 * t_stop
-        self.rest_window = rest_window if rest_window is not None else 0.25 * t_stop
-        self.dt_fraction, self.record_every = dt_fraction, int(record_every)
+    def __post_init__(self) -> None:
+        set_ = functools.partial(object.__setattr__, self)
+        for name in ("radius", "speed", "g", "dt_fraction"):
+            set_(name, float(getattr(self, name)))
+        set_("record_every", int(self.record_every))
+        mu_r = self.properties.rolling_friction
+        t_stop = 7.0 * self.speed / (5.0 * mu_r * self.g) if mu_r > 0 else 1.0
+        set_("run_time", float(self.run_time if self.run_time is not None else 1.5 * t_stop))
+        set_("rest_window", float(self.rest_window if self.rest_window is not None else 0.25 * t_stop))
+        super().__post_init__()
 
     def static_overlap(self) -> float:
         """Overlap at which Hertz balances the weight: m g = 4/3 E* √R δ^{3/2} (Eq. 2)."""
@@ -70,7 +85,7 @@ class RollingSphere(Experiment):
         pairs = PairTable({(self.material.name, self.wall_material.name): self.properties,
                            (self.material.name, self.material.name): self.properties})
         return Simulation(materials=[self.material, self.wall_material], pairs=pairs,
-                          model=model or self.model or self.default_model(),
+                          model=self.chosen_model(model),
                           particles=particles, walls=[wall], gravity=(0, 0, -self.g),
                           dt_fraction=self.dt_fraction, stop=StopRule(max_time=self.run_time),
                           record=Record(every=self.record_every, fields=("x", "v", "omega")),

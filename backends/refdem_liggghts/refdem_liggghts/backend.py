@@ -1,8 +1,10 @@
 """The LIGGGHTS backend: write a deck, run the binary (optionally under mpirun), parse dumps."""
 from __future__ import annotations
 
+import functools
 import os
 import re
+import subprocess
 import shutil
 import tempfile
 import warnings
@@ -54,6 +56,21 @@ def parse_dump(path: Path) -> list[dict]:
     return frames
 
 
+@functools.lru_cache(maxsize=None)
+def _program_version(binary: str | None) -> str:
+    """``liggghts -h`` prints "LIGGGHTS (Version …)" first; read once per binary (≈ 0.7 s)."""
+    if binary is None:
+        return "not found"
+    try:
+        with tempfile.TemporaryDirectory(prefix="refdem_liggghts_version_") as tmp:  # it writes a log
+            out = subprocess.run([binary, "-h"], capture_output=True, text=True, timeout=30,
+                                 cwd=tmp).stdout
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"unknown ({exc.__class__.__name__})"
+    m = re.search(r"\(Version ([^)]*)\)", out)
+    return m.group(1) if m else "unknown"
+
+
 class LiggghtsBackend(BackendBase):
     """``backend="liggghts"``.  ``LiggghtsBackend(mpi_ranks=2, keep_dir="run/")`` runs under
     ``mpirun -np 2`` and keeps the run folder (deck, data, log, dumps) for inspection;
@@ -72,6 +89,12 @@ class LiggghtsBackend(BackendBase):
 
     def set_workers(self, n: int) -> None:
         self.mpi_ranks = int(n)
+
+    @classmethod
+    def program_version(cls) -> str:
+        """The LIGGGHTS program's banner, e.g. ``LIGGGHTS-PUBLIC 3.8.0, compiled …`` (part of
+        an experiment's content key: another build may give other numbers)."""
+        return _program_version(find_binary())
 
     @classmethod
     def available(cls) -> tuple[bool, str]:
