@@ -210,12 +210,16 @@ AUTO = "auto"
 
 
 def choose_backend(simulation_for=None) -> BackendBase:
-    """The fastest installed backend (by ``typical_speed``) that can run the simulation.
+    """The fastest installed backend (by ``typical_speed``) that can run the simulation
+    exactly as described.
 
     ``simulation_for``: a :class:`Simulation`, or a callable ``backend -> Simulation`` (an
-    experiment builds its description in each backend's own conventions); None: the fastest
-    usable backend outright.  Raises :class:`UnsupportedModelError` listing every backend's
-    reason when none can run it.
+    experiment builds its description for each candidate: the same contact model on every
+    one, unless the user asked for each backend's own conventions by name, ``model="native"``);
+    None: the fastest usable backend outright.  A backend that cannot run the model as given
+    is skipped — never handed another model — so the physics does not depend on what is
+    installed (issue 15 item 6).  Raises :class:`UnsupportedModelError` listing every
+    backend's reason when none can run it.
     """
     classes = [c for c in _all_backend_classes().values() if c.available()[0]]
     classes.sort(key=lambda c: -getattr(c, "typical_speed", 0.0))
@@ -234,7 +238,8 @@ def choose_backend(simulation_for=None) -> BackendBase:
 
 def get_backend(backend="numpy") -> BackendBase:
     """A backend instance from a name, a class or an instance; ``"auto"``: the fastest
-    usable one (:func:`choose_backend`)."""
+    usable one (:func:`choose_backend` without a simulation: the model is not checked —
+    experiments choose with their description, :meth:`Experiment.resolve_backend`)."""
     if backend == AUTO:
         return choose_backend()
     if isinstance(backend, str):

@@ -1,6 +1,6 @@
 """Materials of the benchmark tests, read from validation_data (source in the metadata)."""
 import refdem
-from refdoe.data import load_table
+from refdem.validation_data import load_table
 
 
 def material_from_row(row) -> refdem.Material:

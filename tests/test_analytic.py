@@ -68,7 +68,7 @@ def test_tables_load_with_the_project_loader(name):
     pytest.importorskip("pandas")
     import sys
     sys.path.insert(0, str(ROOT / "doe"))
-    from refdoe.data import load_table
+    from refdem.validation_data import load_table
     table = load_table(name)
     assert len(table.data) == len(read_rows(name))
 

@@ -116,7 +116,7 @@ def test_funnel_10mm_agrees_within_replicate_spread(other, level):
     """The 10 mm funnel test (paper optimum, and Table 5 level 5) on the reference and on
     ``other`` with the same contact conventions and seeds: mean angles differ by no more than
     the larger replicate standard deviation.  ``refdem funnel-compare`` runs the same study."""
-    from refdem.studies import compare_funnel
+    from refdem.app.studies import compare_funnel
 
     res = compare_funnel(backends=("numpy", other), d_mm=10.0, seeds=(1, 2, 3), level=level,
                          conventions=other)

@@ -13,7 +13,7 @@ import pytest
 
 import refdem
 from refdem.experiments import FunnelRepose
-from refdem.studies import rise_check, steepest_climb, summarise, write_comparison
+from refdem.app.studies import rise_check, steepest_climb, summarise, write_comparison
 
 
 def test_geometry_defaults_follow_the_paper():

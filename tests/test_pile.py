@@ -4,7 +4,7 @@ import pytest
 
 import refdem
 from conftest import require
-from refdem.demo import pile_simulation
+from refdem.experiments.pile_scene import pile_simulation
 
 N = 2000
 REST = 1e-10  # J per particle, translational: an rms speed of ~1 mm/s for 3 mm soil spheres

@@ -47,7 +47,7 @@ def test_limit_force_against_independent_solution(backend):
 
 
 def test_limit_force_against_published_table(backend):
-    from refdoe.data import load_table
+    from refdem.validation_data import load_table
 
     table = load_table("analytic/restitution_clipped").data
     row = MATERIALS["cast_iron"]

@@ -11,7 +11,8 @@ Modules, one job each:
   statsmodels, coded and actual coefficients, ANOVA with lack of fit, fit statistics;
 * :mod:`refdoe.desirability`, :mod:`refdoe.od`, :mod:`refdoe.optimize` — several
   responses: Derringer–Suich, the paper's OD, bounded multi-start optimisation;
-* :mod:`refdoe.data` — the one loader of ``validation_data/``;
+* :mod:`refdoe.data` — its reader of the paper's tables in ``validation_data/`` (refdem has
+  its own, :mod:`refdem.validation_data`);
 * :mod:`refdoe.reproduce` — the reproduction of the black-soil paper from its tables.
 """
 from refdoe.data import list_tables, load_table

@@ -1,4 +1,6 @@
-"""The one loader of the repository's published data (``validation_data/``).
+"""refdoe's reader of the published tables in ``validation_data/`` (the paper's, which the
+reproduction recomputes).  refdem has its own loader, :mod:`refdem.validation_data`, with the
+same layout; this one is here so that refdoe stays usable alone (it imports nothing of refdem).
 
 Layout: ``validation_data/<group>/<name>.csv`` with a sidecar
 ``validation_data/<group>/<name>.meta.json`` holding at least ``source`` (full citation),

@@ -52,7 +52,6 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import KW_ONLY, dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -223,52 +222,3 @@ class FunnelRepose(Experiment):
             "insertion_time": float("nan") if t_ins is None else float(t_ins),
             "steps": int(result.steps), "wall_time": float(result.wall_time),
         }
-
-    # ------------------------------------------------------------------ pictures
-    def plot(self, obs, path: str | Path) -> Path:
-        """PNG of the pile's side profile (all azimuths folded onto r ≥ 0) with both angles."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        res = obs.result
-        x = res.final["x"]
-        m = self.measure(res)
-        r = np.hypot(x[:, 0], x[:, 1])
-        Rd = 0.5 * self.disc_diameter
-        near = x[:, 2] < self.drop_height
-        fig, ax = plt.subplots(figsize=(7, 3.6))
-        ax.scatter(1e3 * r[near], 1e3 * x[near, 2], s=3, c="0.6", label="particle centres")
-        ax.plot(1e3 * m.surface_r, 1e3 * m.surface_z, "b.", ms=4, label="surface points used in the fit")
-        rr = np.linspace(0, Rd, 50)
-        ax.plot(1e3 * rr, 1e3 * (m.fit_intercept - rr * math.tan(math.radians(m.angle_fit_deg))), "b-",
-                label=f"surface fit: {m.angle_fit_deg:.1f}°")
-        ax.plot([0, 1e3 * Rd], [1e3 * m.height, 0], "r--", label=f"Eq. 1 (height): {m.angle_height_deg:.1f}°")
-        ax.plot([0, 1e3 * Rd], [0, 0], "k-", lw=3)
-        ax.set_xlim(0, 1e3 * (Rd + 2 * self.d))
-        ax.set_ylim(0, max(1e3 * m.height * 1.3, 10))
-        ax.set_xlabel("distance from the axis (mm)")
-        ax.set_ylabel("height above the sump (mm)")
-        ax.set_aspect("equal")
-        ax.legend(fontsize=7, loc="upper right")
-        ax.set_title(f"funnel test, d = {1e3 * self.d:g} mm, {obs['particles_on_disc']} particles "
-                     f"({obs.info['backend']}, seed {obs.info['seed']})", fontsize=9)
-        fig.tight_layout()
-        path = Path(path)
-        fig.savefig(path, dpi=130)
-        plt.close(fig)
-        return path
-
-    def write_vtk(self, obs, folder: str | Path) -> list[Path]:
-        """Final state, and the snapshots if ``snapshot_every`` was set, as legacy VTK files.
-        ParaView opens the numbered ``snapshot_*.vtk`` files as one time series."""
-        from refdem.output import write_vtk_particles
-
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        res = obs.result
-        paths = [write_vtk_particles(folder / "final.vtk", res.final)]
-        for k, frame in enumerate(res.frames):
-            paths.append(write_vtk_particles(folder / f"snapshot_{k:05d}.vtk", frame))
-        return paths

@@ -1,4 +1,4 @@
-"""Throughput of the dense-bed scene (refdem.bench), measured with pytest-benchmark.
+"""Throughput of the dense-bed scene (refdem.app.bench), measured with pytest-benchmark.
 
 Default test run: the 2,000-particle case runs once as a smoke test (benchmarking is
 disabled in pytest.ini options).  Measure for real with ``bash scripts/bench.sh``.
@@ -6,7 +6,7 @@ disabled in pytest.ini options).  Measure for real with ``bash scripts/bench.sh`
 import pytest
 
 import refdem
-from refdem.bench import settled_bed_simulation
+from refdem.app.bench import settled_bed_simulation
 
 
 def _settled(n):

@@ -56,6 +56,6 @@ def test_report_names_every_mismatch_table(out):
 
 
 def test_cli_calls_the_reproduction(tmp_path):
-    cli = pytest.importorskip("refdem.cli")
+    cli = pytest.importorskip("refdem.app.cli")
     assert cli.main(["reproduce-paper", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "checks.csv").is_file() and (tmp_path / "report.md").is_file()

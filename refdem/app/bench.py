@@ -21,7 +21,7 @@ import numpy as np
 
 from refdem.backend import get_backend
 from refdem.contact.model import ContactModel
-from refdem.demo import PAPER_SOIL_SOIL, PAPER_SOIL_STEEL
+from refdem import paper
 from refdem.materials import BLACK_SOIL, STAINLESS_STEEL
 from refdem.simulation import Particles, Simulation, StopRule
 from refdem.walls import Plane
@@ -55,7 +55,7 @@ def bed_simulation(n: int, radius: float = 0.003, steps: int = 200, model: Conta
         walls.append(Plane(material=steel, name=f"side{k}{sgn:+d}", point=-half * nrm, normal=nrm))
     sim = Simulation(
         materials=[soil, steel],
-        pairs={(soil.name, soil.name): PAPER_SOIL_SOIL, (soil.name, steel.name): PAPER_SOIL_STEEL},
+        pairs={(soil.name, soil.name): paper.SOIL_SOIL, (soil.name, steel.name): paper.SOIL_STEEL},
         model=model or ContactModel(rolling="cdt"),
         particles=Particles(x=x, radius=radius, material=soil.name),
         walls=walls, dt_fraction=0.22, stop=StopRule(max_time=1.0, max_steps=steps),

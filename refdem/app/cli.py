@@ -3,8 +3,11 @@
     refdem demo [--out DIR] [--particles N]        the main job (impact table + pile)
     refdem backends                                installed backends and what they support
     refdem bench --backends numpy --particles 2000,10000 [--workers 1] [--steps 200] [--json PATH]
-    refdem funnel --diameter-mm 10 [--seeds 1,2,3] [--out DIR]   the funnel angle-of-repose test
+    refdem funnel --diameter-mm 10 [--seeds 1,2,3] [--out DIR] [--model native]  the funnel test
     refdem funnel-study --sizes-mm 10,8 --seeds 1,2,3 --out DIR  Table 5 levels vs published
+
+The contact model is the reference's conventions on every backend unless ``--model native``
+asks for the chosen backend's own (e.g. LIGGGHTS's Coulomb cap on the total normal force).
     refdem funnel-compare --backends numpy,liggghts --seeds 1,2,3   cross-validate backends
     refdem reproduce-paper --out DIR               the paper's statistics from its own tables
 """
@@ -19,7 +22,7 @@ def _ints(text: str) -> list[int]:
 
 
 def _cmd_demo(args) -> int:
-    from refdem.demo import main as demo
+    from refdem.app.demo import main as demo
 
     demo(args.out, n_particles=args.particles, backend=args.backend, seed=args.seed)
     return 0
@@ -38,11 +41,16 @@ def _cmd_backends(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from refdem.bench import main as bench
+    from refdem.app.bench import main as bench
 
     bench(args.backends.split(","), _ints(args.particles), _ints(args.workers), args.steps,
           args.json, measure_memory=args.memory)
     return 0
+
+
+def _model(text: str):
+    """``--model``: "reference" (None: the reference's conventions) or "native"."""
+    return None if text == "reference" else text
 
 
 def _cmd_funnel(args) -> int:
@@ -52,20 +60,20 @@ def _cmd_funnel(args) -> int:
     import numpy as np
 
     from refdem.experiments import FunnelRepose
+    from refdem.experiments.plots import plot_funnel_profile, write_vtk
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     angles = {"angle_height_deg": [], "angle_fit_deg": []}
     for seed in _ints(args.seeds):
         ex = FunnelRepose(particle_diameter=args.diameter_mm / 1e3, rate=args.rate,
-                          snapshot_every=args.snapshot_every)
+                          snapshot_every=args.snapshot_every, model=_model(args.model))
         obs = ex.run(backend=args.backend, seed=seed, progress=True)
         print(f"seed {seed} ({obs.info['backend']}):\n{obs.table()}")
         folder = out / f"seed{seed}"
-        ex.write_vtk(obs, folder)
-        ex.plot(obs, folder / "profile.png")
-        (folder / "observables.json").write_text(json.dumps(
-            {"values": dict(obs), "units": obs.units, "info": obs.info}, indent=2, default=float))
+        write_vtk(obs, folder)
+        plot_funnel_profile(ex, obs, folder / "profile.png")
+        (folder / "observables.json").write_text(json.dumps(obs.to_dict(), indent=2, allow_nan=False))
         for k in angles:
             angles[k].append(obs[k])
     for k, v in angles.items():
@@ -77,16 +85,17 @@ def _cmd_funnel(args) -> int:
 
 
 def _cmd_funnel_study(args) -> int:
-    from refdem.studies import steepest_climb
+    from refdem.app.studies import steepest_climb
 
     sizes = [float(x) for x in args.sizes_mm.split(",")]
-    steepest_climb(sizes_mm=sizes, seeds=_ints(args.seeds), backend=args.backend, out_dir=args.out)
+    steepest_climb(sizes_mm=sizes, seeds=_ints(args.seeds), backend=args.backend, out_dir=args.out,
+                   model=_model(args.model))
     print(f"comparison written to {args.out}/steepest_climb_comparison.csv and .png")
     return 0
 
 
 def _cmd_funnel_compare(args) -> int:
-    from refdem.studies import compare_funnel
+    from refdem.app.studies import compare_funnel
 
     res = compare_funnel(backends=args.backends.split(","), d_mm=args.diameter_mm, seeds=_ints(args.seeds),
                          level=None if args.level == "optimum" else int(args.level),
@@ -136,7 +145,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rate", type=float, default=None, help="particles/s (default: the paper's)")
     p.add_argument("--snapshot-every", type=int, default=0, help="steps between VTK snapshots (0: none)")
     p.add_argument("--backend", default="auto", help="backend name, or 'auto' (default): the fastest "
-                   "installed one that supports the model")
+                   "installed one that runs the model as given")
+    p.add_argument("--model", choices=("reference", "native"), default="reference",
+                   help="contact conventions: the reference's on every backend (default), or the "
+                        "chosen backend's own")
     p.add_argument("--out", default="out/funnel")
     p.set_defaults(func=_cmd_funnel)
 
@@ -154,6 +166,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sizes-mm", default="10,8")
     p.add_argument("--seeds", default="1,2,3")
     p.add_argument("--backend", default="auto", help="backend name, or 'auto' (default)")
+    p.add_argument("--model", choices=("reference", "native"), default="reference",
+                   help="contact conventions: the reference's on every backend (default), or the "
+                        "chosen backend's own")
     p.add_argument("--out", default="out/funnel_study")
     p.set_defaults(func=_cmd_funnel_study)
 

@@ -8,21 +8,14 @@
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 
-from refdem.contact.model import ContactModel
 from refdem.experiments.binary_impact import BinaryImpact
-from refdem.materials import BLACK_SOIL, STAINLESS_STEEL, Material, PairProperties
-from refdem.regions import CylinderRegion
-from refdem.simulation import Insertion, Removal, Simulation, StopRule
-
-#: paper §3.1: restitution 0.6 soil–soil, 0.38 soil–steel, steel friction 0.8; the optimum
-#: (§3.3.3) μ_s = 1.045, μ_r = 0.464 (soil–soil) and μ_r = 0.215 (soil–steel)
-PAPER_SOIL_SOIL = PairProperties(restitution=0.6, friction=1.045, rolling_friction=0.464)
-PAPER_SOIL_STEEL = PairProperties(restitution=0.38, friction=0.8, rolling_friction=0.215)
+from refdem.experiments.pile_scene import pile_profile, pile_simulation
+from refdem.experiments.plots import plot_pile
+from refdem.materials import BLACK_SOIL, Material, PairProperties
 
 
 def impact_cases() -> list[tuple[str, BinaryImpact]]:
@@ -57,46 +50,6 @@ def impact_table(backend="numpy") -> list[dict]:
             row[k + "_error_pct"] = 100.0 * (obs[k] / ref[k] - 1.0)
         rows.append(row)
     return rows
-
-
-def pile_simulation(n_particles: int = 2000, radius: float = 0.003, disc_radius: float = 0.15,
-                    model: ContactModel | None = None, max_time: float = 3.0,
-                    rest_energy: float = 1e-10) -> Simulation:
-    """``n_particles`` black-soil spheres poured onto a steel disc from a cylinder above it.
-
-    Particles fall from 2–12 cm above the disc onto its centre; any that roll off its edge
-    (z below the disc) are removed.  The run ends when the mean kinetic energy per particle stays below
-    ``rest_energy`` (J) — for 3 mm soil spheres 1e-10 J is an rms speed of about 1 mm/s.
-    """
-    from refdem.walls import Disc
-
-    soil, steel = BLACK_SOIL, STAINLESS_STEEL
-    r_in = 0.025
-    insert = Insertion(region=CylinderRegion(center=(0, 0), radius=r_in, z_lo=0.02, z_hi=0.12),
-                       radius=radius, material=soil.name, rate=n_particles / 0.5, total=n_particles,
-                       velocity=(0.0, 0.0, -1.0))
-    keep = CylinderRegion(center=(0, 0), radius=3 * disc_radius, z_lo=-radius, z_hi=1.0)
-    return Simulation(
-        materials=[soil, steel],
-        pairs={(soil.name, soil.name): PAPER_SOIL_SOIL, (soil.name, steel.name): PAPER_SOIL_STEEL},
-        model=model or ContactModel(rolling="cdt"),
-        walls=[Disc(steel, center=(0, 0, 0), radius=disc_radius, name="disc")],
-        insertions=[insert], removals=[Removal(keep=keep, every=50)],
-        dt_fraction=0.22,  # the paper's 22 % of the Rayleigh time (§2.4)
-        stop=StopRule(max_time=max_time, at_rest=True, kinetic_energy_per_particle=rest_energy,
-                      min_time=0.5, check_every=100, rest_checks=3),
-        description=f"{n_particles} soil spheres R={radius} m poured onto a disc R={disc_radius} m")
-
-
-def pile_profile(result, bins: int = 13):
-    """Heights of the pile against distance from the axis (max z + R per radial bin)."""
-    x = result.final["x"]
-    r = np.hypot(x[:, 0], x[:, 1])
-    top = x[:, 2] + result.final["radius"]
-    edges = np.linspace(0, r.max() + 1e-12, bins + 1)
-    k = np.clip(np.digitize(r, edges) - 1, 0, bins - 1)
-    h = np.array([top[k == b].max() if np.any(k == b) else math.nan for b in range(bins)])
-    return 0.5 * (edges[1:] + edges[:-1]), h
 
 
 def main(out_dir: str | Path = "out/demo", n_particles: int = 2000, backend="numpy", seed: int = 1) -> None:
@@ -134,27 +87,3 @@ def main(out_dir: str | Path = "out/demo", n_particles: int = 2000, backend="num
     plot_pile(res, out / "pile_profile.png")
     print(f"wrote {out / 'impact_table.csv'}, {out / 'pile_final.vtk'} (open in ParaView) "
           f"and {out / 'pile_profile.png'}")
-
-
-def plot_pile(result, path) -> None:
-    """Side view of a pile: every particle at (distance from the axis, height), and the
-    outline of the highest particle per radial bin."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    x = result.final["x"]
-    r = np.hypot(x[:, 0], x[:, 1])
-    centre, h = pile_profile(result)
-    fig, ax = plt.subplots(figsize=(7, 3.2))
-    ax.scatter(1e3 * r, 1e3 * x[:, 2], s=4, alpha=0.5, label="particle centres")
-    ax.plot(1e3 * centre, 1e3 * h, "k-", lw=1.5, label="top of pile (max z + R per bin)")
-    ax.set_xlabel("distance from axis (mm)")
-    ax.set_ylabel("height (mm)")
-    ax.set_aspect("equal")
-    ax.legend(loc="upper right", fontsize=8)
-    ax.set_title(f"{len(x)} particles at t = {result.time:.2f} s ({result.backend})")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)

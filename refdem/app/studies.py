@@ -2,8 +2,7 @@
 
 ``steepest_climb``: the funnel test at the five steepest-climb levels of the paper's Table 5
 (B = soil–soil sliding friction, C = soil–soil rolling friction, F = soil–steel rolling
-friction; the other parameters at the paper's §3.1 values: soil–soil restitution 0.6,
-soil–steel restitution 0.38, soil–steel sliding friction 0.8), for chosen particle sizes and
+friction; the other parameters at the paper's §3.1 values, :mod:`refdem.paper`), for chosen particle sizes and
 seeds.  Writes a CSV (one row per run, plus per-level summaries) and a plot, simulated
 against published, per level and size.
 """
@@ -15,22 +14,24 @@ from pathlib import Path
 
 import numpy as np
 
+from refdem import paper
 from refdem.experiments.funnel import FunnelRepose
+from refdem.experiments.plots import plot_funnel_profile, write_vtk
 from refdem.materials import PairProperties
 
 
 def table5():
     """Rows of the paper's Table 5 (validation_data/paper/table5.csv)."""
-    from refdoe.data import load_table
+    from refdem.validation_data import load_table
 
     return load_table("paper/table5").data
 
 
 def level_properties(row) -> tuple[PairProperties, PairProperties]:
-    soil_soil = PairProperties(restitution=0.6, friction=float(row["B_static_friction_soil_soil"]),
-                               rolling_friction=float(row["C_rolling_friction_soil_soil"]))
-    soil_steel = PairProperties(restitution=0.38, friction=0.8,
-                                rolling_friction=float(row["F_rolling_friction_soil_steel"]))
+    """The pair properties of one Table 5 level (B, C, F from the row, the rest at §3.1)."""
+    soil_soil = paper.soil_soil_properties(friction=float(row["B_static_friction_soil_soil"]),
+                                           rolling_friction=float(row["C_rolling_friction_soil_soil"]))
+    soil_steel = paper.soil_steel_properties(rolling_friction=float(row["F_rolling_friction_soil_steel"]))
     return soil_soil, soil_steel
 
 
@@ -66,8 +67,8 @@ def steepest_climb(sizes_mm=(10.0, 8.0), seeds=(1, 2, 3), backend="auto", out_di
                 if out_dir is not None:
                     folder = Path(out_dir) / f"d{d_mm:g}mm_level{level}_seed{seed}"
                     folder.mkdir(parents=True, exist_ok=True)
-                    ex.plot(obs, folder / "profile.png")
-                    ex.write_vtk(obs, folder)
+                    plot_funnel_profile(ex, obs, folder / "profile.png")
+                    write_vtk(obs, folder)
     if out_dir is not None:
         write_comparison(runs, out_dir)
     return runs

@@ -1,0 +1,101 @@
+"""Pictures and files of experiments: beside the experiments, outside their physics classes.
+
+* :func:`plot_funnel_profile` — the funnel test's pile in side view with both angles (PNG);
+* :func:`write_vtk` — an experiment run's final state and snapshots as legacy VTK files;
+* :func:`plot_pile` — side view of any pile on a disc (the demo's).
+
+matplotlib is imported inside each function (the Agg backend: files, no window).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from refdem.experiments.pile_scene import pile_profile
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_funnel_profile(experiment, obs, path: str | Path) -> Path:
+    """PNG of a :class:`~refdem.experiments.FunnelRepose` pile's side profile (all azimuths
+    folded onto r ≥ 0) with the surface-fit and Eq. 1 angles; ``obs`` must hold its result."""
+    plt = _pyplot()
+    ex = experiment
+    res = _result(obs)
+    x = res.final["x"]
+    m = ex.measure(res)
+    r = np.hypot(x[:, 0], x[:, 1])
+    Rd = 0.5 * ex.disc_diameter
+    near = x[:, 2] < ex.drop_height
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.scatter(1e3 * r[near], 1e3 * x[near, 2], s=3, c="0.6", label="particle centres")
+    ax.plot(1e3 * m.surface_r, 1e3 * m.surface_z, "b.", ms=4, label="surface points used in the fit")
+    rr = np.linspace(0, Rd, 50)
+    ax.plot(1e3 * rr, 1e3 * (m.fit_intercept - rr * math.tan(math.radians(m.angle_fit_deg))), "b-",
+            label=f"surface fit: {m.angle_fit_deg:.1f}°")
+    ax.plot([0, 1e3 * Rd], [1e3 * m.height, 0], "r--", label=f"Eq. 1 (height): {m.angle_height_deg:.1f}°")
+    ax.plot([0, 1e3 * Rd], [0, 0], "k-", lw=3)
+    ax.set_xlim(0, 1e3 * (Rd + 2 * ex.d))
+    ax.set_ylim(0, max(1e3 * m.height * 1.3, 10))
+    ax.set_xlabel("distance from the axis (mm)")
+    ax.set_ylabel("height above the sump (mm)")
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(f"funnel test, d = {1e3 * ex.d:g} mm, {obs['particles_on_disc']} particles "
+                 f"({obs.info['backend']}, seed {obs.info['seed']})", fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def write_vtk(obs, folder: str | Path) -> list[Path]:
+    """The final state, and the recorded frames if any (``FunnelRepose(snapshot_every=…)``),
+    as legacy VTK files; ParaView opens the numbered ``snapshot_*.vtk`` files as one time
+    series.  ``obs`` must hold its result (a fresh run's Observables, not one read from JSON)."""
+    from refdem.output import write_vtk_particles
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    res = _result(obs)
+    paths = [write_vtk_particles(folder / "final.vtk", res.final)]
+    for k, frame in enumerate(res.frames):
+        paths.append(write_vtk_particles(folder / f"snapshot_{k:05d}.vtk", frame))
+    return paths
+
+
+def _result(obs):
+    if getattr(obs, "result", None) is None:
+        raise ValueError("these Observables carry no SimulationResult (read back from JSON?); "
+                         "pictures need the run's own Observables")
+    return obs.result
+
+
+def plot_pile(result, path) -> None:
+    """Side view of a pile: every particle at (distance from the axis, height), and the
+    outline of the highest particle per radial bin."""
+    plt = _pyplot()
+    x = result.final["x"]
+    r = np.hypot(x[:, 0], x[:, 1])
+    centre, h = pile_profile(result)
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    ax.scatter(1e3 * r, 1e3 * x[:, 2], s=4, alpha=0.5, label="particle centres")
+    ax.plot(1e3 * centre, 1e3 * h, "k-", lw=1.5, label="top of pile (max z + R per bin)")
+    ax.set_xlabel("distance from axis (mm)")
+    ax.set_ylabel("height (mm)")
+    ax.set_aspect("equal")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(f"{len(x)} particles at t = {result.time:.2f} s ({result.backend})")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
