@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+from refdem import paper
 from refdem.backend import get_backend
 from refdem.contact.model import ContactModel
-from refdem import paper
 from refdem.materials import BLACK_SOIL, STAINLESS_STEEL
 from refdem.simulation import Particles, Simulation, StopRule
 from refdem.walls import Plane
@@ -58,7 +58,7 @@ def bed_simulation(n: int, radius: float = 0.003, steps: int = 200, model: Conta
         pairs={(soil.name, soil.name): paper.SOIL_SOIL, (soil.name, steel.name): paper.SOIL_STEEL},
         model=model or ContactModel(rolling="cdt"),
         particles=Particles(x=x, radius=radius, material=soil.name),
-        walls=walls, dt_fraction=0.22, stop=StopRule(max_time=1.0, max_steps=steps),
+        walls=walls, dt_fraction=paper.DT_FRACTION, stop=StopRule(max_time=1.0, max_steps=steps),
         skin=0.3 * radius, description=f"dense FCC bed of {n} spheres")
     sim.stop.max_time = (steps + 0.5) * sim.dt
     return sim
