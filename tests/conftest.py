@@ -16,7 +16,10 @@ def backend(request):
 def model_for(backend):
     """``model_for(rolling="cdt")``: the contact model with those choices in the backend's
     own conventions (ContactModel defaults on the reference, ContactModel.liggghts() on
-    LIGGGHTS), so a physics test checks each backend as its users run it."""
+    LIGGGHTS), so a physics test checks each backend as its users run it.  The conventions
+    are asked for by name (:meth:`BackendBase.native_model`, what ``model="native"`` gives an
+    experiment): an experiment's default model is the reference's on every backend, which
+    LIGGGHTS cannot run, so without this the LIGGGHTS half of these tests would be skipped."""
     cls = type(refdem.get_backend(backend))
     return lambda **choices: cls.native_model(**choices)
 
