@@ -13,8 +13,8 @@ JSON values; :func:`from_jsonable` rebuilds the objects.  Objects are written as
 * a ContactModel: ``{"type": "ContactModel", slot: {"name": choice, "options": {…}}, …}``
   with every option of every sub-model, defaults included (the *resolved* model), so a model
   written today still means the same law after a default changes;
-* an object with ``to_dict()`` (a size distribution): ``{"type": name, **obj.to_dict()}``,
-  read back with the class's ``from_dict``;
+* an object with ``to_dict()`` (a size distribution): ``{"type": name, "data": obj.to_dict()}``,
+  read back with the class's ``from_dict(data)``;
 * a float that is not finite: ``{"type": "float", "value": "nan" | "inf" | "-inf"}`` (strict
   JSON has no NaN or Infinity);
 * tuples and NumPy arrays become lists; NumPy scalars become Python numbers.
@@ -38,6 +38,7 @@ from refdem.errors import InvalidParameterError
 #: classes :func:`from_jsonable` may build, by the name written in ``"type"``; filled lazily
 #: from refdem's own modules, extended with :func:`register_type`
 _TYPES: dict[str, type] = {}
+_LOADED = False
 
 
 def register_type(cls: type) -> type:
@@ -48,13 +49,17 @@ def register_type(cls: type) -> type:
 
 
 def _known_types() -> dict[str, type]:
-    if not _TYPES.get("_loaded"):
+    global _LOADED
+    if not _LOADED:
         from refdem import materials, regions, walls
 
         for mod in (materials, regions, walls):
             for obj in vars(mod).values():
                 if isinstance(obj, type) and dataclasses.is_dataclass(obj) and obj.__module__ == mod.__name__:
                     _TYPES.setdefault(obj.__name__, obj)
+        from refdem.observables import Observables
+
+        _TYPES.setdefault("Observables", Observables)
         for optional in ("refdem.kinematics", "refdem.distributions"):
             try:
                 mod = __import__(optional, fromlist=["_"])
@@ -64,7 +69,7 @@ def _known_types() -> dict[str, type]:
                 if isinstance(obj, type) and obj.__module__ == mod.__name__ and (
                         dataclasses.is_dataclass(obj) or hasattr(obj, "from_dict")):
                     _TYPES.setdefault(obj.__name__, obj)
-        _TYPES["_loaded"] = True
+        _LOADED = True
     return _TYPES
 
 
@@ -125,14 +130,15 @@ def to_jsonable(obj):
                 "entries": [[list(k), to_jsonable(v)] for k, v in sorted(obj.entries.items())]}
     if hasattr(obj, "to_jsonable") and callable(obj.to_jsonable):  # an experiment, for instance
         return obj.to_jsonable()
+    if hasattr(obj, "to_dict") and callable(obj.to_dict):
+        # the object's own format, kept whole under "data" (its keys may include "type" too)
+        return {"type": type(obj).__name__, "data": to_jsonable(obj.to_dict())}
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         out = {"type": type(obj).__name__}
         for f in dataclasses.fields(obj):
             if f.init and not f.name.startswith("_"):
                 out[f.name] = to_jsonable(getattr(obj, f.name))
         return out
-    if hasattr(obj, "to_dict") and callable(obj.to_dict):
-        return {"type": type(obj).__name__, **to_jsonable(obj.to_dict())}
     raise InvalidParameterError(
         f"to_jsonable: cannot write a {type(obj).__name__}; known: numbers, strings, lists, "
         "dicts, Material, PairProperties, PairTable, ContactModel, walls, regions, dataclasses "
@@ -176,13 +182,25 @@ def from_jsonable(data):
     if kind not in types:
         raise InvalidParameterError(
             f"from_jsonable: unknown type {kind!r}; known: "
-            f"{sorted(k for k in types if not k.startswith('_'))} (refdem.serialize.register_type adds one)")
+            f"{sorted(types)} (refdem.serialize.register_type adds one)")
     cls = types[kind]
+    if set(body) == {"data"} and hasattr(cls, "from_dict"):
+        return cls.from_dict(_untag_floats(body["data"]))
     args = {k: from_jsonable(v) for k, v in body.items()}
-    if not dataclasses.is_dataclass(cls) and hasattr(cls, "from_dict"):
-        return cls.from_dict(args)
     args = {k: tuple(v) if isinstance(v, list) else v for k, v in args.items()}
     return cls(**args)
+
+
+def _untag_floats(data):
+    """Only the non-finite floats back (an object's own ``to_dict`` format is otherwise left
+    as it wrote it)."""
+    if isinstance(data, dict):
+        if data.get("type") == "float" and set(data) == {"type", "value"}:
+            return float(data["value"])
+        return {k: _untag_floats(v) for k, v in data.items()}
+    if isinstance(data, list):
+        return [_untag_floats(v) for v in data]
+    return data
 
 
 def _material(body: dict):

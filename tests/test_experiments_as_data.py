@@ -312,6 +312,33 @@ def test_descriptions_round_trip():
         serialize.from_jsonable({"type": "Teapot"})
 
 
+def test_objects_with_their_own_to_dict_keep_their_format():
+    """A size distribution (or any class with to_dict/from_dict) is written in its own format,
+    whole, even when that format has a "type" key or an infinite float of its own."""
+
+    class Sizes:
+        def __init__(self, bounds):
+            self.bounds = tuple(bounds)
+
+        def to_dict(self):
+            return {"type": "uniform", "bounds": list(self.bounds)}
+
+        @classmethod
+        def from_dict(cls, d):
+            assert d["type"] == "uniform"
+            return cls(d["bounds"])
+
+    serialize.register_type(Sizes)
+    try:
+        j = _strict_json(serialize.to_jsonable({"sizes": Sizes((0.001, math.inf))}))
+        back = serialize.from_jsonable(j)["sizes"]
+        assert isinstance(back, Sizes) and back.bounds == (0.001, math.inf)
+    finally:
+        serialize._TYPES.pop("Sizes")
+    obs = Observables({"a": 1.0}, {"a": "m"}, info={"seed": 1})
+    assert serialize.from_jsonable(_strict_json(serialize.to_jsonable(obs))) == obs
+
+
 def test_canonical_json_is_one_text_per_value():
     a = serialize.canonical_json({"b": 0.1, "a": [1, 2.0], "c": {"z": 1, "y": True}})
     assert a == '{"a":[1,2.0],"b":0.1,"c":{"y":true,"z":1}}'

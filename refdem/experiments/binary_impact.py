@@ -112,10 +112,8 @@ class BinaryImpact(Experiment):
             object.__setattr__(self, k, v)
         super().__post_init__()
 
-    @property
-    def NOT_IN_KEY(self) -> tuple[str, ...]:
-        # once v_n and v_t are known, |v| and the angle were only a way of typing them
-        return ("speed", "angle_deg")
+    #: once v_n and v_t are filled in, |v| and the angle were only a way of typing them
+    NOT_IN_KEY = ("speed", "angle_deg")
 
     @property
     def v_n(self) -> float:
