@@ -53,8 +53,6 @@ import functools
 import math
 from dataclasses import KW_ONLY, dataclass
 
-import numpy as np
-
 from refdem import paper
 from refdem.contact.model import ContactModel
 from refdem.experiments.base import Experiment
