@@ -76,9 +76,15 @@ def cmd_results(args) -> int:
 
 
 def add_subparser(subparsers) -> argparse.ArgumentParser:
-    """Add ``campaign`` (with run, status, results) to an argparse subparsers object."""
+    """Add ``campaign`` (with run, status, results) to the ``refdem`` command's subparsers;
+    the parsed namespace's ``func(args)`` runs it and returns the exit code."""
     p = subparsers.add_parser("campaign", help="many runs: stored, resumable, in parallel",
                               description=__doc__.splitlines()[0])
+    _build(p)
+    return p
+
+
+def _build(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="campaign_command", required=True)
     r = sub.add_parser("run", help="compute a campaign's runs that the store lacks")
     r.add_argument("spec", help="the campaign spec (TOML; see docs/campaigns.md)")
@@ -103,7 +109,6 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
     t.add_argument("--all", action="store_true", help="include pending and failed runs")
     t.set_defaults(campaign_func=cmd_results)
     p.set_defaults(func=run_command)
-    return p
 
 
 def run_command(args) -> int:
@@ -117,8 +122,9 @@ def run_command(args) -> int:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="refdem")
-    add_subparser(parser.add_subparsers(dest="command", required=True))
+    """``refdem campaign …`` on its own: ``main(["run", "spec.toml", "--workers", "2"])``."""
+    parser = argparse.ArgumentParser(prog="refdem campaign", description=__doc__.splitlines()[0])
+    _build(parser)
     args = parser.parse_args(argv)
     return run_command(args)
 

@@ -24,6 +24,8 @@ def results_frame(rows: list[dict]):
     """
     import pandas as pd
 
+    from refdem.serialize import from_jsonable
+
     records, units = [], {}
     for r in rows:
         rec = {"key": r["key"], "state": r["state"], "experiment": r["experiment"],
@@ -33,7 +35,8 @@ def results_frame(rows: list[dict]):
         for k, v in (r.get("point") or {}).items():
             rec.setdefault(k, v)
         obs = r.get("observables") or {}
-        for name, value in (obs.get("values") or {}).items():
+        values = from_jsonable(obs.get("values") or {})  # NaN etc. are tagged in the JSON
+        for name, value in values.items():
             col = name if name not in rec else f"obs.{name}"
             rec[col] = value
             units[col] = (obs.get("units") or {}).get(name, "")

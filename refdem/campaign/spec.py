@@ -224,6 +224,6 @@ class Spec:
             args = exp.to_dict()
             for seed in self.seeds:
                 out.append(Task(key=exp.key(backend, seed), arguments=args, backend=backend,
-                                seed=seed, modules=tuple(self.modules) + (api.module_of(exp),),
+                                seed=seed, modules=tuple(dict.fromkeys((*self.modules, api.module_of(exp)))),
                                 save_state=self.save_state, point={**point, "seed": seed}))
         return out
