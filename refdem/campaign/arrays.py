@@ -22,8 +22,13 @@ def sha256_bytes(data: bytes) -> str:
 
 def encode(arrays: dict) -> bytes:
     """``arrays`` (name -> array) as the bytes of a compressed .npz (no pickled objects)."""
+    plain = {}
+    for k, v in arrays.items():
+        a = np.asarray(v)
+        # object arrays (per-particle material names, say) would need pickle to load: as text
+        plain[k] = a.astype(str) if a.dtype == object else a
     buf = io.BytesIO()
-    np.savez_compressed(buf, **{k: np.asarray(v) for k, v in arrays.items()})
+    np.savez_compressed(buf, **plain)
     return buf.getvalue()
 
 

@@ -91,11 +91,14 @@ def run_campaign(spec: Spec, store: RunStore, executor: Executor | str = "proces
     with stop.installed():
         try:
             while (queue or in_flight) and not stop:
-                while queue and len(in_flight) < ex.slots and not stop:
-                    t = queue.pop()
-                    store.claim(t.key, owner)
-                    ex.submit(t)
-                    in_flight[t.key] = t
+                batch = []
+                while queue and len(in_flight) + len(batch) < ex.slots and not stop:
+                    batch.append(queue.pop())
+                if batch:
+                    store.claim([t.key for t in batch], owner)
+                    for t in batch:
+                        ex.submit(t)
+                        in_flight[t.key] = t
                     bar.running = len(in_flight)
                 stop.interruptible = ex.name == "serial"
                 try:

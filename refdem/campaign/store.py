@@ -211,10 +211,18 @@ class RunStore:
         self.release(stale)
         return len(stale)
 
-    def claim(self, key: str, owner: str) -> None:
-        with self.transaction() as db:
-            db.execute("UPDATE runs SET state = 'running', owner = ?, attempts = attempts + 1, "
-                       "updated = ? WHERE key = ?", (owner, utc_now(), key))
+    def claim(self, keys, owner: str) -> None:
+        """Mark ``keys`` running under ``owner``.  Not synced to disk at once: a claim lost in a
+        power cut only means the run is pending, which it then is (the next durable commit
+        syncs it anyway); this halves the store's cost per run."""
+        now = utc_now()
+        self.db.execute("PRAGMA synchronous=NORMAL")
+        try:
+            with self.transaction() as db:
+                db.executemany("UPDATE runs SET state = 'running', owner = ?, attempts = attempts + 1, "
+                               "updated = ? WHERE key = ?", [(owner, now, k) for k in keys])
+        finally:
+            self.db.execute("PRAGMA synchronous=FULL")
 
     def release(self, keys) -> None:
         """Back to pending (the coordinator stopped before these finished)."""
