@@ -86,6 +86,28 @@ def run_campaign(spec: Spec, store: RunStore, executor: Executor | str = "proces
     queue = list(reversed(todo))
     t_loop = time.perf_counter()
     run_time = 0.0       # seconds the runs themselves took (their provenance wall time)
+    def record(outcomes) -> None:
+        """Write each outcome in its own transaction as it arrives."""
+        nonlocal run_time
+        for o in outcomes:
+            t = in_flight.pop(o["key"])
+            if o.get("crashed"):
+                if store.crashed(t.key, o["error"], MAX_CRASHES):
+                    report.failed += 1
+                    bar.failed += 1
+                else:
+                    queue.append(t)   # computed again (its worker died, not the run)
+            elif o["ok"]:
+                store.complete(t.key, o["observables"], o["provenance"], o.get("arrays"))
+                run_time += o["provenance"]["wall_time"]
+                report.computed += 1
+                bar.done += 1
+            else:
+                store.fail(t.key, o["error"], o["traceback"], o["provenance"])
+                run_time += o["provenance"]["wall_time"]
+                report.failed += 1
+                bar.failed += 1
+
     owned = not isinstance(executor, Executor)
     ex = make_executor(executor, workers, scheduler) if owned else executor
     with stop.installed():
@@ -105,26 +127,11 @@ def run_campaign(spec: Spec, store: RunStore, executor: Executor | str = "proces
                     outcomes = ex.wait(timeout=0.5)
                 finally:
                     stop.interruptible = False
-                for o in outcomes:
-                    t = in_flight.pop(o["key"])
-                    if o.get("crashed"):
-                        if store.crashed(t.key, o["error"], MAX_CRASHES):
-                            report.failed += 1
-                            bar.failed += 1
-                        else:
-                            queue.append(t)   # computed again (its worker died, not the run)
-                    elif o["ok"]:
-                        store.complete(t.key, o["observables"], o["provenance"], o.get("arrays"))
-                        run_time += o["provenance"]["wall_time"]
-                        report.computed += 1
-                        bar.done += 1
-                    else:
-                        store.fail(t.key, o["error"], o["traceback"], o["provenance"])
-                        run_time += o["provenance"]["wall_time"]
-                        report.failed += 1
-                        bar.failed += 1
+                record(outcomes)
                 bar.running = len(in_flight)
                 bar.update(force=bool(outcomes))
+            if stop and in_flight and ex.name != "serial":
+                record(ex.wait(timeout=0))  # runs that finished as the signal came are kept
         except CampaignStopped:
             pass
         finally:

@@ -1,0 +1,101 @@
+"""Stopping and resuming: a worker killed mid-run, the coordinator stopped by SIGTERM mid-campaign,
+then a resume — every run is computed exactly once and none is lost (issue 10 items 3, 8)."""
+from __future__ import annotations
+
+import collections
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import campaign_standin  # noqa: F401 - registers Parabola here too
+from refdem.campaign import RunStore, Spec, run_campaign
+
+N_RUNS = 12
+SLEEP = 0.6  # s per run: long enough to kill a worker or stop the coordinator midway
+
+
+def _spec_text(log: Path) -> str:
+    return f"""
+name = "resume"
+experiment = "Parabola"
+backend = "numpy"
+modules = ["campaign_standin"]
+seeds = {N_RUNS // 3}
+[fixed]
+a = 1.0
+sleep = {SLEEP}
+log = "{log}"
+[factors]
+x = [0.0, 1.0, 2.0]
+"""
+
+
+def _log(log: Path) -> list[tuple[str, str, int]]:
+    if not log.exists():
+        return []
+    return [(w, k, int(p)) for w, k, p in (line.split() for line in log.read_text().splitlines())]
+
+
+def _wait_for(cond, timeout: float, what: str):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        v = cond()
+        if v:
+            return v
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def test_killed_worker_and_sigterm_then_resume(tmp_path):
+    log, store_path, spec_path = tmp_path / "runs.log", tmp_path / "runs.sqlite", tmp_path / "c.toml"
+    spec_path.write_text(_spec_text(log))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), *sys.path])}
+    coord = subprocess.Popen([sys.executable, "-m", "refdem.campaign.cli", "run", str(spec_path),
+                              "--store", str(store_path), "--workers", "2", "--quiet"],
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        # kill the worker of the first run that starts, while it runs
+        first = _wait_for(lambda: next((e for e in _log(log) if e[0] == "start"), None), 120,
+                          "the first run to start")
+        os.kill(first[2], signal.SIGKILL)
+        # then stop the coordinator while runs are in flight
+        _wait_for(lambda: sum(e[0] == "end" for e in _log(log)) >= 4, 120, "four runs to finish")
+        coord.send_signal(signal.SIGTERM)
+        ended = {k for w, k, _ in _log(log) if w == "end"}
+        out, _ = coord.communicate(timeout=60)
+    finally:
+        if coord.poll() is None:
+            coord.kill()
+    assert coord.returncode == 143, out          # stopped by SIGTERM, cleanly
+    assert "stopped by SIGTERM" in out, out
+
+    with RunStore(store_path) as store:
+        counts = store.counts("resume")
+        done_before = {r["key"] for r in store.rows("resume", state="done")}
+        killed = store.get(first[1])
+    assert counts["running"] == 0 and counts["failed"] == 0, counts   # in-flight runs went back
+    assert counts["pending"] == N_RUNS - counts["done"], counts
+    # finished runs were kept (a run whose result was still in its worker's pipe when the
+    # signal came may be among the pending: it had not been recorded, so it is not "done")
+    assert done_before <= {k for w, k, _ in _log(log) if w == "end"}
+    assert len(done_before) >= len(ended) - 2 >= 2, (done_before, ended)
+    # the killed worker's run was not lost: computed again (done) or waiting (pending)
+    assert killed["crashes"] == 1 and killed["state"] in ("done", "pending")
+    n_lines = len(_log(log))
+
+    with RunStore(store_path) as store:  # resume in this process
+        rep = run_campaign(Spec.load(spec_path), store, "processes", workers=2, progress=False,
+                           spec_text=spec_path.read_text())
+        assert (rep.computed, rep.failed, rep.skipped_done) == (N_RUNS - counts["done"], 0, counts["done"])
+        assert store.counts("resume") == {"pending": 0, "running": 0, "done": N_RUNS, "failed": 0}
+        results = store.results("resume")
+    assert len(results) == N_RUNS and results["key"].is_unique
+
+    resumed = _log(log)[n_lines:]
+    started_again = {k for w, k, _ in resumed if w == "start"}
+    assert not started_again & done_before          # no finished run was computed again
+    ends = collections.Counter(k for w, k, _ in resumed if w == "end")
+    assert set(ends) == set(results["key"]) - done_before and set(ends.values()) == {1}
