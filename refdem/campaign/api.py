@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import importlib
 
-from refdem.errors import InvalidParameterError
+from refdem.campaign.errors import SpecError
 from refdem.experiments import EXPERIMENTS, register_experiment  # noqa: F401 - re-exported
 from refdem.experiments import from_dict as _from_dict
 
@@ -25,11 +25,11 @@ def experiment_class(name: str, modules=()) -> type:
         try:
             importlib.import_module(m)
         except ImportError as e:
-            raise InvalidParameterError(f"cannot import module {m!r} named in the spec: {e}") from e
+            raise SpecError(f"cannot import module {m!r} named in the spec: {e}") from e
     try:
         return EXPERIMENTS[name]
     except KeyError:
-        raise InvalidParameterError(
+        raise SpecError(
             f"unknown experiment {name!r}; registered: {sorted(EXPERIMENTS)} (an experiment of "
             "your own must be registered with refdem.experiments.register_experiment, in a module "
             "listed under `modules` in the spec)") from None
@@ -38,7 +38,7 @@ def experiment_class(name: str, modules=()) -> type:
 def from_dict(d: dict, modules=()):
     """Rebuild an experiment from ``exp.to_dict()`` (after importing ``modules``)."""
     if not isinstance(d, dict) or "experiment" not in d:
-        raise InvalidParameterError(f"an experiment dict needs the key 'experiment', got {d!r}")
+        raise SpecError(f"an experiment dict needs the key 'experiment', got {d!r}")
     experiment_class(d["experiment"], modules)
     return _from_dict(d)
 

@@ -242,9 +242,26 @@ class DaskExecutor(Executor):
         self.futures = {}
 
 
+def check_executor(name: str, workers: int | None = None, scheduler: str | None = None) -> None:
+    """Fail early (before any run) on an executor request that cannot work."""
+    if name not in EXECUTORS:
+        raise SpecError(f"unknown executor {name!r}; choose one of {', '.join(EXECUTORS)}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise SpecError(f"workers must be an integer >= 1, got {workers!r}")
+    if scheduler and name != "dask":
+        raise SpecError("--scheduler names a Dask scheduler; use it with --executor dask")
+    if name == "serial" and workers not in (None, 1):
+        raise SpecError("the serial executor runs one run at a time; drop --workers or use processes")
+    if name == "dask":
+        ok, why = dask_available()
+        if not ok:
+            raise SpecError(why)
+
+
 def make_executor(name: str = "processes", workers: int | None = None,
                   scheduler: str | None = None) -> Executor:
     """The executor called ``name`` (one of :data:`EXECUTORS`)."""
+    check_executor(name, workers, scheduler)
     if scheduler and name != "dask":
         raise SpecError("--scheduler names a Dask scheduler; use it with --executor dask")
     if name == "serial":

@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass
 
 from refdem.campaign.errors import CampaignStopped
-from refdem.campaign.executors import Executor, make_executor
+from refdem.campaign.executors import Executor, check_executor, make_executor
 from refdem.campaign.progress import CampaignProgress, StopRequest
 from refdem.campaign.spec import Spec
 from refdem.campaign.store import RunStore, this_owner
@@ -59,6 +59,8 @@ def run_campaign(spec: Spec, store: RunStore, executor: Executor | str = "proces
                  spec_text: str = "") -> CampaignReport:
     """Compute the runs of ``spec`` that ``store`` does not hold yet and record them there."""
     t_setup = time.perf_counter()
+    if not isinstance(executor, Executor):
+        check_executor(executor, workers, scheduler)
     tasks = spec.tasks()
     store.add_runs({"key": t.key, "arguments": t.arguments, "modules": t.modules,
                     "backend": t.backend, "seed": t.seed, "save_state": t.save_state} for t in tasks)
