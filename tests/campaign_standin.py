@@ -2,7 +2,7 @@
 
 ``Parabola`` follows the experiment contract (frozen dataclass, to_dict/from_dict, key, run ->
 Observables) without running DEM: y = a (x - b)² with seed noise.  ``sleep`` makes a run take
-time (to stop or kill it midway), ``fail`` makes it raise, and ``log`` (not in the key: it only
+time (to stop or kill it midway), ``fail`` makes it raise, ``exit_code`` kills its process, and ``log`` (not in the key: it only
 records) names a file where each run appends ``start|end <key> <pid>``, so that tests can count
 how often each run was computed.
 """
@@ -26,6 +26,7 @@ class Parabola(Experiment):
     noise: float = 0.0
     sleep: float = 0.0
     fail: bool = False
+    exit_code: int = 0
     log: str = ""
 
     NOT_IN_KEY = ("log",)
@@ -42,6 +43,8 @@ class Parabola(Experiment):
         t0 = time.perf_counter()
         if self.sleep:
             time.sleep(self.sleep)
+        if self.exit_code:  # the process dies under the run (a segfault, the OOM killer)
+            os._exit(self.exit_code)
         if self.fail:
             raise RuntimeError(f"Parabola asked to fail at x = {self.x}")
         y = self.a * (self.x - self.b) ** 2

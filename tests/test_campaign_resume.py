@@ -99,3 +99,38 @@ def test_killed_worker_and_sigterm_then_resume(tmp_path):
     assert not started_again & done_before          # no finished run was computed again
     ends = collections.Counter(k for w, k, _ in resumed if w == "end")
     assert set(ends) == set(results["key"]) - done_before and set(ends.values()) == {1}
+
+
+def test_a_run_that_kills_its_worker_every_time_fails_after_three_tries(tmp_path):
+    d = {"experiment": "Parabola", "backend": "numpy", "modules": ["campaign_standin"],
+         "factors": {"exit_code": [0, 3]}}
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        rep = run_campaign(Spec.from_dict(d, "crash"), store, "processes", workers=1, progress=False)
+        assert (rep.computed, rep.failed) == (1, 1)
+        (bad,) = store.rows("crash", state="failed")
+    assert bad["arguments"]["exit_code"] == 3 and bad["crashes"] == 3
+    assert "died during the run (exit code 3)" in bad["error"] and "not retried" in bad["error"]
+
+
+def test_ctrl_c_in_the_serial_executor_returns_the_run_to_pending(tmp_path):
+    import threading
+
+    log = tmp_path / "runs.log"
+    d = {"experiment": "Parabola", "backend": "numpy", "modules": ["campaign_standin"],
+         "fixed": {"sleep": 0.4, "log": str(log)}, "factors": {"x": [0.0, 1.0, 2.0, 3.0]}}
+
+    def interrupt_second_run():  # Ctrl-C while the second run is computing
+        _wait_for(lambda: sum(e[0] == "start" for e in _log(log)) >= 2, 60, "the second run")
+        os.kill(os.getpid(), signal.SIGINT)
+
+    timer = threading.Thread(target=interrupt_second_run, daemon=True)
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        timer.start()
+        rep = run_campaign(Spec.from_dict(d, "s"), store, "serial", progress=False)
+        timer.join()
+        assert rep.stopped_by == "SIGINT"
+        counts = store.counts("s")
+        assert counts["running"] == 0 and counts["done"] == rep.computed >= 1
+        assert counts["pending"] == 4 - rep.computed
+        assert run_campaign(Spec.from_dict(d, "s"), store, "serial", progress=False).computed == counts["pending"]
+        assert store.counts("s")["done"] == 4

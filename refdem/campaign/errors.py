@@ -10,5 +10,7 @@ class SpecError(InvalidParameterError):
     """A campaign spec is malformed; the message says what is valid."""
 
 
-class CampaignStopped(Exception):
-    """Raised inside the coordinator when SIGINT/SIGTERM asks it to stop."""
+class CampaignStopped(BaseException):
+    """Raised inside the coordinator when SIGINT/SIGTERM asks it to stop during a run that
+    executes in the coordinator itself (serial executor).  A BaseException, like
+    KeyboardInterrupt, so that the run's own error handling does not record it as a failure."""
