@@ -87,3 +87,39 @@ def test_command_line_reports_failures(tmp_path, capsys):
     assert "failed 1" in out and "Traceback" in out
     with RunStore(store) as s:
         assert s.counts()["failed"] == 1
+
+
+def _doc_blocks() -> list[str]:
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "docs" / "campaigns.md").read_text()
+    return re.findall(r"```toml\n(.*?)```", text, flags=re.S)
+
+
+def test_the_documented_example_specs_expand_and_run(tmp_path):
+    """The two TOML examples of docs/campaigns.md are valid: the grid and the design variant."""
+    import tomllib
+
+    grid_text, design_text = _doc_blocks()
+    grid = Spec.from_dict(tomllib.loads(grid_text))
+    tasks = grid.tasks()
+    assert grid.name == "impact-speed-angle" and len(tasks) == 27 == len({t.key for t in tasks})
+    d = tomllib.loads(grid_text)
+    del d["factors"]
+    d.update(tomllib.loads(design_text))
+    design = Spec.from_dict(d)
+    assert len(design.points()) == 2 * 3 * 2 + 3
+    assert {p["properties.friction"] for p in design.points()} == {0.1, 0.3, 0.5}
+    assert len({t.key for t in design.tasks()}) == 13 * 3
+    # one documented run computed for real (BinaryImpact on the numpy backend)
+    del d["design"]
+    d.update(name="one", seeds=[0])
+    d["fixed"].update(speed=1.0, angle_deg=30.0)
+    one = Spec.from_dict(d)
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        from refdem.campaign import run_campaign
+
+        assert run_campaign(one, store, "serial", progress=False).computed == 1
+        df = store.results("one")
+    assert 0.0 < df["restitution"].iloc[0] < 1.0 and df["properties.friction"].iloc[0] == 0.3

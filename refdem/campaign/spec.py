@@ -173,14 +173,15 @@ class Spec:
 
     def points(self) -> list[dict]:
         """The factor settings, one dict (dotted name -> actual value) per design point, in
-        standard order (a design's coded levels converted with refdoe's Factor coding)."""
+        standard order (a design's coded levels converted with refdoe's Factor coding,
+        x = centre + half_range * coded; Myers, Montgomery & Anderson-Cook 2009, §2.1)."""
         if self.factors is not None:
             names = list(self.factors)
             return [dict(zip(names, combo)) for combo in itertools.product(*self.factors.values())]
         if self.design is None:
             return [{}]
         import refdoe.designs as designs
-        from refdoe.factors import Factor, to_actual
+        from refdoe.factors import Factor
 
         opts = {k: v for k, v in self.design.items() if k not in ("type", "factors")}
         levels = self.design["factors"]
@@ -191,9 +192,16 @@ class Spec:
                 "fractional_factorial" else fn(names, **opts)
         except (TypeError, ValueError, KeyError) as e:
             raise SpecError(f"[design] {self.design['type']} with {opts}: {e}") from e
-        actual = to_actual(coded, [Factor(n, lo, hi) for n, (lo, hi) in levels.items()])
+        factors = {n: Factor(n, lo, hi) for n, (lo, hi) in levels.items()}
+
+        def actual(name, c):
+            # the levels exactly as the user wrote them at coded -1 and +1 (centre + half-range
+            # * c gives 0.1 as 0.09999999999999998, another key than a grid's 0.1)
+            lo, hi = levels[name]
+            return lo if c == -1.0 else hi if c == 1.0 else float(factors[name].to_actual(c))
+
         # dummy columns (Plackett–Burman's V1…) are no arguments of the experiment
-        return [{n: float(row[n]) for n in names} for _, row in actual.iterrows()]
+        return [{n: actual(n, float(row[n])) for n in names} for _, row in coded.iterrows()]
 
     def experiments(self):
         """(point, experiment) for every design point."""
