@@ -27,3 +27,19 @@ def test_dask_local_cluster_runs_and_matches_serial(tmp_path):
     with RunStore(tmp_path / "dask.sqlite") as store:
         prov = store.get(on_dask.index[0])["provenance"]
     assert prov["threads_env"] == {"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+
+
+def test_dask_executor_on_a_running_scheduler(tmp_path):
+    """``--scheduler tcp://HOST:PORT``: the executor joins a cluster it did not start."""
+    from dask.distributed import LocalCluster
+
+    d = {"experiment": "Parabola", "backend": "numpy", "modules": ["campaign_standin"], "seeds": 3,
+         "fixed": {"a": 1.0, "x": 2.0}}
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=True,
+                      dashboard_address=None) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://")
+        with RunStore(tmp_path / "runs.sqlite") as store:
+            rep = run_campaign(Spec.from_dict(d, "remote"), store, "dask",
+                               scheduler=cluster.scheduler_address, progress=False)
+            assert (rep.computed, rep.failed, rep.overhead["workers"]) == (3, 0, 2)
+            assert (store.results("remote")["y"] == 4.0).all()

@@ -123,3 +123,16 @@ def test_the_documented_example_specs_expand_and_run(tmp_path):
         assert run_campaign(one, store, "serial", progress=False).computed == 1
         df = store.results("one")
     assert 0.0 < df["restitution"].iloc[0] < 1.0 and df["properties.friction"].iloc[0] == 0.3
+
+
+def test_add_subparser_plugs_into_the_refdem_command(tmp_path, capsys):
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="refdem")
+    from refdem.campaign.cli import add_subparser
+
+    add_subparser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["campaign", "status", "--store", str(tmp_path / "none.sqlite")])
+    assert args.func(args) == 2 and "no run store" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        parser.parse_args(["campaign", "run", "x.toml", "--executor", "threads"])
