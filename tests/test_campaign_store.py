@@ -59,6 +59,7 @@ def test_campaign_name_with_another_spec_is_refused(tmp_path):
         run_campaign(spec(), store, "serial", progress=False)
         with pytest.raises(ValueError, match="another spec"):
             run_campaign(spec(seeds=3), store, "serial", progress=False)
+        assert sum(store.counts().values()) == 6   # refused before any row was written
 
 
 def test_failed_runs_keep_traceback_and_are_retried_only_on_request(tmp_path):

@@ -9,6 +9,7 @@ or any other in the same store — are never computed again; failed runs only wi
 """
 from __future__ import annotations
 
+import json
 import signal
 import time
 from dataclasses import dataclass
@@ -62,9 +63,11 @@ def run_campaign(spec: Spec, store: RunStore, executor: Executor | str = "proces
     if not isinstance(executor, Executor):
         check_executor(executor, workers, scheduler)
     tasks = spec.tasks()
+    store.check_campaign(spec.name, spec.sha256())  # before any row is written
     store.add_runs({"key": t.key, "arguments": t.arguments, "modules": t.modules,
                     "backend": t.backend, "seed": t.seed, "save_state": t.save_state} for t in tasks)
-    store.register_campaign(spec.name, spec_text, spec.sha256(), [(t.key, t.point) for t in tasks])
+    store.register_campaign(spec.name, spec_text or json.dumps(spec.canonical(), indent=1),
+                            spec.sha256(), [(t.key, t.point) for t in tasks])
     store.reset_stale()
     unique = _unique(tasks)
     states = store.states(t.key for t in unique)
@@ -131,7 +134,7 @@ def run_campaign(spec: Spec, store: RunStore, executor: Executor | str = "proces
                     stop.interruptible = False
                 record(outcomes)
                 bar.running = len(in_flight)
-                bar.update(force=bool(outcomes))
+                bar.update()
             if stop and in_flight and ex.name != "serial":
                 record(ex.wait(timeout=0))  # runs that finished as the signal came are kept
         except CampaignStopped:

@@ -183,15 +183,21 @@ class RunStore:
                            [(now, r["key"]) for r in runs if r.get("save_state")])
             return db.total_changes - before
 
-    def register_campaign(self, name: str, spec_text: str, spec_sha256: str, points) -> None:
-        """Record campaign ``name`` and its runs (``points``: (key, point dict) pairs).  A name
-        already in the store must come with the same spec."""
+    def check_campaign(self, name: str, spec_sha256: str) -> bool:
+        """True when campaign ``name`` is in the store already (with this spec); a name already
+        taken by another spec raises ValueError."""
         row = self.db.execute("SELECT spec_sha256 FROM campaigns WHERE name = ?", (name,)).fetchone()
         if row is not None and row[0] != spec_sha256:
             raise ValueError(f"the store already holds a campaign {name!r} with another spec; "
                              "give this one another name (its runs are shared where identical)")
+        return row is not None
+
+    def register_campaign(self, name: str, spec_text: str, spec_sha256: str, points) -> None:
+        """Record campaign ``name`` and its runs (``points``: (key, point dict) pairs).  A name
+        already in the store must come with the same spec."""
+        known = self.check_campaign(name, spec_sha256)
         with self.transaction() as db:
-            if row is None:
+            if not known:
                 db.execute("INSERT INTO campaigns VALUES (?, ?, ?, ?)",
                            (name, spec_text, spec_sha256, utc_now()))
             db.executemany("INSERT OR IGNORE INTO campaign_runs VALUES (?, ?, ?)",
