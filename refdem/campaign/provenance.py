@@ -55,9 +55,13 @@ def liggghts_version() -> str | None:
     exe = shutil.which("liggghts")
     if exe is None:
         return None
+    import tempfile
+
     try:
-        out = subprocess.run([exe, "-h"], capture_output=True, text=True, timeout=10,
-                             stdin=subprocess.DEVNULL)
+        # -log none and a scratch folder: LIGGGHTS writes log.liggghts into its working folder
+        with tempfile.TemporaryDirectory() as scratch:
+            out = subprocess.run([exe, "-log", "none", "-h"], capture_output=True, text=True,
+                                 timeout=10, stdin=subprocess.DEVNULL, cwd=scratch)
     except (OSError, subprocess.SubprocessError):
         return None
     first = out.stdout.strip().splitlines()[:1]
