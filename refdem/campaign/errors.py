@@ -1,0 +1,16 @@
+"""Errors of the campaign layer."""
+from refdem.errors import InvalidParameterError
+
+
+class StoreCorruptError(RuntimeError):
+    """The run store (the SQLite file or an arrays file beside it) is damaged or not a store."""
+
+
+class SpecError(InvalidParameterError):
+    """A campaign spec is malformed; the message says what is valid."""
+
+
+class CampaignStopped(BaseException):
+    """Raised inside the coordinator when SIGINT/SIGTERM asks it to stop during a run that
+    executes in the coordinator itself (serial executor).  A BaseException, like
+    KeyboardInterrupt, so that the run's own error handling does not record it as a failure."""
