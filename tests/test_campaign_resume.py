@@ -53,7 +53,7 @@ def test_killed_worker_and_sigterm_then_resume(tmp_path):
     log, store_path, spec_path = tmp_path / "runs.log", tmp_path / "runs.sqlite", tmp_path / "c.toml"
     spec_path.write_text(_spec_text(log))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), *sys.path])}
-    coord = subprocess.Popen([sys.executable, "-m", "refdem.campaign.cli", "run", str(spec_path),
+    coord = subprocess.Popen([sys.executable, "-m", "refdem.app.campaign_cli", "run", str(spec_path),
                               "--store", str(store_path), "--workers", "2", "--quiet"],
                              env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:

@@ -6,7 +6,7 @@ import pytest
 
 import campaign_standin  # noqa: F401 - registers Parabola
 from refdem.campaign import RunStore, Spec, SpecError
-from refdem.campaign.cli import main
+from refdem.app.campaign_cli import main
 
 BASE = {"experiment": "Parabola", "backend": "numpy", "modules": ["campaign_standin"]}
 
@@ -129,7 +129,7 @@ def test_add_subparser_plugs_into_the_refdem_command(tmp_path, capsys):
     import argparse
 
     parser = argparse.ArgumentParser(prog="refdem")
-    from refdem.campaign.cli import add_subparser
+    from refdem.app.campaign_cli import add_subparser
 
     add_subparser(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(["campaign", "status", "--store", str(tmp_path / "none.sqlite")])

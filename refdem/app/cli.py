@@ -16,6 +16,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from refdem.app.campaign_cli import add_subparser as add_campaign_parser
+
 
 def _ints(text: str) -> list[int]:
     return [int(t) for t in text.split(",") if t.strip()]
@@ -175,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("reproduce-paper", help="recompute the paper's statistics from its own tables")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_cmd_reproduce_paper)
+
+    add_campaign_parser(sub)   # refdem campaign run|status|results (refdem.app.campaign_cli)
 
     args = parser.parse_args(argv)
     return args.func(args)

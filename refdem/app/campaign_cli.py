@@ -1,6 +1,6 @@
 """``refdem campaign run|status|results``: the command line of campaigns.
 
-The ``refdem`` command adds these with :func:`add_subparser`; ``python -m refdem.campaign.cli``
+The ``refdem`` command adds these with :func:`add_subparser`; ``python -m refdem.app.campaign_cli``
 runs them alone (:func:`main`).
 """
 from __future__ import annotations
