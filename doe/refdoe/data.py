@@ -1,6 +1,7 @@
-"""refdoe's reader of the published tables in ``validation_data/`` (the paper's, which the
-reproduction recomputes).  refdem has its own loader, :mod:`refdem.validation_data`, with the
-same layout; this one is here so that refdoe stays usable alone (it imports nothing of refdem).
+"""The reader of the published tables in ``validation_data/``: the paper's, which refdoe's
+reproduction recomputes, and every other table, which refdem reads through
+:mod:`refdem.validation_data` (one implementation; refdoe imports nothing of refdem, so it
+stays usable alone).
 
 Layout: ``validation_data/<group>/<name>.csv`` with a sidecar
 ``validation_data/<group>/<name>.meta.json`` holding at least ``source`` (full citation),

@@ -118,6 +118,12 @@ def _cmd_reproduce_paper(args) -> int:
     return 0
 
 
+def _model_arg(p) -> None:
+    p.add_argument("--model", choices=("reference", "native"), default="reference",
+                   help="contact conventions: the reference's on every backend (default), or the "
+                        "chosen backend's own")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="refdem", description="refdem: reference DEM toolkit")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -148,9 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--snapshot-every", type=int, default=0, help="steps between VTK snapshots (0: none)")
     p.add_argument("--backend", default="auto", help="backend name, or 'auto' (default): the fastest "
                    "installed one that runs the model as given")
-    p.add_argument("--model", choices=("reference", "native"), default="reference",
-                   help="contact conventions: the reference's on every backend (default), or the "
-                        "chosen backend's own")
+    _model_arg(p)
     p.add_argument("--out", default="out/funnel")
     p.set_defaults(func=_cmd_funnel)
 
@@ -168,9 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sizes-mm", default="10,8")
     p.add_argument("--seeds", default="1,2,3")
     p.add_argument("--backend", default="auto", help="backend name, or 'auto' (default)")
-    p.add_argument("--model", choices=("reference", "native"), default="reference",
-                   help="contact conventions: the reference's on every backend (default), or the "
-                        "chosen backend's own")
+    _model_arg(p)
     p.add_argument("--out", default="out/funnel_study")
     p.set_defaults(func=_cmd_funnel_study)
 

@@ -29,7 +29,7 @@ from refdem.contact.submodels import REGISTRY, SLOTS
 from refdem.driver import NO_CONTACTS, Driver, check_finite
 from refdem.errors import InvalidParameterError
 from refdem.reference.neighbours import NeighbourList
-from refdem.reference.state import ParticleState
+from refdem.reference.state import ParticleState, StateHooks
 from refdem.simulation import Simulation, SimulationResult
 
 _NO_CONTACTS = NO_CONTACTS
@@ -111,7 +111,7 @@ class NumpyBackend(BackendBase):
         return Driver(sim, NumpyEngine(sim), seed, progress, backend=self.name).run()
 
 
-class NumpyEngine:
+class NumpyEngine(StateHooks):
     """The reference's physics behind the run driver's hooks (:class:`refdem.driver.StepEngine`):
     particle state, Verlet list with contact history, forces, velocity-Verlet integration.
     The driver does everything else (insertion, removal, phases, stop rules, recording)."""
@@ -135,16 +135,6 @@ class NumpyEngine:
         self.elastic_energy = 0.0
 
     # ------------------------------------------------------------------ hooks: particles and walls
-    def add_particles(self, x, v, omega, radius, material) -> None:
-        """Append particles; ``material`` one name or one per particle."""
-        k = x.shape[0]
-        names = [material] * k if isinstance(material, str) else list(material)
-        mat = np.array([self.tables.index[m] for m in names], dtype=np.intp)
-        self.state.add(x, v, omega, radius, mat, self.tables.density[mat])
-
-    def remove_particles(self, mask) -> int:
-        return self.state.remove(mask)
-
     def set_walls(self, walls) -> None:
         self.walls = list(walls)
 

@@ -54,3 +54,21 @@ class ParticleState:
 
     def snapshot(self, names) -> dict:
         return {n: getattr(self, n).copy() for n in names}
+
+
+class StateHooks:
+    """The run driver's particle hooks (:class:`refdem.driver.StepEngine`) for an engine that
+    keeps its particles in a :class:`ParticleState` (``self.state``) and its materials in a
+    :class:`refdem.reference.engine.MaterialTables` (``self.tables``): the reference and numba
+    both do, so both inherit these instead of writing them twice."""
+
+    def add_particles(self, x, v, omega, radius, material) -> None:
+        """Append particles; ``material`` one name or one per particle (mass from the density)."""
+        k = x.shape[0]
+        names = [material] * k if isinstance(material, str) else list(material)
+        mat = np.array([self.tables.index[m] for m in names], dtype=np.intp)
+        self.state.add(x, v, omega, radius, mat, self.tables.density[mat])
+
+    def remove_particles(self, mask) -> int:
+        """Remove the particles where ``mask`` is True; return how many."""
+        return self.state.remove(mask)

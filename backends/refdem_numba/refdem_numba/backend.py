@@ -36,7 +36,7 @@ from refdem.errors import UnsupportedModelError
 from refdem.driver import NO_CONTACTS, Driver, check_finite
 from refdem.reference.engine import MaterialTables, max_reach
 from refdem.reference.neighbours import NeighbourList
-from refdem.reference.state import ParticleState
+from refdem.reference.state import ParticleState, StateHooks
 from refdem.simulation import Simulation, SimulationResult
 from refdem.walls import Plane, RevolvedSegment
 
@@ -230,7 +230,7 @@ class NumbaNeighbours:
 
 
 # --------------------------------------------------------------------------- the engine
-class NumbaEngine:
+class NumbaEngine(StateHooks):
     """The compiled physics behind the run driver's hooks (:class:`refdem.driver.StepEngine`).
 
     Insertion, removal, phases, recording and the stop rules are the driver's
@@ -270,15 +270,6 @@ class NumbaEngine:
         return L.PARALLEL if len(self.state) >= self.serial_below else L.SERIAL
 
     # ------------------------------------------------------------------ hooks: particles and walls
-    def add_particles(self, x, v, omega, radius, material) -> None:
-        k = x.shape[0]
-        names = [material] * k if isinstance(material, str) else list(material)
-        mat = np.array([self.tables.index[m] for m in names], dtype=np.intp)
-        self.state.add(x, v, omega, radius, mat, self.tables.density[mat])
-
-    def remove_particles(self, mask) -> int:
-        return self.state.remove(mask)
-
     def set_walls(self, walls) -> None:
         self.walls = list(walls)
         self.wkind, self.wpar = pack_walls(self.walls)
