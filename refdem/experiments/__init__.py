@@ -10,9 +10,10 @@ from refdem.experiments.binary_impact import BinaryImpact
 from refdem.experiments.funnel import FunnelRepose
 from refdem.experiments.registry import EXPERIMENTS, from_dict, register_experiment
 from refdem.experiments.rolling import RollingSphere
+from refdem.experiments.rotating_drum import RotatingDrum
 
-for _cls in (BinaryImpact, FunnelRepose, RollingSphere):
+for _cls in (BinaryImpact, FunnelRepose, RollingSphere, RotatingDrum):
     register_experiment(_cls)
 
-__all__ = ["Experiment", "BinaryImpact", "FunnelRepose", "RollingSphere", "EXPERIMENTS",
+__all__ = ["Experiment", "BinaryImpact", "FunnelRepose", "RollingSphere", "RotatingDrum", "EXPERIMENTS",
            "from_dict", "register_experiment", "NATIVE", "backend_identity"]
