@@ -10,6 +10,7 @@ The contact model is the reference's conventions on every backend unless ``--mod
 asks for the chosen backend's own (e.g. LIGGGHTS's Coulomb cap on the total normal force).
     refdem funnel-compare --backends numpy,liggghts --seeds 1,2,3   cross-validate backends
     refdem reproduce-paper --out DIR               the paper's statistics from its own tables
+    refdem drum --diameter-mm 6 --rpm 20 --seeds 1,2,3 --backend numba --out DIR  the rotating drum
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ import argparse
 import sys
 
 from refdem.app.campaign_cli import add_subparser as add_campaign_parser
+from refdem.app.drum import add_subparser as add_drum_parser
 
 
 def _ints(text: str) -> list[int]:
@@ -180,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_cmd_reproduce_paper)
 
+    add_drum_parser(sub)       # refdem drum (refdem.app.drum)
     add_campaign_parser(sub)   # refdem campaign run|status|results (refdem.app.campaign_cli)
 
     args = parser.parse_args(argv)

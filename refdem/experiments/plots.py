@@ -2,7 +2,10 @@
 
 * :func:`plot_funnel_profile` — the funnel test's pile in side view with both angles (PNG);
 * :func:`write_vtk` — an experiment run's final state and snapshots as legacy VTK files;
-* :func:`plot_pile` — side view of any pile on a disc (the demo's).
+* :func:`plot_pile` — side view of any pile on a disc (the demo's);
+* :func:`plot_drum_side` — a :class:`~refdem.experiments.RotatingDrum` sample in side view
+  (x–z) with its binned surface and fitted line (PNG);
+* :func:`plot_drum_angle` — the drum's sampled angle against time (PNG).
 
 matplotlib is imported inside each function (the Agg backend: files, no window).
 """
@@ -99,3 +102,79 @@ def plot_pile(result, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def _drum_sample(experiment, obs, which):
+    t, samples = experiment.samples(_result(obs))
+    if not samples:
+        raise ValueError("this run has no samples of the measured revolution")
+    k = len(samples) - 1 if which is None else int(which)
+    return t, samples, k, experiment.sample_frames(_result(obs))[k]
+
+
+def plot_drum_side(experiment, obs, path: str | Path, which: int | None = None) -> Path:
+    """PNG of one sample of a :class:`~refdem.experiments.RotatingDrum` run (default: the last)
+    in side view (x–z): every particle, the measured slice's highest point per bin, the binned
+    interval and the fitted line with its angle.  ``obs`` must hold its result."""
+    from refdem.experiments.rotating_drum import DRUM_DIAMETER
+
+    plt = _pyplot()
+    ex = experiment
+    t, samples, k, frame = _drum_sample(ex, obs, which)
+    s = samples[k]
+    x, r = frame["x"], frame["radius"]
+    R = 0.5 * DRUM_DIAMETER
+    fig, ax = plt.subplots(figsize=(5.2, 5.2))
+    phi = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(1e3 * R * np.cos(phi), 1e3 * R * np.sin(phi), "k-", lw=2)
+    sl = np.abs(x[:, 1]) < 0.5 * 0.04 - ex.d
+    for sel, colour, label in ((~sl, "0.8", "particles near the end walls"),
+                               (sl, "0.45", "measured slice |y| < 0.02 − d")):
+        ax.scatter(1e3 * x[sel, 0], 1e3 * x[sel, 2], s=(1.4e3 * 2 * r[sel]) ** 2 * 0.7,  # ≈ 1.4 pt per mm on this figure
+                   c=colour, label=label, linewidths=0)
+    if math.isfinite(s.slope):
+        ax.plot(1e3 * s.bin_x, 1e3 * s.bin_top, "b.", ms=6, label="highest z + r per bin")
+        xx = np.array([s.x_lo, s.x_hi])
+        ax.plot(1e3 * xx, 1e3 * (s.intercept + s.slope * xx), "r-", lw=2,
+                label=f"fit: {s.angle_deg:.1f}°")
+        for xv in xx:
+            ax.axvline(1e3 * xv, color="r", lw=0.6, ls=":")
+    ax.set_xlim(-1e3 * R * 1.05, 1e3 * R * 1.05)
+    ax.set_ylim(-1e3 * R * 1.05, 1e3 * R * 1.05)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("z (mm)")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(f"rotating drum, d = {1e3 * ex.d:g} mm, {ex.rpm:g} rpm, t = {t[k]:.2f} s\n"
+                 f"mean {obs['dynamic_angle_deg']:.1f} ± {obs['dynamic_angle_std_deg']:.1f}° over "
+                 f"{obs['n_samples']} samples ({obs.info['backend']}, seed {obs.info['seed']})", fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def plot_drum_angle(experiment, obs, path: str | Path) -> Path:
+    """PNG of a :class:`~refdem.experiments.RotatingDrum` run's sampled angle atan(|slope|)
+    against time over the measured revolution, with the mean and ± one standard deviation."""
+    plt = _pyplot()
+    t, samples = experiment.samples(_result(obs))
+    ang = np.array([s.angle_deg for s in samples])
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    ax.plot(t, ang, "o-", ms=3, lw=0.8, label="sample")
+    m, sd = obs["dynamic_angle_deg"], obs["dynamic_angle_std_deg"]
+    if math.isfinite(m):
+        ax.axhline(m, color="r", label=f"mean {m:.1f}°")
+        if math.isfinite(sd):
+            ax.axhspan(m - sd, m + sd, color="r", alpha=0.15, label=f"± {sd:.1f}° (1 s.d.)")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("dynamic angle (deg)")
+    ax.legend(fontsize=7)
+    ax.set_title(f"rotating drum, d = {1e3 * experiment.d:g} mm, {experiment.rpm:g} rpm "
+                 f"({obs.info['backend']}, seed {obs.info['seed']})", fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path

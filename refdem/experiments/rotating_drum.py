@@ -244,10 +244,6 @@ class RotatingDrum(Experiment):
             raise InvalidParameterError(f"RotatingDrum: dt_fraction must lie in (0, 1), got {self.dt_fraction}")
         set_("soil_soil", self.soil_soil or paper.soil_soil_properties())
         set_("soil_wall", self.soil_wall or paper.soil_steel_properties())
-        if self.fill_count() < 10:
-            raise InvalidParameterError(
-                f"RotatingDrum: d = {self.d:g} m fills the drum with {self.fill_count()} particles; "
-                "at least 10 are needed for a bed")
         super().__post_init__()
 
     # ------------------------------------------------------------------ sizes and counts
