@@ -190,6 +190,14 @@ def _fast_run(backend: str, rpm: float = 60.0):
     return ex, ex.run(backend=backend, seed=2)
 
 
+# LIGGGHTS moves its meshed drum and end discs every step: the short run took
+# 79 s of wall time there (8 ms a step for 105 particles) against 20 s on the reference, on the
+# shared 2-core machine, so its run is marked slow
+RUN_BACKENDS = [pytest.param(b, marks=pytest.mark.slow) if b == "liggghts" else b
+                for b in refdem.list_backends()]
+
+
+@pytest.mark.parametrize("backend", RUN_BACKENDS)
 def test_short_run_samples_and_leans_the_right_way(backend):
     ex, obs = _fast_run(backend)
     # one sample per 0.05 s over the measured 1 s revolution, each with a fit
@@ -204,7 +212,8 @@ def test_short_run_samples_and_leans_the_right_way(backend):
 
 
 def test_reversed_drum_leans_the_other_way():
-    _, obs = _fast_run("numpy", -60.0)
+    # on numba when installed (the same trajectories as the reference, 8x faster here)
+    _, obs = _fast_run("numba" if "numba" in refdem.list_backends() else "numpy", -60.0)
     assert obs["n_samples"] == 20 and obs["mean_slope"] > 0
 
 
@@ -213,12 +222,14 @@ def test_numba_equals_the_reference():
         pytest.skip("numba backend not installed")
     _, ref = _fast_run("numpy")
     _, got = _fast_run("numba")
-    # numba keeps the reference's order of operations (tests/test_cross_backend.py: measured 0
-    # difference); the whole run then stays the same trajectory
+    # numba keeps the reference's order of operations: measured 0.0 m difference in every
+    # position of every frame of this 9,650-step run (bit for bit); 1e-12 m leaves room for
+    # round-off only (a trajectory that differs anywhere grows apart by far more over a run)
+    assert len(got.result.frames) == len(ref.result.frames) == 51
     for fr, fg in zip(ref.result.frames, got.result.frames):
-        np.testing.assert_allclose(fg["x"], fr["x"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(fg["x"], fr["x"], rtol=0, atol=1e-12)
     for k in ("dynamic_angle_deg", "dynamic_angle_std_deg", "mean_slope"):
-        assert got[k] == pytest.approx(ref[k], rel=1e-9), k
+        assert got[k] == pytest.approx(ref[k], rel=1e-12), k
 
 
 def test_pictures_and_vtk(tmp_path):
