@@ -240,3 +240,32 @@ def test_pictures_and_vtk(tmp_path):
     assert plot_drum_angle(ex, obs, tmp_path / "angle.png").stat().st_size > 10_000
     paths = write_vtk(obs, tmp_path / "vtk")
     assert len(paths) == 1 + len(obs.result.frames)
+
+
+def test_cli_writes_pictures_observables_and_a_summary(tmp_path):
+    import json
+
+    from refdem.app.cli import main
+
+    backend = "numba" if "numba" in refdem.list_backends() else "numpy"
+    assert main(["drum", "--diameter-mm", "16", "--rpm", "60", "--seeds", "3", "--backend", backend,
+                 "--no-vtk", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    obs = json.loads((tmp_path / "seed3" / "observables.json").read_text())
+    assert summary["seeds"] == [3] and summary["dynamic_angle_deg"] == [obs["values"]["dynamic_angle_deg"]]
+    assert obs["values"]["n_samples"] == 20
+    assert (tmp_path / "seed3" / "side.png").exists() and (tmp_path / "seed3" / "angle.png").exists()
+
+
+@pytest.mark.slow
+def test_numba_and_liggghts_agree_within_replicate_spread():
+    """12 mm, 30 rpm, seeds 1–3, LIGGGHTS's contact conventions on both (so only the solvers
+    differ, and the fill is the same): the mean dynamic angles differ by no more than the larger
+    seed-to-seed standard deviation (docs/rotating_drum/README.md has the table)."""
+    if not {"numba", "liggghts"} <= set(refdem.list_backends()):
+        pytest.skip("needs the numba and liggghts backends")
+    from refdem.app.drum import compare_drum
+
+    res = compare_drum(backends=("numba", "liggghts"), d_mm=12.0, rpm=30.0, seeds=(1, 2, 3))
+    assert all(r["n_samples"] == 40 and r["lost"] == 0 for r in res["runs"])
+    assert res["agree"], (res["summary"], res["difference_deg"], res["spread_deg"])
