@@ -269,3 +269,13 @@ def test_numba_and_liggghts_agree_within_replicate_spread():
     res = compare_drum(backends=("numba", "liggghts"), d_mm=12.0, rpm=30.0, seeds=(1, 2, 3))
     assert all(r["n_samples"] == 40 and r["lost"] == 0 for r in res["runs"])
     assert res["agree"], (res["summary"], res["difference_deg"], res["spread_deg"])
+
+
+def test_a_size_distribution_runs_and_keeps_its_radii():
+    backend = "numba" if "numba" in refdem.list_backends() else "numpy"
+    dist = UniformRadius(0.007, 0.0085)
+    ex = RotatingDrum(dist, rpm=60)
+    obs = ex.run(backend=backend, seed=1)
+    r = obs.result.final["radius"]
+    assert obs["particles"] == ex.fill_count() and obs["n_samples"] == 20 and obs["mean_slope"] < 0
+    assert r.min() >= 0.007 and r.max() <= 0.0085 and np.ptp(r) > 0.001
