@@ -13,7 +13,7 @@ import refdem
 from refdem.distributions import UniformRadius
 from refdem.errors import InvalidParameterError
 from refdem.experiments import RotatingDrum, from_dict
-from refdem.experiments.rotating_drum import DRUM_LENGTH, measure_bed
+from refdem.experiments.rotating_drum import measure_bed
 
 D = 0.006
 
