@@ -51,8 +51,9 @@ def test_measure_bed_on_a_tilted_plane_recovers_its_angle(angle_deg, sign):
     s = measure_bed(x, r, D)
     bound = _slope_bound(s, slope, D)
     assert abs(s.slope - slope) <= bound * 1.0001, (s.slope, slope, bound)
-    # dense surface particles: the top in each bin is near its uphill end, so the real error is
-    # far below the worst case (measured ≤ 0.05 of it); the angle follows
+    # dense surface particles: the top in each bin is near its uphill end at every bin, so the
+    # real error is far below the worst case (measured 0.0014–0.0038 of it, ≤ 0.011°); the
+    # angle's bound follows from the slope's (|d atan| ≤ |d slope|)
     assert abs(s.angle_deg - angle_deg) <= math.degrees(bound) + 1e-9
     assert np.sign(s.slope) == sign
 
