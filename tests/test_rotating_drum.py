@@ -191,15 +191,8 @@ def _fast_run(backend: str, rpm: float = 60.0):
     return ex, ex.run(backend=backend, seed=2)
 
 
-# LIGGGHTS moves its meshed drum and end discs every step: the short run took
-# 79 s of wall time there (8 ms a step for 105 particles) against 20 s on the reference, on the
-# shared 2-core machine, so its run is marked slow
-RUN_BACKENDS = [pytest.param(b, marks=pytest.mark.slow) if b == "liggghts" else b
-                for b in refdem.list_backends()]
-
-
-@pytest.mark.parametrize("backend", RUN_BACKENDS)
 def test_short_run_samples_and_leans_the_right_way(backend):
+    # measured on a quiet 2-core machine: numpy 6.9 s, numba 1.3 s, LIGGGHTS 15 s (79 s under load)
     ex, obs = _fast_run(backend)
     # one sample per 0.05 s over the measured 1 s revolution, each with a fit
     assert obs["n_samples"] == 20
