@@ -255,9 +255,9 @@ def test_cli_writes_pictures_observables_and_a_summary(tmp_path):
 @pytest.mark.xfail(strict=True, reason=(
     "measured (docs/rotating_drum/): numba 49.20 ± 2.15°, LIGGGHTS 52.15 ± 1.02° over seeds 1-3; "
     "difference 2.96° > the larger spread 2.15° (2.2 standard errors). LIGGGHTS's bed is also "
-    "steadier within a revolution (sample s.d. 7.6° against 11.0°). Cause not yet isolated; the "
-    "faceted (meshed) drum and end discs are the known difference (tests/test_moving_walls.py: "
-    "1.5 % low, 2.6 % slow spin for one sphere)"))
+    "steadier within a revolution (sample s.d. 7.6° against 11.0°); seeds 4-6 repeat it (2.60°). "
+    "Cause not yet isolated; the leading candidate: LIGGGHTS's CDT rolling torque at a wall follows "
+    "the particle's absolute spin, not its spin relative to the turning mesh (docs/rotating_drum/)"))
 def test_numba_and_liggghts_agree_within_replicate_spread():
     """12 mm, 30 rpm, seeds 1–3, LIGGGHTS's contact conventions on both (so only the solvers
     differ, and the fill is the same): the mean dynamic angles differ by no more than the larger
