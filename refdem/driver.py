@@ -36,7 +36,7 @@ Units: SI; ``t`` in s; steps count from 0 at the start of the run.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -189,10 +189,6 @@ class PhaseRecord:
     end_time: float
     steps: int
 
-    def as_dict(self) -> dict:
-        return dict(name=self.name, reason=self.reason, start_time=self.start_time,
-                    end_time=self.end_time, steps=self.steps)
-
 
 class Driver:
     """Runs one :class:`Simulation` on one engine.  ``Driver(sim, engine, seed, progress).run()``.
@@ -233,16 +229,17 @@ class Driver:
         are relative to the phase start."""
         if not phase.motions:
             return
-        from dataclasses import replace
-
         names = [w.name for w in self.walls]
         for name, motion in phase.motions.items():
             k = names.index(name)  # Simulation checked that the name exists
             shifted = replace(motion, start=self.t + motion.start, stop=self.t + motion.stop)
             self.walls[k] = self.walls[k].at_time(self.t).with_motion(shifted)
-        self.engine.set_walls(list(self.walls)) if self._stepping() else self.engine.set_walls(list(self.walls), self.t)
-        if self._stepping() and len(self.engine.state):
-            self.engine.rebuild()
+        if self._stepping():
+            self.engine.set_walls(list(self.walls))
+            if len(self.engine.state):
+                self.engine.rebuild()   # the lists remember the walls they were built with
+        else:
+            self.engine.set_walls(list(self.walls), self.t)
 
     def _at_rest_check(self, stop: StopRule, phase_step: int, phase_t: float, n: int, ke_t: float,
                        ke_r: float, count: int) -> int:
@@ -384,7 +381,7 @@ class Driver:
         final = s.snapshot(("ids", "x", "v", "omega", "radius", "mass", "force", "torque"))
         final["material"] = np.array(e.material_names, dtype=object)[s.mat]
         info = {"insertion_finished_at": [c.finished_at for c in self.clocks],
-                "phases": [p.as_dict() for p in self.phase_log]}
+                "phases": [asdict(p) for p in self.phase_log]}
         info.update(e.run_info())
         return SimulationResult(
             backend=self.backend, final=final, frames=self.frames,
@@ -421,7 +418,7 @@ class Driver:
         return {"step": self.step, "reason": reason, "inserted": sum(c.done for c in self.clocks),
                 "removed": initial + sum(c.done for c in self.clocks) - atoms, "pieces": self.pieces,
                 "insertion_finished_at": [c.finished_at for c in self.clocks],
-                "phases": [p.as_dict() for p in self.phase_log]}
+                "phases": [asdict(p) for p in self.phase_log]}
 
     def _run_phase_pieces(self, stop: StopRule, active: list[int], initial: int, atoms: int):
         e, sim, dt = self.engine, self.sim, self.dt
