@@ -11,7 +11,8 @@ Observables (SI):
 contact_duration            s      time with overlap δ > 0 (crossings interpolated linearly)
 max_overlap                 m      largest δ
 max_normal_force            N      largest contact force along the normal
-restitution                 –      −(relative normal velocity after)/(before), at the centres
+restitution                 –      −(relative normal velocity after)/(before), at the centres,
+                                   each along the line of centres at touch / at separation
 tangential_restitution      –      (relative tangential centre velocity after)/(before), NaN if v_t = 0
 rebound_angular_velocity    rad/s  sphere 1's spin about +y after the impact
 rebound_angle_deg           deg    angle from the normal of the contact point's rebound
@@ -216,12 +217,29 @@ class BinaryImpact(Experiment):
 
         duration = crossing(k1, k1 + 1) - crossing(k0 - 1, k0)
         F_n = np.einsum("ij,ij->i", f[:, 0], n)
-        vn0 = float(v_rel[0] @ n[0])
-        vn1 = float(v_rel[-1] @ n[-1])
-        vt0, vt1 = float(v_rel[0, 0]), float(v_rel[-1, 0])
-        # contact point slip after: (v_rel + (R1ω1 + R2ω2) × n)_x, with n = +z: v_x − (Rω)_y
-        u_t = vt1 - float(spin_sum[-1, 1])
-        u_t0 = vt0 - float(spin_sum[0, 1])
+        # "Before" and "after" are read at the last sample before the bodies touch and the
+        # first after they part, each along the line of centres *at that moment*.  Between
+        # two spheres that line turns while they touch (by v_t·t_c/(R1+R2)) and, after they
+        # part, goes on turning towards the relative velocity; read at the end of the run it
+        # would mix tangential speed into the normal one (restitution → |v|/v_n = 1/cos θ
+        # far from the contact: 1.08/1.20/1.50 at 30/45/60° for e = 1, μ = 0, as measured
+        # before this was fixed).  With a frictionless elastic contact the central force
+        # keeps the relative energy and angular momentum |r × v|, and |r| = R1 + R2 at touch
+        # and at separation, so this definition gives restitution = 1 exactly.
+        # On a wall n = +z throughout and nothing changes.
+        kb, ka = k0 - 1, k1 + 1
+
+        def split(k):  # (normal, tangential, contact-point slip) of the relative motion at k
+            nk = n[k]
+            tk = np.array([nk[2], 0.0, -nk[0]])        # in-plane tangent, +x when n = +z
+            tk /= np.linalg.norm(tk)
+            # contact-point relative velocity: v_rel − (R1ω1 + R2ω2) × n (sphere 1's contact
+            # point is at −R1 n from its centre, sphere 2's at +R2 n)
+            slip = v_rel[k] - np.cross(spin_sum[k], nk)
+            return float(v_rel[k] @ nk), float(v_rel[k] @ tk), float(slip @ tk)
+
+        vn0, vt0, u_t0 = split(kb)
+        vn1, vt1, u_t = split(ka)
         sliding = [bool(fr["contacts"]["sliding"].all()) for fr in result.frames
                    if "contacts" in fr and fr["contacts"]["sliding"].size]
         m1, m2 = self._masses()
