@@ -50,6 +50,7 @@ __all__ = [
     "thornton_damping_ratio",
     "rigid_sphere_wall_impact",
     "oblique_impact_gross_sliding",
+    "rigid_sphere_sphere_impact",
     "rolling_with_constant_torque",
     "rayleigh_time",
 ]
@@ -362,6 +363,47 @@ def oblique_impact_gross_sliding(e, mu, angle_deg, v, R):
         "rebound_angle_deg": math.degrees(math.atan((tan_t - 3.5 * mu * (1.0 + e)) / e)),
         "sliding": True,
     }
+
+
+def rigid_sphere_sphere_impact(e, mu, v_n, v_t, omega1, omega2, R1, R2, m1, m2):
+    """Rigid-body impulse solution of two solid spheres colliding (Chung & Ooi 2011 tests 7, 8).
+
+    The same theory as :func:`rigid_sphere_wall_impact` (Brach 1991), for two free bodies.
+    Frame: n = +z points from sphere 2 to sphere 1, x is the tangential axis, spins are
+    about y = n × x.  Inputs: ``v_n`` > 0 the relative normal approach speed, ``v_t`` the
+    relative centre velocity (1 − 2) along x, ``omega1``, ``omega2`` spins about y (rad/s),
+    radii and masses (I_i = (2/5) m_i R_i², solid spheres).
+
+    Derivation.  Sphere 1's contact point is at −R1 n from its centre, sphere 2's at +R2 n,
+    so the contact-point slip (1 relative to 2, along x) is u = v_t − (R1 ω1 + R2 ω2).  A
+    normal impulse J_n = m*(1+e) v_n (m* = m1 m2/(m1+m2)) and a tangential impulse J_t along
+    +x act on sphere 1 (−J_t on sphere 2).  The torque of J_t about each centre is
+    (−R1 n) × (J_t x) = −R1 J_t y on sphere 1 and (R2 n) × (−J_t x) = −R2 J_t y on sphere 2:
+        Δv_t = J_t/m*,   Δω1 = −R1 J_t/I1 = −(5/2) J_t/(m1 R1),   Δω2 = −(5/2) J_t/(m2 R2),
+        Δu  = J_t/m* + (5/2) J_t/m1 + (5/2) J_t/m2 = (7/2) J_t/m*.
+    This is the wall result with m replaced by m*: gross sliding when
+    |u| ≥ (7/2) μ (1+e) v_n, with J_t = −sign(u) μ J_n; otherwise the rigid "sticking"
+    limit u' = 0, J_t = −(2/7) m* u (no closed form for a compliant contact there).
+    For m2, R2 → ∞ it is :func:`rigid_sphere_wall_impact`.
+
+    Returns a dict: ``v_n`` (relative rebound normal speed, e v_n), ``v_t`` (relative
+    tangential velocity after), ``omega1``, ``omega2``, ``slip`` (u), ``slip_after`` (u'),
+    ``sliding`` (bool).
+    """
+    for name, val in (("R1", R1), ("R2", R2), ("m1", m1), ("m2", m2), ("v_n", v_n)):
+        if not val > 0:
+            raise ValueError(f"{name} must be > 0, got {val}")
+    m_star = m1 * m2 / (m1 + m2)
+    u = v_t - (R1 * omega1 + R2 * omega2)
+    sliding = abs(u) >= 3.5 * mu * (1.0 + e) * v_n
+    jt = -np.sign(u) * mu * m_star * (1.0 + e) * v_n if sliding else -m_star * u / 3.5
+    v_t_after = v_t + jt / m_star
+    omega1_after = omega1 - 2.5 * jt / (m1 * R1)
+    omega2_after = omega2 - 2.5 * jt / (m2 * R2)
+    return {"v_n": e * v_n, "v_t": float(v_t_after), "omega1": float(omega1_after),
+            "omega2": float(omega2_after), "slip": float(u),
+            "slip_after": float(v_t_after - R1 * omega1_after - R2 * omega2_after),
+            "sliding": bool(sliding)}
 
 
 # --------------------------------------------------------------------------------------

@@ -10,6 +10,7 @@ The contact model is the reference's conventions on every backend unless ``--mod
 asks for the chosen backend's own (e.g. LIGGGHTS's Coulomb cap on the total normal force).
     refdem funnel-compare --backends numpy,liggghts --seeds 1,2,3   cross-validate backends
     refdem reproduce-paper --out DIR               the paper's statistics from its own tables
+    refdem chung-ooi --tests 1-8 --backend numpy --out DIR   Chung & Ooi (2011) curves: CSV + PNG
 """
 from __future__ import annotations
 
@@ -118,6 +119,15 @@ def _cmd_reproduce_paper(args) -> int:
     return 0
 
 
+def _cmd_chung_ooi(args) -> int:
+    from refdem.app.chung_ooi import main as chung_ooi
+
+    chung_ooi(args.tests, backend=args.backend, out_dir=args.out, model=_model(args.model),
+              steps_per_contact=args.steps_per_contact)
+    print(f"curves written to {args.out}/chung_ooi_test<N>.csv and .png")
+    return 0
+
+
 def _model_arg(p) -> None:
     p.add_argument("--model", choices=("reference", "native"), default="reference",
                    help="contact conventions: the reference's on every backend (default), or the "
@@ -179,6 +189,15 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("reproduce-paper", help="recompute the paper's statistics from its own tables")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_cmd_reproduce_paper)
+
+    p = sub.add_parser("chung-ooi", help="Chung & Ooi (2011) impact tests 1-8: per test a CSV and a "
+                       "plot of the simulated curve against its closed form")
+    p.add_argument("--tests", default="1-8", help="test numbers, e.g. 1-8 or 5,7,8 (default 1-8)")
+    p.add_argument("--backend", default="numpy")
+    _model_arg(p)
+    p.add_argument("--steps-per-contact", type=int, default=1000, help="time steps per elastic contact time")
+    p.add_argument("--out", default="out/chung_ooi")
+    p.set_defaults(func=_cmd_chung_ooi)
 
     add_campaign_parser(sub)   # refdem campaign run|status|results (refdem.app.campaign_cli)
 

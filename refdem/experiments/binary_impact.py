@@ -15,6 +15,7 @@ restitution                 –      −(relative normal velocity after)/(before
                                    each along the line of centres at touch / at separation
 tangential_restitution      –      (relative tangential centre velocity after)/(before), NaN if v_t = 0
 rebound_angular_velocity    rad/s  sphere 1's spin about +y after the impact
+rebound_angular_velocity2   rad/s  sphere 2's spin about +y after the impact (NaN on a wall)
 rebound_angle_deg           deg    angle from the normal of the contact point's rebound
                                    velocity, atan((v_t' − (R₁ω₁' + R₂ω₂')_y)/v_n') (Chung & Ooi 2011)
 kinetic_energy_ratio        –      kinetic energy (with rotation) after / before
@@ -85,6 +86,7 @@ class BinaryImpact(Experiment):
     UNITS = {
         "contact_duration": "s", "max_overlap": "m", "max_normal_force": "N", "restitution": "1",
         "tangential_restitution": "1", "rebound_angular_velocity": "rad/s",
+        "rebound_angular_velocity2": "rad/s",
         "rebound_angle_deg": "deg", "kinetic_energy_ratio": "1", "slip_ratio": "1",
         "sliding_fraction": "1",
     }
@@ -258,6 +260,7 @@ class BinaryImpact(Experiment):
             "restitution": -vn1 / vn0,
             "tangential_restitution": vt1 / vt0 if vt0 != 0 else float("nan"),
             "rebound_angular_velocity": float(w[-1, 0, 1]),
+            "rebound_angular_velocity2": float(w[-1, 1, 1]) if self.target == "sphere" else float("nan"),
             "rebound_angle_deg": math.degrees(math.atan2(u_t, vn1)),
             "kinetic_energy_ratio": kinetic(-1) / kinetic(0),
             "slip_ratio": -u_t / u_t0 if u_t0 != 0 else float("nan"),
