@@ -120,7 +120,8 @@ def _check5(backend, material, angle):
     assert got["recoil"] - cf["recoil"] == pytest.approx(cf["spin"] - got["spin"], abs=1e-4)
     assert obs["restitution"] == pytest.approx(1.0, abs=1e-6)   # measured 2.2e-8
     assert obs["kinetic_energy_ratio"] <= 1.0 + 1e-9
-    assert obs["sliding_fraction"] > 0.95
+    if not math.isnan(obs["sliding_fraction"]):   # LIGGGHTS reports no sliding flag (NaN)
+        assert obs["sliding_fraction"] > 0.95       # measured 1.0 (numpy, numba)
 
 
 @pytest.mark.parametrize("material,angle", _params5(FAST_ANGLES))
@@ -261,3 +262,25 @@ def test_study_command_writes_every_curve(tmp_path):
         assert (tmp_path / f"chung_ooi_test{n}.png").stat().st_size > 0
         lines = (tmp_path / f"chung_ooi_test{n}.csv").read_text().splitlines()
         assert len(lines) == 35      # 17 angles × 2 materials + header
+
+
+@pytest.mark.parametrize("n", [7, 8])
+def test_tables_7_8_follow_the_derivation(n):
+    """validation_data/chung_ooi_2011/test{7,8}.csv against the formulas of the docstring
+    (written independently of refdem.analytic): threshold tanθ ≥ 2.1, β = −1 + 2.1/tanθ,
+    tanθ_r = (tanθ − 2.1)/e; sphere 1's spin falls by 3 rad/s (test 7: relative speed 0.4 m/s,
+    m*/m1 = 1/2) or by 3 rad/s · m2/(m1 + m2) (test 8: 0.2 m/s)."""
+    table = rows(f"chung_ooi_2011/test{n}")
+    assert len(table) == 34 and any(r["sliding"] for r in table)
+    for r in table:
+        t = math.tan(math.radians(float(r["angle_deg"])))
+        assert float(r["initial_spin_rad_s"]) == pytest.approx(0.2 * t / float(r["radius_m"]), rel=1e-5)
+        assert bool(r["sliding"]) == (t >= 2.1)
+        if r["sliding"]:
+            assert float(r["beta"]) == pytest.approx(-1 + 2.1 / t, rel=1e-5, abs=1e-6)
+            assert float(r["tan_recoil"]) == pytest.approx((t - 2.1) / 0.5, rel=1e-5)
+            mass_ratio = float(r["radius2_m"])**3 / (float(r["radius_m"])**3 + float(r["radius2_m"])**3)
+            if n == 7:
+                mass_ratio = 1.0
+            assert float(r["rebound_spin_rad_s"]) == pytest.approx(
+                float(r["initial_spin_rad_s"]) - 3.0 * mass_ratio, rel=1e-5)

@@ -305,3 +305,30 @@ def main(tests="1-8", backend="numpy", out_dir="out/chung_ooi", model=None, step
         written.append(p)
         print(f"test 8 R2/R1 sweep -> {p}")
     return written
+
+
+# ---------------------------------------------------------------- closed-form tables
+def closed_form_rows(n: int) -> list[dict]:
+    """Rows of ``validation_data/chung_ooi_2011/test{7,8}.csv``: the set-ups chosen here with
+    their rigid-body gross-sliding results (blank below gross sliding)."""
+    if n not in (7, 8):
+        raise InvalidParameterError(f"closed-form tables are written here for tests 7 and 8, got {n}")
+    out = []
+    for mat in ((ALUMINIUM, COPPER) if n == 7 else (ALUMINIUM, NYLON)):
+        for ang in ANGLES:
+            ex, cf = (case7(mat, ang) if n == 7 else case8(mat, ang))
+            s = cf["sliding"]
+            fmt = (lambda v: f"{v:.6g}" if s else "")
+            out.append({"material": mat.name, "youngs_modulus_Pa": f"{mat.youngs_modulus:.3g}",
+                        "poisson_ratio": f"{mat.poisson_ratio:.2f}", "density_kg_m3": f"{mat.density:g}",
+                        "radius_m": f"{ex.radius:g}", "radius2_m": f"{ex.radius2:g}",
+                        "speed_m_s": f"{TEST78_SPEED:g}", "angle_deg": ang,
+                        "initial_spin_rad_s": f"{cf['omega0']:.6g}",
+                        "initial_spin2_rad_s": f"{ex.spin2[1]:.6g}",
+                        "restitution": TEST78_PROPS.restitution, "friction": TEST78_PROPS.friction,
+                        "sliding": str(s).lower(), "rebound_spin_rad_s": fmt(cf["omega1"]),
+                        "rebound_spin2_rad_s": fmt(cf["omega2"]), "beta": fmt(cf["beta"]),
+                        "tan_recoil": fmt(cf["tan_recoil"]),
+                        "value_source": f"closed form of Chung & Ooi 2011 test {n} (rigid-body gross sliding, "
+                                        "set-up of refdem.app.chung_ooi), evaluated by refdem.analytic"})
+    return out
