@@ -53,8 +53,8 @@ Known gaps, strict xfails:
   as test 6 at 65° (a time-discretisation error of the friction impulse that falls with the
   step; test_oblique).
 * LIGGGHTS, tests 7 and 8 (e = 0.5): the Coulomb cap on |F_n total| (dashpot included; README
-  "Conventions", test_oblique.test_coulomb_on_total_force_costs_spin): measured spin 6–21 %
-  low, β 10–56 % off at 70°–80°.
+  "Conventions", test_oblique.test_coulomb_on_total_force_costs_spin): measured spin 2.4–21 %
+  low (85°–70°), β 10–56 % off at 70°–80° (3.6–3.8 % at 85°: inside the 4 %, not marked).
 """
 import dataclasses
 import functools
@@ -72,8 +72,9 @@ FAST_ANGLES = (75,)            # the default suite; the slow sweep covers 65–8
 SLOW_ANGLES = (65, 70, 75, 80, 85)
 NEAR_THRESHOLD_ANGLE = 65
 SPIN_TOL, SLIP_TOL = 0.01, 0.04
-TOTAL_FORCE_CAP = ("Coulomb cap on |F_n total| (LIGGGHTS convention, e = 0.5): measured rebound spin "
-                   "6-21 % low, beta and recoil 10-56 % off at 70-80 deg; asserted 1 % / 4 %")
+TOTAL_FORCE_CAP = ("Coulomb cap on |F_n total| (LIGGGHTS convention, e = 0.5): measured sphere 1's rebound "
+                   "spin 2.4-21 % low (85-70 deg), test 8's sphere 2 spin 6-18 % high, beta and recoil "
+                   "10-56 % off at 70-80 deg, 84-300 % at 65 deg; asserted 1 % / 4 %")
 NEAR_THRESHOLD = ("near-threshold amplification (module docstring): measured beta and recoil 4.8-6.1 % "
                   "off at 65 deg on numpy and numba; asserted 4 %")
 
@@ -166,7 +167,10 @@ def _params78(angles):
 
 def _check78(backend, test, material, angle, key, request):
     ex, obs, cf = _run78(backend, test, material, angle)
-    if _caps_with_total_normal_force(ex.model):
+    # at 85° LIGGGHTS's β and recoil are 3.6–3.8 % off (the same gap, smaller so far above the
+    # threshold): inside the 4 % asserted, so those cells are not marked
+    gap_shows = not (angle == 85 and key in ("beta", "tan_recoil"))
+    if _caps_with_total_normal_force(ex.model) and gap_shows:
         request.applymarker(pytest.mark.xfail(strict=True, reason=TOTAL_FORCE_CAP))
     assert cf["sliding"]
     assert obs["kinetic_energy_ratio"] <= 1.0 + 1e-9
