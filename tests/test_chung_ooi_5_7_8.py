@@ -288,3 +288,19 @@ def test_tables_7_8_follow_the_derivation(n):
                 mass_ratio = 1.0
             assert float(r["rebound_spin_rad_s"]) == pytest.approx(
                 float(r["initial_spin_rad_s"]) - 3.0 * mass_ratio, rel=1e-5)
+
+
+@pytest.mark.parametrize("angle", [30.0, 60.0])
+def test_oblique_sphere_sphere_restitution_is_normal(backend, angle):
+    """BinaryImpact's restitution is read along the line of centres at touch and at separation.
+    Read at the end of the run (as it once was) an oblique, frictionless, elastic sphere–sphere
+    impact gave 1.08 / 1.50 at 30° / 60° (the line of centres turning towards the relative
+    velocity after separation: → 1/cos θ).  A central conservative force keeps the relative
+    energy and |r × v| with |r| = R1 + R2 at both ends, so e = 1 and v_t'/v_t = 1 exactly;
+    measured 2.4e-5 / 3.2e-5 (numpy: the separation falls between samples)."""
+    glass = refdem.Material("glass", density=2500.0, youngs_modulus=1e7, poisson_ratio=0.25)
+    model = type(refdem.get_backend(backend)).native_model()
+    obs = co.BinaryImpact(0.005, glass, 1.0, angle_deg=angle, model=model).run(backend=backend)
+    assert obs["restitution"] == pytest.approx(1.0, abs=3e-4)
+    assert obs["tangential_restitution"] == pytest.approx(1.0, abs=3e-4)
+    assert obs["kinetic_energy_ratio"] == pytest.approx(1.0, abs=1e-6)
