@@ -304,3 +304,31 @@ def test_oblique_sphere_sphere_restitution_is_normal(backend, angle):
     assert obs["restitution"] == pytest.approx(1.0, abs=3e-4)
     assert obs["tangential_restitution"] == pytest.approx(1.0, abs=3e-4)
     assert obs["kinetic_energy_ratio"] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_study_command_refuses_unknown_tests():
+    assert co.parse_tests("1-3,5,7-8") == [1, 2, 3, 5, 7, 8]
+    for bad in ("9", "0-2", "a", ""):
+        with pytest.raises(refdem.errors.InvalidParameterError, match="1-8"):
+            co.parse_tests(bad)
+
+
+def test_study_command_writes_csv_and_plot(backend, tmp_path):
+    """``refdem chung-ooi --tests 2`` (two cases): a CSV with the Hertz closed form beside the
+    simulated values and a PNG, on each backend in its own conventions."""
+    from refdem.app.cli import main
+
+    assert main(["chung-ooi", "--tests", "2", "--backend", backend, "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "chung_ooi_test2.png").stat().st_size > 0
+    got = rows_of(tmp_path / "chung_ooi_test2.csv")
+    assert [r["material"] for r in got] == ["aluminium_alloy", "magnesium_alloy"]
+    # Hertz, elastic, 1000 steps per contact: measured 5.1e-7 relative (numpy), 4.2e-5 (liggghts)
+    for r in got:
+        for k in ("max_overlap", "max_normal_force", "contact_duration"):
+            assert float(r[k]) == pytest.approx(float(r[k + "_theory"]), rel=5e-4), k
+
+
+def rows_of(path):
+    import csv
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))

@@ -194,7 +194,10 @@ def main(argv: list[str] | None = None) -> int:
                        "plot of the simulated curve against its closed form")
     p.add_argument("--tests", default="1-8", help="test numbers, e.g. 1-8 or 5,7,8 (default 1-8)")
     p.add_argument("--backend", default="numpy")
-    _model_arg(p)
+    # each backend in its own conventions by default, as the validation tests check it
+    # (LIGGGHTS cannot run the reference's Coulomb cap on the elastic force)
+    p.add_argument("--model", choices=("reference", "native"), default="native",
+                   help="contact conventions: the chosen backend's own (default) or the reference's")
     p.add_argument("--steps-per-contact", type=int, default=1000, help="time steps per elastic contact time")
     p.add_argument("--out", default="out/chung_ooi")
     p.set_defaults(func=_cmd_chung_ooi)
