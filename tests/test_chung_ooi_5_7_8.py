@@ -41,7 +41,7 @@ test 5 rebound spin 0.26 % (steel) and 1.1 % (polyethylene) low: the friction to
 the lever arm R − δ/2 (refdem.contact.batch; LIGGGHTS), and δmax/R is 0.65 % / 2.7 % at this
 speed and size; the shortfall is bounded by δmax/(2R), which is what is asserted, and the
 recoil's offset from x − 7 equals the spin shortfall (measured to 1e-12: e = 1 exactly).
-LIGGGHTS gives the same to 1e-8 (e = 1: no dashpot, so its Coulomb cap on the total normal
+LIGGGHTS gives the same to 1.1e-7 (e = 1: no dashpot, so its Coulomb cap on the total normal
 force is the elastic one; SI units, no rescaling needed at 10 µm).  The time step is
 t_c/1000 ≈ 4e-11 s, 0.4 % of the Rayleigh time (1.1e-8 s steel, 6.6e-8 s PE).
 Tests 7 and 8 at 70°–85°: rebound spins 1.65e-3, β 4.2e-3, tan θ_r 4.2e-3; asserted 1 % for
