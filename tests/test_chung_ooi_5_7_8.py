@@ -15,14 +15,16 @@ contact slides throughout) holds when |u| ≥ (7/2) μ (1+e) v_n; then J_t = −
 
 * Test 5 (wall, ω0 = 0, u = v_t, x = V_t/(μ V_n)): sliding for x ≥ 3.5(1+e) = 7;
   R ω'/(μ V_n) = 2.5(1+e) = 5 and the contact point's V'_t/(μ V'_n) = x − 7 (e = 1).
-* Test 7 — the set-up chosen.  Compared: Kratos DEMApplication (benchmark7DEM.mdpa,
-  Chung_Ooi_class.py) and PySPH (examples/dem/chung_test_7.py) as summarised in
-  shared/references/benchmarks.md (not re-read line by line here): both give the two
-  spheres *opposite* spins ω0 and −ω0.  Then u = −R ω0 − R(−ω0) = 0: the contact points move
+* Test 7 — the set-up chosen.  Compared: PySPH's chung_test_7.py (read: spheres on the x axis
+  at ±0.2 m/s, spins w_z = (ω0, −ω0), ω0 swept 0.175–22 rad/s, e = 0.5, μ = 0.4; its Al
+  modulus is typed 7e11 Pa), Kratos DEMApplication's benchmark 7 (its documentation: "by
+  symmetry, the tangential final velocity of both spheres should be zero") and
+  shared/references/benchmarks.md: all give the two spheres *opposite* spins ω0 and −ω0.  Then u = −R ω0 − R(−ω0) = 0: the contact points move
   together, no friction acts, and the result (spins unchanged, e = 0.5) tests nothing of the
   tangential law.  We give both spheres the *same* spin ω0 about +y (the sense that makes the
   contact points slide against each other): u = −2 R ω0 with v_n = 0.4 m/s (±0.2 m/s), so
-  tan θ ≡ |u|/v_n = R ω0 / 0.2 m/s and sliding for tan θ ≥ 3.5 μ (1+e) = 2.1, ω0 ≥ 4.2 rad/s.
+  tan θ ≡ |u|/v_n = R ω0 / 0.2 m/s and sliding for tan θ ≥ 3.5 μ (1+e) = 2.1, ω0 ≥ 4.2 rad/s
+  (θ = 5°–85° is ω0 = 0.175–22.9 rad/s, PySPH's range).
   With m* = m/2: each sphere's spin falls by (5/2) μ (1+e) (0.2 m/s)/R = 3 rad/s (both the
   same, by the symmetry of a half turn about y through the contact point), β = −1 + 2.1/tanθ
   and tan θ_r = (tanθ − 2.1)/e: the rigid-body result of test 6 with each sphere's own
