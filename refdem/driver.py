@@ -101,11 +101,12 @@ class PieceEngine(Protocol):
         """Set the simulation up; return the number of particles present at step 0."""
 
     def advance(self, n_steps: int, insertions: list[int]) -> dict:
-        """Run ``n_steps``; return ``step``, ``atoms``, ``ke`` and ``erot`` (J) and
+        """Run ``n_steps``; return ``step``, ``atoms``, ``ke`` and ``erot`` (J), ``mass`` (kg,
+        the particles' total; for ``StopRule.rms_speed``) and
         ``inserted`` (a list: the count generated so far by each insertion in ``insertions``)."""
 
     def apply_removals(self) -> dict:
-        """Delete particles outside the removal regions; return ``atoms``, ``ke``, ``erot``."""
+        """Delete particles outside the removal regions; return ``atoms``, ``ke``, ``erot``, ``mass``."""
 
     def stop_insertion(self, index: int) -> None:
         """Stop insertion ``index`` (its count stays as it is)."""
@@ -245,13 +246,13 @@ class Driver:
             self.engine.rebuild()
 
     def _at_rest_check(self, stop: StopRule, phase_step: int, phase_t: float, n: int, ke_t: float,
-                       ke_r: float, count: int) -> int:
-        """The at-rest rule after a check: the updated count of consecutive quiet checks."""
+                       ke_r: float, count: int, mass: float = math.nan) -> int:
+        """The at-rest rule after a check: the updated count of consecutive quiet checks
+        (:meth:`StopRule.quiet`; ``mass`` (kg), the particles' total, for ``rms_speed``)."""
         if not (stop.at_rest and phase_step % stop.check_every == 0 and phase_t >= stop.min_time
                 and self._insertion_finished() and n):
             return count
-        ke = (ke_t + ke_r if stop.include_rotation else ke_t) / n
-        return count + 1 if ke < stop.kinetic_energy_per_particle else 0
+        return count + 1 if stop.quiet(n, ke_t, ke_r, mass) else 0
 
     # ------------------------------------------------------------------ entry point
     def run(self) -> SimulationResult | dict:
@@ -304,8 +305,10 @@ class Driver:
             if stop.when is not None and stop.when(s):
                 return "when"
             if stop.at_rest:
-                kt, kr = s.kinetic_energy() if (self.step - s0) % stop.check_every == 0 else (0.0, 0.0)
-                rest = self._at_rest_check(stop, self.step - s0, self.t - t0, len(s), kt, kr, rest)
+                check = (self.step - s0) % stop.check_every == 0
+                kt, kr = s.kinetic_energy() if check else (0.0, 0.0)
+                mass = float(np.sum(s.mass)) if check else math.nan
+                rest = self._at_rest_check(stop, self.step - s0, self.t - t0, len(s), kt, kr, rest, mass)
                 if rest >= stop.rest_checks:
                     return "at_rest"
         if self.step >= max_steps and max_steps < n_end:
@@ -439,12 +442,13 @@ class Driver:
             self.pieces += 1
             self.step = int(got["step"])
             self.t = self.step * dt
-            atoms, ke, erot = int(got["atoms"]), got["ke"], got["erot"]
+            atoms, ke, erot, mass = int(got["atoms"]), got["ke"], got["erot"], got.get("mass", math.nan)
             for i, count in zip(active, got["inserted"]):
                 self.clocks[i].done = int(count)
             if sim.removals:
                 after = e.apply_removals()
                 atoms, ke, erot = int(after["atoms"]), after["ke"], after["erot"]
+                mass = after.get("mass", math.nan)
             self.removed = initial + sum(c.done for c in self.clocks) - atoms
             for i in list(active):
                 c = self.clocks[i]
@@ -454,7 +458,7 @@ class Driver:
                     c.finish(self.t)
             if self.progress:
                 self.progress.update(self.t, atoms, ke + erot)
-            rest = self._at_rest_check(stop, self.step - s0, self.t - t0, atoms, ke, erot, rest)
+            rest = self._at_rest_check(stop, self.step - s0, self.t - t0, atoms, ke, erot, rest, mass)
             if stop.at_rest and rest >= stop.rest_checks:
                 return "at_rest", atoms
         if stop.max_steps is not None and self.step - s0 >= stop.max_steps \

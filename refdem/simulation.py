@@ -186,6 +186,10 @@ class StopRule:
       checks made every ``check_every`` steps.  Rotation is left out by default: Hertz–Mindlin
       has no torsional friction, so a sphere touching only the floor may spin about the
       normal for ever (and CDT rolling makes spins jitter) while the pile does not move.
+    * ``rms_speed`` (m/s) — with ``at_rest``, the quiet test is instead that the rms
+      translational speed of all particles, √(2 E_kin,t / M) with M their total mass (the
+      mass-weighted rms, the speed a laboratory's "at rest" is judged by), is below this value;
+      ``kinetic_energy_per_particle`` and ``include_rotation`` are then not used.
     * ``when`` — a callable ``f(state) -> bool`` (reference backend only; not backend-neutral).
     """
 
@@ -197,11 +201,22 @@ class StopRule:
     check_every: int = 100
     rest_checks: int = 3
     include_rotation: bool = False
+    rms_speed: float | None = None      # m/s
     when: Callable | None = None
 
     def __post_init__(self):
         if not (self.max_time > 0):
             raise InvalidParameterError("StopRule.max_time must be > 0 s")
+        if self.rms_speed is not None and not (self.rms_speed > 0 and math.isfinite(self.rms_speed)):
+            raise InvalidParameterError(f"StopRule.rms_speed must be a speed > 0 m/s or None, got {self.rms_speed}")
+
+    def quiet(self, n: int, ke_t: float, ke_r: float, mass: float) -> bool:
+        """The at-rest test of one check, on ``n`` particles of total ``mass`` (kg) with
+        translational and rotational kinetic energies ``ke_t``, ``ke_r`` (J)."""
+        if self.rms_speed is not None:
+            return mass > 0 and math.sqrt(2.0 * ke_t / mass) < self.rms_speed
+        ke = ke_t + ke_r if self.include_rotation else ke_t
+        return ke / n < self.kinetic_energy_per_particle
 
 
 @dataclass

@@ -8,11 +8,12 @@ Every experiment is a frozen dataclass of its arguments: ``exp.to_dict()`` is pl
 from refdem.experiments.base import NATIVE, Experiment, backend_identity
 from refdem.experiments.binary_impact import BinaryImpact
 from refdem.experiments.funnel import FunnelRepose
+from refdem.experiments.lifted_cylinder import LiftedCylinder
 from refdem.experiments.registry import EXPERIMENTS, from_dict, register_experiment
 from refdem.experiments.rolling import RollingSphere
 
-for _cls in (BinaryImpact, FunnelRepose, RollingSphere):
+for _cls in (BinaryImpact, FunnelRepose, LiftedCylinder, RollingSphere):
     register_experiment(_cls)
 
-__all__ = ["Experiment", "BinaryImpact", "FunnelRepose", "RollingSphere", "EXPERIMENTS",
+__all__ = ["Experiment", "BinaryImpact", "FunnelRepose", "LiftedCylinder", "RollingSphere", "EXPERIMENTS",
            "from_dict", "register_experiment", "NATIVE", "backend_identity"]

@@ -229,7 +229,7 @@ class LiggghtsEngine:
         got = self.session.query([f"run {n_steps}{pre}"], values)
         self.changed = False
         self.last = {"step": int(got[0]), "atoms": int(got[1]), "ke": got[2], "erot": got[3],
-                     "inserted": [int(c) for c in got[4:]]}
+                     "mass": got[4], "inserted": [int(c) for c in got[5:]]}
         return self.last
 
     def apply_removals(self) -> dict:
@@ -241,7 +241,7 @@ class LiggghtsEngine:
         self.changed = True
         # the kinetic energy must count only the particles kept: evaluate it again
         got = ses.query(["run 0 post no"], deck.QUERY_STATE)
-        self.last = {**self.last, "atoms": int(got[1]), "ke": got[2], "erot": got[3]}
+        self.last = {**self.last, "atoms": int(got[1]), "ke": got[2], "erot": got[3], "mass": got[4]}
         return self.last
 
     def stop_insertion(self, index: int) -> None:

@@ -525,7 +525,7 @@ def n_seeds(sim: Simulation) -> int:
 
 #: LIGGGHTS variables the backend reads back between pieces of a run
 QUERY_STEP = ("${refdem_step}", "${refdem_atoms}")
-QUERY_STATE = QUERY_STEP + ("${refdem_ke}", "${refdem_erot}")
+QUERY_STATE = QUERY_STEP + ("${refdem_ke}", "${refdem_erot}", "${refdem_mass}")
 
 
 def setup_commands(sim: Simulation, run_dir: Path, seed: int, dump_every: int,
@@ -590,6 +590,8 @@ def setup_commands(sim: Simulation, run_dir: Path, seed: int, dump_every: int,
         "thermo 100000000",  # thermo prints at each run's end, which the queries need
         "variable refdem_step equal step", "variable refdem_atoms equal atoms",
         "variable refdem_ke equal ke", "variable refdem_erot equal c_refdem_rot",
+        # total particle mass (LAMMPS group function mass(group)), for StopRule.rms_speed
+        "variable refdem_mass equal mass(all)",
     ]
     if dump_every:
         out += [f"dump traj all custom {dump_every} dump.traj {' '.join(DUMP_COLUMNS)}",
