@@ -5,6 +5,7 @@
     refdem bench --backends numpy --particles 2000,10000 [--workers 1] [--steps 200] [--json PATH]
     refdem funnel --diameter-mm 10 [--seeds 1,2,3] [--out DIR] [--model native]  the funnel test
     refdem funnel-study --sizes-mm 10,8 --seeds 1,2,3 --out DIR  Table 5 levels vs published
+    refdem lifted-cylinder --diameter-mm 6 --cylinder-mm 80 --seeds 1,2,3 --out DIR  static angle
 
 The contact model is the reference's conventions on every backend unless ``--model native``
 asks for the chosen backend's own (e.g. LIGGGHTS's Coulomb cap on the total normal force).
@@ -86,6 +87,15 @@ def _cmd_funnel(args) -> int:
     return 0
 
 
+def _cmd_lifted_cylinder(args) -> int:
+    from refdem.app.lifted_cylinder import run_lifted_cylinder
+
+    run_lifted_cylinder(args.diameter_mm, args.cylinder_mm, _ints(args.seeds), backend=args.backend,
+                        out_dir=args.out, lift_speed=args.lift_speed, model=_model(args.model),
+                        snapshot_every=args.snapshot_every)
+    return 0
+
+
 def _cmd_funnel_study(args) -> int:
     from refdem.app.studies import steepest_climb
 
@@ -157,6 +167,17 @@ def main(argv: list[str] | None = None) -> int:
     _model_arg(p)
     p.add_argument("--out", default="out/funnel")
     p.set_defaults(func=_cmd_funnel)
+
+    p = sub.add_parser("lifted-cylinder", help="the lifted-cylinder static angle of repose (issue 14)")
+    p.add_argument("--diameter-mm", type=float, default=6.0, help="particle diameter d (mm)")
+    p.add_argument("--cylinder-mm", type=float, default=80.0, help="cylinder inner diameter Dc (mm)")
+    p.add_argument("--lift-speed", type=float, default=0.05, help="m/s (default 0.05)")
+    p.add_argument("--seeds", default="1")
+    p.add_argument("--snapshot-every", type=int, default=0, help="steps between VTK snapshots (0: none)")
+    p.add_argument("--backend", default="auto", help="backend name, or 'auto' (default)")
+    _model_arg(p)
+    p.add_argument("--out", default="out/lifted_cylinder")
+    p.set_defaults(func=_cmd_lifted_cylinder)
 
     p = sub.add_parser("funnel-compare", help="the funnel test on several backends, same model and seeds")
     p.add_argument("--backends", default="numpy,liggghts")

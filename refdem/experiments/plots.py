@@ -1,6 +1,7 @@
 """Pictures and files of experiments: beside the experiments, outside their physics classes.
 
 * :func:`plot_funnel_profile` — the funnel test's pile in side view with both angles (PNG);
+* :func:`plot_lifted_cylinder` — the lifted-cylinder heap in side view with both angles (PNG);
 * :func:`write_vtk` — an experiment run's final state and snapshots as legacy VTK files;
 * :func:`plot_pile` — side view of any pile on a disc (the demo's).
 
@@ -61,7 +62,7 @@ def plot_funnel_profile(experiment, obs, path: str | Path) -> Path:
 
 def write_vtk(obs, folder: str | Path) -> list[Path]:
     """The final state, and the recorded frames if any (``FunnelRepose(snapshot_every=…)``),
-    as legacy VTK files; ParaView opens the numbered ``snapshot_*.vtk`` files as one time
+    (``LiftedCylinder(snapshot_every=…)`` too) as legacy VTK files; ParaView opens the numbered ``snapshot_*.vtk`` files as one time
     series.  ``obs`` must hold its result (a fresh run's Observables, not one read from JSON)."""
     from refdem.output import write_vtk_particles
 
@@ -99,3 +100,52 @@ def plot_pile(result, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def plot_lifted_cylinder(experiment, obs, path: str | Path) -> Path:
+    """PNG of a :class:`~refdem.experiments.LiftedCylinder` heap in side view (all azimuths
+    folded onto ρ ≥ 0): the particle centres (the heap's and those left in the lifted
+    cylinder), the fitted top points and line (``angle_fit_deg``), the height line from the apex
+    to the 95 % spread radius (``angle_height_deg``) and the cylinder where it was held.
+    ``obs`` must hold its result."""
+    plt = _pyplot()
+    ex = experiment
+    res = _result(obs)
+    from refdem.experiments.lifted_cylinder import heap_mask
+
+    x, rad = res.final["x"], res.final["radius"]
+    m = ex.measure(res)
+    rho = np.hypot(x[:, 0], x[:, 1])
+    Rdisc = 0.5 * ex.DISC_DIAMETER
+    heap = heap_mask(x, rad, Rdisc, ex.lifted_edge_height)
+    k = 1e3
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    ax.scatter(k * rho[heap], k * x[heap, 2], s=3, c="0.55", label="heap particle centres")
+    if (~heap).any():
+        ax.scatter(k * rho[~heap], k * x[~heap, 2], s=3, c="orange", label="not on the disc")
+    ax.plot(k * m.fit_r, k * m.fit_z, "b.", ms=5, label=f"highest top per bin ({m.fit_bins} bins)")
+    if math.isfinite(m.angle_fit_deg):
+        rr = np.array([0.0, m.spread_radius])
+        ax.plot(k * rr, k * (m.fit_intercept - rr * math.tan(math.radians(m.angle_fit_deg))), "b-",
+                label=f"line fit: {m.angle_fit_deg:.1f}°")
+    if math.isfinite(m.angle_height_deg):
+        ax.plot([0, k * m.spread_radius], [k * m.heap_height, 0], "r--",
+                label=f"height / 95 % radius: {m.angle_height_deg:.1f}°")
+        ax.axvline(k * m.spread_radius, color="r", lw=0.6, ls=":")
+    zc = ex.edge_height(res)
+    Rc = 0.5 * ex.Dc
+    ax.plot([k * Rc, k * Rc], [k * zc, k * (zc + ex.cylinder_height)], "k-", lw=2, label="cylinder (held)")
+    ax.plot([0, k * Rdisc], [0, 0], "k-", lw=3)
+    ax.set_xlim(0, k * (Rdisc + 2 * ex.d))
+    ax.set_ylim(-2, k * (zc + ex.cylinder_height) * 1.05)
+    ax.set_xlabel("distance from the axis (mm)")
+    ax.set_ylabel("height above the disc (mm)")
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(f"lifted cylinder, Dc = {k * ex.Dc:g} mm, d = {k * ex.d:.3g} mm, {m.particles} on the disc "
+                 f"({obs.info.get('backend', '?')}, seed {obs.info.get('seed', '?')})", fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
