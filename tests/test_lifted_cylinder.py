@@ -249,3 +249,28 @@ def test_pictures_and_files(small_reference, tmp_path):
     assert png.stat().st_size > 10_000
     paths = write_vtk(obs, tmp_path / "vtk")
     assert paths[0].name == "final.vtk" and str(obs["inserted"] - obs["removed"]) in paths[0].read_text()
+
+
+def test_every_backend_can_run_it_with_a_size_distribution(backend):
+    """numpy, numba and LIGGGHTS (moving meshes, discrete size classes) accept the whole test
+    — three phases, a moving cylinder, the rms rule, removal — with a radius distribution."""
+    ex = LiftedCylinder(UniformRadius(0.004, 0.006), 0.08, model="native")
+    assert ex.problems(backend) == []
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "measured 2026-12-15, seeds 1-5, LIGGGHTS conventions on both: angle_height numba 28.0 ± 1.0° vs "
+    "LIGGGHTS 24.4 ± 2.0° (heap 31.4 vs 27.9 mm; the 95 % radius agrees, 59.1 vs 61.6 mm); angle_fit "
+    "30.8 ± 5.1° vs 23.2 ± 7.3°. The engine is steeper than LIGGGHTS, as in the funnel test (issue 14 "
+    "item 7: 2.6° at 8 mm, cause not yet found); see docs/lifted_cylinder/cross_validation.md"))
+def test_cross_validation_against_liggghts(tmp_path):
+    """Issue 14 item 4 for the lifted cylinder: numba (in LIGGGHTS's conventions) against the
+    LIGGGHTS backend, d = 10 mm, Dc = 50 mm, 5 seeds: the mean angles differ by no more than the
+    larger replicate standard deviation (docs/lifted_cylinder/cross_validation.md)."""
+    from refdem.app.lifted_cylinder import compare_lifted_cylinder
+
+    if "liggghts" not in refdem.list_backends():
+        pytest.skip("LIGGGHTS backend not installed")
+    res = compare_lifted_cylinder(("numba", "liggghts"), 10.0, 50.0, (1, 2, 3, 4, 5), out_dir=tmp_path)
+    assert res["agree"]["angle_fit_deg"] and res["agree"]["angle_height_deg"], res["summary"]
