@@ -98,7 +98,7 @@ def compare_lifted_cylinder(backends=("numba", "liggghts"), diameter_mm: float =
             w.writerows(runs)
         lines = [f"Lifted cylinder, d = {diameter_mm:g} mm, Dc = {cylinder_mm:g} mm, lift {lift_speed:g} m/s, "
                  f"seeds {list(seeds)}, contact model: {conv}'s conventions (CDT rolling).", "",
-                 "| observable | " + " | ".join(f"{b} mean ± sd" for b in backends) + " | |Δ mean| | larger sd | agree |",
+                 "| observable | " + " | ".join(f"{b} mean ± sd" for b in backends) + " | difference of means | larger sd | agree |",
                  "|---|" + "---|" * (len(backends) + 3)]
         for k, s in summary.items():
             means = [m for m, _ in s.values()]
