@@ -227,9 +227,11 @@ def test_small_run_numba_follows_the_reference(small_reference):
     _check_small(ex, got)
     assert (got["steps"], got["inserted"], got["removed"]) == (ref["steps"], ref["inserted"], ref["removed"])
     np.testing.assert_array_equal(got.result.final["ids"], ref.result.final["ids"])
-    # the same bits so far as measured (0.0); 1e-12 leaves room for a moving wall's round-off
-    scale = np.abs(ref.result.final["x"]).max()
-    assert np.abs(got.result.final["x"] - ref.result.final["x"]).max() <= 1e-12 * scale
+    # measured 0.0 for x and v (the same bits, as the funnel pour's); 2e-15 is the numba tests'
+    # AXIS_ALIGNED_RTOL, about 10x the round-off of a reordered sum
+    for k in ("x", "v"):
+        scale = np.abs(ref.result.final[k]).max()
+        assert np.abs(got.result.final[k] - ref.result.final[k]).max() <= 2e-15 * scale, k
     assert got["angle_height_deg"] == pytest.approx(ref["angle_height_deg"], abs=1e-9)
 
 
@@ -274,3 +276,21 @@ def test_cross_validation_against_liggghts(tmp_path):
         pytest.skip("LIGGGHTS backend not installed")
     res = compare_lifted_cylinder(("numba", "liggghts"), 10.0, 50.0, (1, 2, 3, 4, 5), out_dir=tmp_path)
     assert res["agree"]["angle_fit_deg"] and res["agree"]["angle_height_deg"], res["summary"]
+
+
+def test_command_line_writes_the_files(tmp_path):
+    pytest.importorskip("numba")
+    import csv
+
+    from refdem.app.cli import main
+
+    out = tmp_path / "cyl"
+    assert main(["lifted-cylinder", "--diameter-mm", "12", "--cylinder-mm", "50", "--lift-speed", "0.2",
+                 "--seeds", "1,2", "--backend", "numba", "--out", str(out)]) == 0
+    rows = list(csv.DictReader(open(out / "summary.csv")))
+    assert [r["seed"] for r in rows] == ["1", "2"] and all(r["backend"] == "numba" for r in rows)
+    for seed in (1, 2):
+        for name in ("profile.png", "final.vtk", "observables.json"):
+            assert (out / f"seed{seed}" / name).stat().st_size > 0
+    back = json.loads((out / "seed1" / "observables.json").read_text())
+    assert back["values"]["angle_height_deg"] == pytest.approx(float(rows[0]["angle_height_deg"]))

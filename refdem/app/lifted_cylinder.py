@@ -41,7 +41,7 @@ def run_lifted_cylinder(diameter_mm: float, cylinder_mm: float = 80.0, seeds=(1,
         folder = out / f"seed{seed}"
         write_vtk(obs, folder)
         plot_lifted_cylinder(ex, obs, folder / "profile.png")
-        (folder / "observables.json").write_text(json.dumps(obs.to_dict(), indent=2, allow_nan=True))
+        (folder / "observables.json").write_text(json.dumps(obs.to_dict(), indent=2, allow_nan=False))
         rows.append({"seed": seed, "backend": obs.info["backend"], **{k: obs[k] for k in SUMMARY}})
     with open(out / "summary.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=["seed", "backend", *SUMMARY])
