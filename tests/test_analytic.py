@@ -46,6 +46,7 @@ def sphere_mass(rho, R):
 
 TABLES = ["chung_ooi_2011/test1", "chung_ooi_2011/test2", "chung_ooi_2011/test3",
           "chung_ooi_2011/test4", "chung_ooi_2011/test5", "chung_ooi_2011/test6",
+          "chung_ooi_2011/test7", "chung_ooi_2011/test8",
           "analytic/restitution_clipped"]
 
 
