@@ -5,11 +5,13 @@
     refdem bench --backends numpy --particles 2000,10000 [--workers 1] [--steps 200] [--json PATH]
     refdem funnel --diameter-mm 10 [--seeds 1,2,3] [--out DIR] [--model native]  the funnel test
     refdem funnel-study --sizes-mm 10,8 --seeds 1,2,3 --out DIR  Table 5 levels vs published
+    refdem lifted-cylinder --diameter-mm 6 --cylinder-mm 80 --seeds 1,2,3 --out DIR  static angle
 
 The contact model is the reference's conventions on every backend unless ``--model native``
 asks for the chosen backend's own (e.g. LIGGGHTS's Coulomb cap on the total normal force).
     refdem funnel-compare --backends numpy,liggghts --seeds 1,2,3   cross-validate backends
     refdem reproduce-paper --out DIR               the paper's statistics from its own tables
+    refdem chung-ooi --tests 1-8 --backend numpy --out DIR   Chung & Ooi (2011) curves: CSV + PNG
     refdem drum --diameter-mm 6 --rpm 20 --seeds 1,2,3 --backend numba --out DIR  the rotating drum
 """
 from __future__ import annotations
@@ -88,6 +90,15 @@ def _cmd_funnel(args) -> int:
     return 0
 
 
+def _cmd_lifted_cylinder(args) -> int:
+    from refdem.app.lifted_cylinder import run_lifted_cylinder
+
+    run_lifted_cylinder(args.diameter_mm, args.cylinder_mm, _ints(args.seeds), backend=args.backend,
+                        out_dir=args.out, lift_speed=args.lift_speed, model=_model(args.model),
+                        snapshot_every=args.snapshot_every)
+    return 0
+
+
 def _cmd_funnel_study(args) -> int:
     from refdem.app.studies import steepest_climb
 
@@ -117,6 +128,15 @@ def _cmd_reproduce_paper(args) -> int:
 
     reproduce_paper(args.out)
     print(f"report written to {args.out}/report.md and {args.out}/checks.csv")
+    return 0
+
+
+def _cmd_chung_ooi(args) -> int:
+    from refdem.app.chung_ooi import main as chung_ooi
+
+    chung_ooi(args.tests, backend=args.backend, out_dir=args.out, model=_model(args.model),
+              steps_per_contact=args.steps_per_contact)
+    print(f"curves written to {args.out}/chung_ooi_test<N>.csv and .png")
     return 0
 
 
@@ -160,6 +180,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="out/funnel")
     p.set_defaults(func=_cmd_funnel)
 
+    p = sub.add_parser("lifted-cylinder", help="the lifted-cylinder static angle of repose (issue 14)")
+    p.add_argument("--diameter-mm", type=float, default=6.0, help="particle diameter d (mm)")
+    p.add_argument("--cylinder-mm", type=float, default=80.0, help="cylinder inner diameter Dc (mm)")
+    p.add_argument("--lift-speed", type=float, default=0.05, help="m/s (default 0.05)")
+    p.add_argument("--seeds", default="1")
+    p.add_argument("--snapshot-every", type=int, default=0, help="steps between VTK snapshots (0: none)")
+    p.add_argument("--backend", default="auto", help="backend name, or 'auto' (default)")
+    _model_arg(p)
+    p.add_argument("--out", default="out/lifted_cylinder")
+    p.set_defaults(func=_cmd_lifted_cylinder)
+
     p = sub.add_parser("funnel-compare", help="the funnel test on several backends, same model and seeds")
     p.add_argument("--backends", default="numpy,liggghts")
     p.add_argument("--diameter-mm", type=float, default=10.0)
@@ -181,6 +212,18 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("reproduce-paper", help="recompute the paper's statistics from its own tables")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_cmd_reproduce_paper)
+
+    p = sub.add_parser("chung-ooi", help="Chung & Ooi (2011) impact tests 1-8: per test a CSV and a "
+                       "plot of the simulated curve against its closed form")
+    p.add_argument("--tests", default="1-8", help="test numbers, e.g. 1-8 or 5,7,8 (default 1-8)")
+    p.add_argument("--backend", default="numpy")
+    # each backend in its own conventions by default, as the validation tests check it
+    # (LIGGGHTS cannot run the reference's Coulomb cap on the elastic force)
+    p.add_argument("--model", choices=("reference", "native"), default="native",
+                   help="contact conventions: the chosen backend's own (default) or the reference's")
+    p.add_argument("--steps-per-contact", type=int, default=1000, help="time steps per elastic contact time")
+    p.add_argument("--out", default="out/chung_ooi")
+    p.set_defaults(func=_cmd_chung_ooi)
 
     add_drum_parser(sub)       # refdem drum (refdem.app.drum)
     add_campaign_parser(sub)   # refdem campaign run|status|results (refdem.app.campaign_cli)

@@ -8,12 +8,14 @@ Every experiment is a frozen dataclass of its arguments: ``exp.to_dict()`` is pl
 from refdem.experiments.base import NATIVE, Experiment, backend_identity
 from refdem.experiments.binary_impact import BinaryImpact
 from refdem.experiments.funnel import FunnelRepose
+from refdem.experiments.lifted_cylinder import LiftedCylinder
 from refdem.experiments.registry import EXPERIMENTS, from_dict, register_experiment
 from refdem.experiments.rolling import RollingSphere
 from refdem.experiments.rotating_drum import RotatingDrum
 
-for _cls in (BinaryImpact, FunnelRepose, RollingSphere, RotatingDrum):
+for _cls in (BinaryImpact, FunnelRepose, LiftedCylinder, RollingSphere, RotatingDrum):
     register_experiment(_cls)
 
-__all__ = ["Experiment", "BinaryImpact", "FunnelRepose", "RollingSphere", "RotatingDrum", "EXPERIMENTS",
+__all__ = ["Experiment", "BinaryImpact", "FunnelRepose", "LiftedCylinder", "RollingSphere", "RotatingDrum",
+           "EXPERIMENTS",
            "from_dict", "register_experiment", "NATIVE", "backend_identity"]
