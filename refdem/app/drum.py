@@ -88,9 +88,7 @@ def compare_drum(backends=("numba", "liggghts"), d_mm: float = 12.0, rpm: float 
     every backend runs (default: the last named), so that only the solvers differ.  They agree
     when their mean dynamic angles differ by no more than the larger replicate standard
     deviation (the rule of :func:`refdem.app.studies.compare_funnel`)."""
-    import csv
-    import math
-
+    from refdem.app.studies import summarise_comparison
     from refdem.backend import get_backend
     from refdem.experiments import RotatingDrum
 
@@ -108,23 +106,5 @@ def compare_drum(backends=("numba", "liggghts"), d_mm: float = 12.0, rpm: float 
             print(f"  {b} {d_mm:g} mm {rpm:g} rpm seed {seed}: {obs['dynamic_angle_deg']:.2f}° "
                   f"(± {obs['dynamic_angle_std_deg']:.2f}° over the revolution), {obs['wall_time']:.0f} s wall",
                   flush=True)
-    summary = {}
-    for b in backends:
-        a = np.array([r["dynamic_angle_deg"] for r in runs if r["backend"] == b])
-        w = np.array([r["wall_time"] for r in runs if r["backend"] == b])
-        summary[b] = {"mean_deg": float(a.mean()), "std_deg": float(a.std(ddof=1)) if a.size > 1 else math.nan,
-                      "n": int(a.size), "wall_time_mean_s": float(w.mean())}
-    means = [s["mean_deg"] for s in summary.values()]
-    spread = max(s["std_deg"] for s in summary.values())
-    result = {"runs": runs, "summary": summary, "difference_deg": float(max(means) - min(means)),
-              "spread_deg": float(spread), "agree": bool(max(means) - min(means) <= spread)}
-    if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        name = f"drum_compare_{d_mm:g}mm_{rpm:g}rpm"
-        with open(out / f"{name}.csv", "w", newline="") as fh:
-            wr = csv.DictWriter(fh, fieldnames=list(runs[0]))
-            wr.writeheader()
-            wr.writerows(runs)
-        (out / f"{name}.json").write_text(json.dumps({k: v for k, v in result.items() if k != "runs"}, indent=2))
-    return result
+    return summarise_comparison(runs, backends, "dynamic_angle_deg", out_dir,
+                                f"drum_compare_{d_mm:g}mm_{rpm:g}rpm")

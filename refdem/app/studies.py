@@ -182,9 +182,21 @@ def compare_funnel(backends=("numpy", "liggghts"), d_mm: float = 10.0, seeds=(1,
                          "physical_time": obs["physical_time"], "wall_time": obs["wall_time"]})
             print(f"  {b} {d_mm:g} mm level {level or 'optimum'} seed {seed}: {obs['angle_height_deg']:.2f}°, "
                   f"{obs['particles_on_disc']} particles, {obs['wall_time']:.0f} s wall", flush=True)
+    return summarise_comparison(runs, backends, "angle_height_deg", out_dir,
+                                f"funnel_compare_{d_mm:g}mm_{level or 'optimum'}")
+
+
+def summarise_comparison(runs: list[dict], backends, observable: str, out_dir=None, name: str = "compare") -> dict:
+    """The backends agree when their means of ``observable`` over the seeds differ by no more
+    than the larger replicate standard deviation.  ``runs``: one dict per run with
+    ``backend``, ``wall_time`` and ``observable``.  Returns ``{"runs", "summary" (per backend:
+    mean_deg, std_deg, n, wall_time_mean_s), "difference_deg", "spread_deg", "agree"}``; with
+    ``out_dir`` writes ``name.csv`` (the runs) and ``name.json`` (the rest)."""
+    import json
+
     summary = {}
     for b in backends:
-        a = np.array([r["angle_height_deg"] for r in runs if r["backend"] == b])
+        a = np.array([r[observable] for r in runs if r["backend"] == b])
         w = np.array([r["wall_time"] for r in runs if r["backend"] == b])
         summary[b] = {"mean_deg": float(a.mean()), "std_deg": float(a.std(ddof=1)) if a.size > 1 else math.nan,
                       "n": int(a.size), "wall_time_mean_s": float(w.mean())}
@@ -195,12 +207,9 @@ def compare_funnel(backends=("numpy", "liggghts"), d_mm: float = 10.0, seeds=(1,
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        name = f"funnel_compare_{d_mm:g}mm_{level or 'optimum'}"
         with open(out / f"{name}.csv", "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(runs[0]))
             w.writeheader()
             w.writerows(runs)
-        import json
-
         (out / f"{name}.json").write_text(json.dumps({k: v for k, v in result.items() if k != "runs"}, indent=2))
     return result
