@@ -291,11 +291,15 @@ class NumpyEngine(StateHooks):
         nxFt = K.cross(n, f.F_t)
         T_i = f.T_i - arm_i[:, None] * nxFt
         T_j = f.T_j[:Mp] - arm_j[:Mp, None] * nxFt[:Mp]
-        # scatter: i gets F, T_i; j gets −F, T_j (bincount: the fast, race-free np.add.at)
-        idx = np.concatenate([ci, pj])
+        # scatter: i gets F, T_i; j gets −F, T_j (bincount: the fast, race-free np.add.at).
+        # bincount adds in array order, so each particle sums its pair contacts where it is j,
+        # then those where it is i, then its wall contacts: the order a loop over the rows
+        # (sorted by (i, j), walls last) adding into both particles produces, which is how
+        # the compiled backends sum (refdem_numba.loop), to the same bits
+        idx = np.concatenate([pj, ci])
         for c in range(3):
-            force[:, c] += np.bincount(idx, weights=np.concatenate([F[:, c], -F[:Mp, c]]), minlength=N)
-            torque[:, c] += np.bincount(idx, weights=np.concatenate([T_i[:, c], T_j[:, c]]), minlength=N)
+            force[:, c] += np.bincount(idx, weights=np.concatenate([-F[:Mp, c], F[:, c]]), minlength=N)
+            torque[:, c] += np.bincount(idx, weights=np.concatenate([T_j[:, c], T_i[:, c]]), minlength=N)
         s.force, s.torque = force, torque
         if self.sim.record.contacts:
             self.contacts = {"i": take(s.ids, ci), "j": np.concatenate([take(s.ids, pj), -1 - take(nl.wall, wr)]),

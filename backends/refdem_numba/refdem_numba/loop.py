@@ -11,8 +11,8 @@ particles' force arrays would have threads writing the same particle at once.  I
    belongs to through a CSR index (``offsets``, ``entries``) and writes only its own force.
 
 No two threads write the same memory, and every particle sums its contacts in a fixed order
-(the order the reference's ``np.bincount`` uses: the pairs where it is i, then its wall
-contacts, then the pairs where it is j), so the result does not depend on the thread count.
+(the order the reference's ``np.bincount`` uses: the pairs where it is j, then the pairs
+where it is i, then its wall contacts), so the result does not depend on the thread count.
 
 Rows 0..P−1 are particle pairs (i < j, sorted by (i, j)); rows P..P+Q−1 are wall candidates
 (sorted by wall, then particle), as in :class:`refdem.reference.neighbours.NeighbourList`.
@@ -327,9 +327,11 @@ def row_constants(radius, mass, inertia, pi, pj, wp):
 
 @njit(cache=True, error_model="numpy")
 def build_csr(N, pi, pj, wp):
-    """Particle → rows index.  Entry ≥ 0: a row where the particle is i (pairs first, then
-    its wall contacts); entry −(r+1): pair row r where it is j.  This is the order in which
-    the reference's ``np.bincount`` adds the contributions, so the sums agree bit for bit."""
+    """Particle → rows index.  Entry −(r+1): pair row r where the particle is j; entry ≥ 0:
+    a row where it is i (pairs, then its wall contacts).  Per particle the pairs where it is
+    j come first, then those where it is i, then walls, each in row order: the order in
+    which the reference's ``np.bincount`` adds the contributions, and the order a serial
+    loop over the rows adding into both particles produces, so all sums agree bit for bit."""
     P = pi.shape[0]
     Q = wp.shape[0]
     off = np.zeros(N + 1, np.int64)
@@ -343,14 +345,14 @@ def build_csr(N, pi, pj, wp):
     fill = off[:-1].copy()
     ent = np.empty(off[N], np.int64)
     for r in range(P):
+        ent[fill[pj[r]]] = -(r + 1)
+        fill[pj[r]] += 1
+    for r in range(P):
         ent[fill[pi[r]]] = r
         fill[pi[r]] += 1
     for q in range(Q):
         ent[fill[wp[q]]] = P + q
         fill[wp[q]] += 1
-    for r in range(P):
-        ent[fill[pj[r]]] = -(r + 1)
-        fill[pj[r]] += 1
     return off, ent
 
 
