@@ -186,6 +186,7 @@ class NumbaNeighbours:
         self.moving_walls: list = []             # (wall, its displacement at the last build)
         self.builds = 0
         self.n_touch = 0
+        self.fused = False
 
     @property
     def n_pairs(self) -> int:
@@ -199,9 +200,11 @@ class NumbaNeighbours:
     walls_moved = NeighbourList.walls_moved
     remember_walls = NeighbourList.remember_walls
 
-    def build(self, x, radius, mass, inertia, ids, wkind, wpar, k, walls=(), t=0.0) -> None:
+    def build(self, x, radius, mass, inertia, ids, wkind, wpar, k, walls=(), t=0.0, fused=False) -> None:
         """Rebuild with the kernels ``k`` (refdem_numba.loop.PARALLEL or .SERIAL), the
-        walls where they are at time t."""
+        walls where they are at time t; ``fused``: the force pass until the next build is the
+        one-thread scatter form of :func:`refdem_numba.loop.contact_forces`, which needs neither the
+        per-row output nor the gather index."""
         from refdem_numba import loop as L
 
         HIST_W, OUT_W, REC_W = self.widths
@@ -222,9 +225,14 @@ class NumbaNeighbours:
         if self.keys.shape[0] and rows:
             k.carry_history(self.keys, self.touch, self.hist, keys, hist, touch)
         self.pi, self.pj, self.ww, self.wp, self.keys, self.hist, self.touch = pi, pj, ww, wp, keys, hist, touch
-        self.off, self.ent = L.build_csr(N, pi, pj, wp)
+        self.fused = fused
+        if fused:
+            self.off, self.ent = np.zeros(1, np.int64), np.zeros(0, np.int64)
+            self.out = np.zeros((0, OUT_W))
+        else:
+            self.off, self.ent = L.build_csr(N, pi, pj, wp)
+            self.out = np.zeros((rows, OUT_W))
         self.rowc = k.row_constants(radius, mass, inertia, pi, pj, wp)
-        self.out = np.zeros((rows, OUT_W))
         self.rec = np.zeros((rows if self.want_rec else 0, REC_W))
         self.x_ref = x.copy()
         self.remember_walls(walls, t)
@@ -254,7 +262,6 @@ class NumbaEngine(StateHooks):
         self.want_rec = bool(rec.contacts or rec.energy_every)
         self.nlist = NumbaNeighbours(self.skin, self.want_rec, self.model["rolling"].name == "epsd")
         self.nlist.margin = max_reach(sim, self.model, self.tables)
-        self.nlist.margin = max_reach(sim, self.model, self.tables)
         self.opts = encode_model(self.model)
         self.pairtab = pair_table(self.tables)
         self.set_walls(sim.walls)
@@ -278,10 +285,17 @@ class NumbaEngine(StateHooks):
         self.wall_mat = np.array([self.tables.index[w.material.name] for w in self.walls], dtype=np.int64)
 
     # ------------------------------------------------------------------ hooks: the step
+    def _fused(self) -> bool:
+        """The one-thread force pass (rows adding straight into both particles) when the step
+        runs on one thread: below ``serial_below`` particles or with one Numba thread."""
+        import numba
+
+        return len(self.state) < self.serial_below or numba.get_num_threads() == 1
+
     def rebuild(self) -> None:
         s = self.state
         self.nlist.build(s.x, s.radius, s.mass, s.inertia, s.ids, self.wkind, self.wpar, self._kernels(),
-                         self.walls, self.t)
+                         self.walls, self.t, fused=self._fused())
 
     def kick_drift(self, dt: float) -> bool:
         """Opening kick, drift and the Verlet-list test, in one compiled pass."""
@@ -304,13 +318,22 @@ class NumbaEngine(StateHooks):
         want_contacts = bool(rec.contacts and rec.every and self.step % rec.every == 0)
         want_energy = bool(rec.energy_every and self.step % rec.energy_every == 0 and self.hertz)
         L = self._kernels()
-        nl.n_touch = L.contact_forces(
-            s.x, s.v, s.omega, s.radius, s.mat, nl.rowc, nl.pi, nl.pj, nl.ww, nl.wp,
-            self.wkind, self.wpar, self.wall_mat, float(self.t), self.tables.n, self.pairtab, self.opts,
-            float(dt_hist),
-            nl.hist, nl.touch, nl.out, nl.rec, want_contacts, want_energy)
-        bad = L.gather_and_kick(nl.off, nl.ent, nl.touch, nl.out, s.mass, s.inertia, self.gravity,
-                                s.force, s.torque, s.x, s.v, s.omega, 0.5 * self.dt, kick)
+        if nl.fused:   # one thread: rows add into both particles, then gravity and the kick
+            nl.n_touch = L.contact_forces(
+                s.x, s.v, s.omega, s.radius, s.mat, nl.rowc, nl.pi, nl.pj, nl.ww, nl.wp,
+                self.wkind, self.wpar, self.wall_mat, float(self.t), self.tables.n, self.pairtab, self.opts,
+                float(dt_hist), nl.hist, nl.touch, nl.out, nl.rec, want_contacts, want_energy,
+                True, s.force, s.torque)
+            bad = L.finish_and_kick(s.mass, s.inertia, self.gravity, s.force, s.torque, s.x, s.v, s.omega,
+                                    0.5 * self.dt, kick)
+        else:          # threads: per-row pass, then the per-particle gather (loop docstring)
+            nl.n_touch = L.contact_forces(
+                s.x, s.v, s.omega, s.radius, s.mat, nl.rowc, nl.pi, nl.pj, nl.ww, nl.wp,
+                self.wkind, self.wpar, self.wall_mat, float(self.t), self.tables.n, self.pairtab, self.opts,
+                float(dt_hist),
+                nl.hist, nl.touch, nl.out, nl.rec, want_contacts, want_energy, False, s.force, s.torque)
+            bad = L.gather_and_kick(nl.off, nl.ent, nl.touch, nl.out, s.mass, s.inertia, self.gravity,
+                                    s.force, s.torque, s.x, s.v, s.omega, 0.5 * self.dt, kick)
         if bad:
             check_finite(s, self.step, self.t, self.dt)
         if want_contacts or want_energy:

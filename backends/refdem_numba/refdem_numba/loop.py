@@ -359,8 +359,23 @@ def build_csr(N, pi, pj, wp):
 # --------------------------------------------------------------------------- forces
 @njit(cache=True, parallel=True, error_model="numpy")
 def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, wall_mat, t,
-                   n_mat, pairtab, opts, dt_hist, hist, touch, out, rec, want_rec, want_energy):
-    """Pass 1: every Verlet row, in parallel; each row writes only its own slots.
+                   n_mat, pairtab, opts, dt_hist, hist, touch, out, rec, want_rec, want_energy,
+                   scatter, force, torque):
+    """The force pass over every Verlet row, in one of two forms:
+
+    * threads (``scatter`` False): pass 1 of the two-pass step, the rows in parallel, each
+      writing only its own slots, its force and torques into ``out`` (row r);
+      :func:`gather_and_kick` then sums them per particle;
+    * one thread (``scatter`` True; ONLY when the loop runs on one thread: the serial twin,
+      or the parallel compilation with one Numba thread, whose single chunk runs the rows in
+      order): the rows in order, each adding its force and torques straight into both particles' sums
+      ``force`` and ``torque`` (zeroed here; :func:`finish_and_kick` adds gravity).  No
+      per-row output and no gather pass: 9 stores and 9 loads per row saved.  The rows are
+      sorted by (i, j), walls last, so each particle receives its pairs where it is j, then
+      where it is i, then its walls — the order of :func:`build_csr` and of the reference's
+      ``np.bincount``, so both forms give the same bits.  (The parallel compilation runs
+      the scatter form at one thread because Numba's parfor code is measured faster than
+      the serial twin's: 2.7 against 3.4 ms per pass at 10,000 particles.)
 
     Geometry as in the reference's compute_forces: a pair touches when |d|² < (R_i + R_j)²,
     n = d/|d|, δ = R_i + R_j − |d|; lever arms R − δ/2 (ContactBatch.arm_i); the contact
@@ -377,6 +392,9 @@ def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, 
     n_touch = 0
     beyond = opts[_OPT_BEYOND] == 1
     coh = opts[_OPT_COHESION]
+    if scatter:
+        force[:] = 0.0
+        torque[:] = 0.0
     for r in prange(R):
         # defaults, overwritten below (every variable needs a value on every path)
         dist = 0.0
@@ -453,10 +471,20 @@ def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, 
         # torque of F_t about each centre: r_c × F_t, r_c = −arm_i n (i), +arm_j n (j):
         # T_i − arm_i (n × F_t), T_j − arm_j (n × F_t) (reference compute_forces)
         nxF = (n[1] * F_t[2] - n[2] * F_t[1], n[2] * F_t[0] - n[0] * F_t[2], n[0] * F_t[1] - n[1] * F_t[0])
+        if scatter:
+            for c in range(3):
+                force[i, c] += F[c]
+                torque[i, c] += (0.0 + T_i[c]) - arm_i * nxF[c]
+            if not is_wall:                   # j receives −F and its own torque
+                for c in range(3):
+                    force[j, c] -= F[c]
+                    torque[j, c] += (0.0 + T_j[c]) - arm_j * nxF[c]
+        else:
+            for c in range(3):
+                out[r, c] = F[c]
+                out[r, 3 + c] = (0.0 + T_i[c]) - arm_i * nxF[c]
+                out[r, 6 + c] = (0.0 + T_j[c]) - arm_j * nxF[c]
         for c in range(3):
-            out[r, c] = F[c]
-            out[r, 3 + c] = (0.0 + T_i[c]) - arm_i * nxF[c]
-            out[r, 6 + c] = (0.0 + T_j[c]) - arm_j * nxF[c]
             hist[r, c] = xi[c]
             if hw == 6:
                 hist[r, 3 + c] = M[c]
@@ -513,6 +541,31 @@ def gather_and_kick(off, ent, touch, out, mass, inertia, gravity, force, torque,
         torque[p, 0] = t0
         torque[p, 1] = t1
         torque[p, 2] = t2
+        fin = True
+        for c in range(3):
+            fin = fin and math.isfinite(force[p, c]) and math.isfinite(torque[p, c]) \
+                and math.isfinite(x[p, c]) and math.isfinite(v[p, c]) and math.isfinite(omega[p, c])
+        if not fin:
+            bad += 1
+        elif kick:
+            for c in range(3):
+                v[p, c] = v[p, c] + half_dt * force[p, c] / m
+                omega[p, c] = omega[p, c] + half_dt * torque[p, c] / inertia[p]
+    return bad
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def finish_and_kick(mass, inertia, gravity, force, torque, x, v, omega, half_dt, kick):
+    """After the one-thread (scatter) force pass: F = m g + Σ (the reference's order, gravity
+    plus the contact sum), then (``kick``) the closing half-kick v += ½Δt F/m,
+    ω += ½Δt T/I, as :func:`gather_and_kick`.  Returns the number of particles with a
+    non-finite x, v, ω, F or T."""
+    N = mass.shape[0]
+    bad = 0
+    for p in prange(N):
+        m = mass[p]
+        for c in range(3):
+            force[p, c] = m * gravity[c] + force[p, c]
         fin = True
         for c in range(3):
             fin = fin and math.isfinite(force[p, c]) and math.isfinite(torque[p, c]) \
@@ -589,6 +642,7 @@ _SOURCE_HASH = hashlib.sha256((LAW_HASH + inspect.getsource(_kernels)).encode())
 
 
 PARALLEL_KERNELS = ("build_pairs", "carry_history", "row_constants", "contact_forces", "gather_and_kick",
+                    "finish_and_kick",
                     "kick_drift")
 SERIAL = SimpleNamespace(**{name: _twin(globals()[name], False) for name in PARALLEL_KERNELS})
 PARALLEL = SimpleNamespace(**{name: _twin(globals()[name], True) for name in PARALLEL_KERNELS})
