@@ -363,9 +363,8 @@ class Driver:
     def _record(self) -> None:
         rec, e = self.sim.record, self.engine
         if rec.every and self.step % rec.every == 0:
-            frame = {"t": self.t, "ids": e.state.ids.copy()}
-            for name in rec.fields:
-                frame[name] = getattr(e.state, name).copy()
+            frame = {"t": self.t}
+            frame.update(e.state.snapshot(("ids",) + tuple(n for n in rec.fields if n != "ids")))
             if rec.contacts:
                 frame["contacts"] = e.contacts
             self.frames.append(frame)
@@ -381,8 +380,8 @@ class Driver:
         s = e.state
         if self.progress:
             self.progress.finish(self.t, len(s), sum(s.kinetic_energy()))
-        final = s.snapshot(("ids", "x", "v", "omega", "radius", "mass", "force", "torque"))
-        final["material"] = np.array(e.material_names, dtype=object)[s.mat]
+        final = s.snapshot(("ids", "x", "v", "omega", "radius", "mass", "force", "torque", "mat"))
+        final["material"] = np.array(e.material_names, dtype=object)[final.pop("mat")]
         info = {"insertion_finished_at": [c.finished_at for c in self.clocks],
                 "phases": [asdict(p) for p in self.phase_log]}
         info.update(e.run_info())

@@ -400,3 +400,47 @@ def test_the_first_seconds_of_a_funnel_pour_match_the_reference():
     np.testing.assert_array_equal(got.result.final["ids"], ref.result.final["ids"])
     for k in ("x", "v"):  # measured 0.0 (a disc and a cone: the same bits)
         assert _rel_err(got.result.final[k], ref.result.final[k]) <= AXIS_ALIGNED_RTOL, k
+
+
+# Spatial reordering (NumbaEngine.reorder): the particles permuted along a Morton curve at
+# every neighbour build (reorder_above=0, reorder_every=1: the most reorders possible).  The
+# physics is the same, but each particle sums its contacts in another order, so the run
+# leaves the reference's bits: measured on this bed with EPSD + SJKR + restore_length,
+# worst field relative to its max 1e-15 after 100 steps, 1.2e-12 after 300 (torque;
+# positions 5e-15) and 2e-8 after 1000 (chaos, as with the tilted plane).  So 300 steps,
+# every field to 1e-11 (about 10x the measured worst).
+REORDERED_RTOL = 1e-11
+
+
+@needs_numba
+def test_reordered_run_follows_the_reference_to_round_off():
+    sim = _bed(model=TRAJECTORY_MODELS["epsd + sjkr, restore_length"], steps=300)
+    ref = refdem.get_backend("numpy").run(sim)
+    got = nb.NumbaBackend(reorder_above=0, reorder_every=1).run(sim)
+    assert got.info["reorders"] == got.info["neighbour_builds"] > 10
+    ids = got.final["ids"]
+    assert np.all(ids[1:] > ids[:-1])              # results come back in id order
+    worst = _compare(ref, got)                     # the same contacts, in the reference's order
+    assert max(worst.values()) <= REORDERED_RTOL, worst
+    assert max(worst.values()) > 0.0               # it did reorder: the sums changed order
+
+
+@needs_numba
+@pytest.mark.skipif(HAVE_NUMBA and numba.config.NUMBA_NUM_THREADS < 2, reason="needs ≥ 2 Numba threads")
+def test_reordered_results_do_not_depend_on_the_thread_count():
+    sim = _bed(model=ContactModel(rolling="epsd", cohesion="sjkr"), steps=300, record=Record())
+    out = {}
+    for threads in (1, 2):
+        be = nb.NumbaBackend(serial_below=0, reorder_above=0, reorder_every=1)
+        be.set_workers(threads)
+        out[threads] = be.run(sim).final
+    for k in ("x", "v", "omega", "force", "torque"):
+        np.testing.assert_array_equal(out[1][k], out[2][k], err_msg=k)
+
+
+@needs_numba
+def test_bad_reorder_settings_are_explained():
+    with pytest.raises(ValueError, match="reorder_every"):
+        nb.NumbaBackend(reorder_every=0)
+    with pytest.raises(ValueError, match="reorder_above"):
+        nb.NumbaBackend(reorder_above=-1)

@@ -6,7 +6,9 @@ import numpy as np
 
 class ParticleState:
     """Arrays of N spheres.  Ids are permanent and increase with insertion order, and
-    removal keeps the order, so index order is id order (the neighbour list relies on it)."""
+    removal keeps the order, so index order is id order (the reference's neighbour list
+    relies on it; the numba backend may permute the arrays in space, see
+    refdem_numba.backend.NumbaEngine.reorder, and :meth:`snapshot` restores id order)."""
 
     FIELDS = ("ids", "x", "v", "omega", "radius", "mass", "inertia", "mat", "force", "torque")
 
@@ -53,6 +55,12 @@ class ParticleState:
         return kt, kr
 
     def snapshot(self, names) -> dict:
+        """Copies of the fields ``names``, in id order (an engine may have permuted its
+        particles in memory to keep neighbours close, e.g. the numba backend's reorder)."""
+        ids = self.ids
+        if ids.shape[0] > 1 and np.any(ids[1:] < ids[:-1]):
+            order = np.argsort(ids, kind="stable")
+            return {n: getattr(self, n)[order] for n in names}
         return {n: getattr(self, n).copy() for n in names}
 
 

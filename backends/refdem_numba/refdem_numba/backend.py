@@ -42,6 +42,11 @@ from refdem.walls import Plane, RevolvedSegment
 
 INSTALL_HINT = "install it with: pip install numba"
 
+#: particles from which NumbaBackend sorts them in space by default (NumbaEngine.reorder):
+#: where the particle arrays outgrow the core's cache (2 MB L2 here holds ~20,000 spheres'
+#: x, v, ω, F, T), random order costs 40 % at 50,000 particles and little at 10,000
+REORDER_ABOVE = 20_000
+
 # The sub-models this backend runs: the ones transcribed in refdem_numba.kernels
 # (NATIVE; a sub-model added to the reference is not in it, so it is reported as missing
 # instead of silently ignored) and every reference sub-model written as scalar kernels,
@@ -187,6 +192,7 @@ class NumbaNeighbours:
         self.builds = 0
         self.n_touch = 0
         self.fused = False
+        self.reordered = False   # the particles were permuted in space (NumbaEngine.reorder)
 
     @property
     def n_pairs(self) -> int:
@@ -212,6 +218,8 @@ class NumbaNeighbours:
         reach = self.skin + self.margin  # = skin for laws that end at δ = 0 (NeighbourList.build)
         if N > 1:
             pi, pj = k.build_pairs(x, radius, reach)
+            if self.reordered:      # index order is no longer id order (NumbaEngine.reorder)
+                L.orient_by_id(pi, pj, ids)
         else:
             pi = pj = np.zeros(0, np.int64)
         ww, wp = L.build_wall_rows(x, radius, wkind, wpar, reach, float(t))
@@ -247,7 +255,8 @@ class NumbaEngine(StateHooks):
     (:mod:`refdem.driver`), the same code the reference runs, so both backends agree on *when*
     things happen by construction."""
 
-    def __init__(self, sim: Simulation, serial_below: int = 1000) -> None:
+    def __init__(self, sim: Simulation, serial_below: int = 1000, reorder_above: int | None = None,
+                 reorder_every: int = 10) -> None:
         self.sim = sim
         self.model = sim.model
         self.tables = MaterialTables(sim, self.model.coefficients)
@@ -258,6 +267,10 @@ class NumbaEngine(StateHooks):
         self.t = 0.0      # set by the driver
         self.step = 0
         self.serial_below = int(serial_below)
+        # spatial reordering (reorder): at ≥ reorder_above particles, every reorder_every builds
+        self.reorder_above = reorder_above
+        self.reorder_every = max(1, int(reorder_every))
+        self.reorders = 0
         rec = sim.record
         self.want_rec = bool(rec.contacts or rec.energy_every)
         self.nlist = NumbaNeighbours(self.skin, self.want_rec, self.model["rolling"].name == "epsd")
@@ -292,7 +305,30 @@ class NumbaEngine(StateHooks):
 
         return len(self.state) < self.serial_below or numba.get_num_threads() == 1
 
+    def reorder(self) -> None:
+        """Permute the particles along a Morton curve (:func:`refdem_numba.loop.morton_order`)
+        so that neighbours in space are neighbours in memory.  Contact history survives: it
+        is keyed by permanent ids, and pair rows keep the smaller id as i
+        (:func:`refdem_numba.loop.orient_by_id`).  The physics is unchanged, but each
+        particle then sums its contacts in another order, so the numbers equal the
+        reference's to round-off rather than to the bit (and chaos grows that difference)."""
+        from refdem_numba import loop as L
+
+        s = self.state
+        cell = 2.0 * float(s.radius.max()) + self.nlist.skin + self.nlist.margin
+        perm = L.morton_order(s.x, cell)
+        for f in s.FIELDS:
+            setattr(s, f, np.ascontiguousarray(getattr(s, f)[perm]))
+        self.nlist.reordered = True
+        self.reorders += 1
+
+    def _reorder_due(self) -> bool:
+        return (self.reorder_above is not None and len(self.state) >= self.reorder_above
+                and self.nlist.builds % self.reorder_every == 0)
+
     def rebuild(self) -> None:
+        if self._reorder_due():
+            self.reorder()
         s = self.state
         self.nlist.build(s.x, s.radius, s.mass, s.inertia, s.ids, self.wkind, self.wpar, self._kernels(),
                          self.walls, self.t, fused=self._fused())
@@ -343,6 +379,10 @@ class NumbaEngine(StateHooks):
         if want_contacts:
             P = nl.n_pairs
             pr, wr = rows[rows < P], rows[rows >= P] - P
+            if nl.reordered:   # the reference's order: pairs by (id_i, id_j), walls by (wall, id)
+                pr = pr[np.argsort(nl.keys[pr], kind="stable")]
+                wr = wr[np.lexsort((s.ids[nl.wp[wr]], nl.ww[wr]))]
+                rows = np.concatenate([pr, wr + P])
             self.contacts = {
                 "i": np.concatenate([s.ids[nl.pi[pr]], s.ids[nl.wp[wr]]]),
                 "j": np.concatenate([s.ids[nl.pj[pr]], -1 - nl.ww[wr]]),
@@ -350,11 +390,14 @@ class NumbaEngine(StateHooks):
                 "tangential_force": nl.rec[rows, 2:5].copy(), "sliding": nl.rec[rows, 5] > 0.5}
 
     def run_info(self) -> dict:
-        return {"neighbour_builds": self.nlist.builds, "skin": self.skin, "contacts": int(self.nlist.n_touch)}
+        return {"neighbour_builds": self.nlist.builds, "skin": self.skin, "contacts": int(self.nlist.n_touch),
+                "reorders": self.reorders}
 
 
-def _run(sim: Simulation, seed: int, progress, serial_below: int) -> SimulationResult:
-    return Driver(sim, NumbaEngine(sim, serial_below=serial_below), seed, progress, backend="numba").run()
+def _run(sim: Simulation, seed: int, progress, serial_below: int, reorder_above: int | None = None,
+         reorder_every: int = 10) -> SimulationResult:
+    engine = NumbaEngine(sim, serial_below=serial_below, reorder_above=reorder_above, reorder_every=reorder_every)
+    return Driver(sim, engine, seed, progress, backend="numba").run()
 
 
 # --------------------------------------------------------------------------- compile / warm-up
@@ -400,6 +443,13 @@ class NumbaBackend(BackendBase):
     Numba's, i.e. every core).  Results do not depend on it.  Below ``serial_below``
     particles the kernels run on one thread (starting threads would cost more than it saves).
 
+    Spatial reordering: from ``reorder_above`` particles (default :data:`REORDER_ABOVE`;
+    ``None``: never) the particles are sorted along a Morton curve every ``reorder_every``
+    neighbour builds (:meth:`NumbaEngine.reorder`).  Measured on the bench bed with its
+    particles in random order, one thread: 1.64 → 2.92 M particle-steps/s at 50,000
+    (docs/speed/README.md).  Below the threshold the run equals the reference's bit for bit;
+    above it, to round-off (each particle sums its contacts in another order).
+
     Numba's threading layer is left to Numba (TBB where installed).  Measured on the 2-core
     development VM: starting a parallel region costs ≈ 6 µs with OpenMP against 30–120 µs
     with TBB, so ``NUMBA_THREADING_LAYER=omp`` is a few per cent faster on an idle machine;
@@ -411,9 +461,16 @@ class NumbaBackend(BackendBase):
     name = "numba"
     typical_speed = 3.8e6  # refdem bench, 10,000 spheres, 1 thread (README "Speed")
 
-    def __init__(self, workers: int | None = None, serial_below: int = 1000) -> None:
+    def __init__(self, workers: int | None = None, serial_below: int = 1000,
+                 reorder_above: int | None = REORDER_ABOVE, reorder_every: int = 10) -> None:
         self.workers = workers
         self.serial_below = int(serial_below)
+        if reorder_above is not None and int(reorder_above) < 0:
+            raise ValueError(f"numba backend: reorder_above must be ≥ 0 particles or None (never), got {reorder_above}")
+        if int(reorder_every) < 1:
+            raise ValueError(f"numba backend: reorder_every must be ≥ 1 neighbour build, got {reorder_every}")
+        self.reorder_above = None if reorder_above is None else int(reorder_above)
+        self.reorder_every = int(reorder_every)
 
     def set_workers(self, n: int) -> None:
         """Use ``n`` threads (≤ NUMBA_NUM_THREADS, which defaults to the number of cores)."""
@@ -456,7 +513,7 @@ class NumbaBackend(BackendBase):
             numba.set_num_threads(int(self.workers))
         compile_s = _warm_up()
         t0 = time.perf_counter()
-        result = _run(sim, seed, progress, self.serial_below)
+        result = _run(sim, seed, progress, self.serial_below, self.reorder_above, self.reorder_every)
         result.info["run_s"] = time.perf_counter() - t0
         result.info["compile_s"] = compile_s
         result.info["first_compile_s"] = _warm["first_compile_s"]

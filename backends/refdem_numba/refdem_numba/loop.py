@@ -326,12 +326,53 @@ def row_constants(radius, mass, inertia, pi, pj, wp):
 
 
 @njit(cache=True, error_model="numpy")
+def orient_by_id(pi, pj, ids):
+    """Make every pair row's i the particle with the smaller permanent id (in place).  Index
+    order is id order unless the particles were reordered in space (:func:`morton_order`),
+    and then this keeps each contact's key (refdem.reference.neighbours.pair_keys) and the
+    sense of its history (ξ of i relative to j) the same across reorders."""
+    for r in range(pi.shape[0]):
+        if ids[pi[r]] > ids[pj[r]]:
+            a = pi[r]
+            pi[r] = pj[r]
+            pj[r] = a
+
+
+@njit(cache=True, error_model="numpy")
+def morton_order(x, cell):
+    """The permutation that sorts the particles along a Morton (Z-order) curve of cells of
+    edge ``cell``: the bits of the three integer cell coordinates interleaved (21 bits each),
+    so that particles close in space are close in memory (Morton 1966; the ordering that
+    particle codes apply to keep neighbours in cache, e.g. HOOMD-blue and LAMMPS's
+    ``atom_modify sort``).  A stable sort: ties keep their order, so the result is
+    deterministic."""
+    N = x.shape[0]
+    lo = np.empty(3)
+    for k in range(3):
+        lo[k] = x[:, k].min()
+    code = np.empty(N, np.int64)
+    for p in range(N):
+        c = np.int64(0)
+        q0 = min(int((x[p, 0] - lo[0]) / cell), 2097151)
+        q1 = min(int((x[p, 1] - lo[1]) / cell), 2097151)
+        q2 = min(int((x[p, 2] - lo[2]) / cell), 2097151)
+        for b in range(21):
+            c |= ((np.int64(q0) >> b) & 1) << (3 * b)
+            c |= ((np.int64(q1) >> b) & 1) << (3 * b + 1)
+            c |= ((np.int64(q2) >> b) & 1) << (3 * b + 2)
+        code[p] = c
+    return np.argsort(code, kind="mergesort")
+
+
+@njit(cache=True, error_model="numpy")
 def build_csr(N, pi, pj, wp):
     """Particle → rows index.  Entry −(r+1): pair row r where the particle is j; entry ≥ 0:
-    a row where it is i (pairs, then its wall contacts).  Per particle the pairs where it is
-    j come first, then those where it is i, then walls, each in row order: the order in
-    which the reference's ``np.bincount`` adds the contributions, and the order a serial
-    loop over the rows adding into both particles produces, so all sums agree bit for bit."""
+    a row where it is i (pairs, then its wall contacts).  Per particle its pair rows come in
+    row order, then its walls: the order a serial loop over the rows adding into both
+    particles produces (the one-thread scatter of :func:`contact_forces`), so the threaded
+    and the one-thread step give the same bits.  Without reordering, rows sorted by (i, j)
+    put the pairs where the particle is j first, then those where it is i: the order in
+    which the reference's ``np.bincount`` adds them, so the sums equal the reference's too."""
     P = pi.shape[0]
     Q = wp.shape[0]
     off = np.zeros(N + 1, np.int64)
@@ -345,11 +386,10 @@ def build_csr(N, pi, pj, wp):
     fill = off[:-1].copy()
     ent = np.empty(off[N], np.int64)
     for r in range(P):
-        ent[fill[pj[r]]] = -(r + 1)
-        fill[pj[r]] += 1
-    for r in range(P):
         ent[fill[pi[r]]] = r
         fill[pi[r]] += 1
+        ent[fill[pj[r]]] = -(r + 1)
+        fill[pj[r]] += 1
     for q in range(Q):
         ent[fill[wp[q]]] = P + q
         fill[wp[q]] += 1
