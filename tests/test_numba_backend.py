@@ -444,3 +444,19 @@ def test_bad_reorder_settings_are_explained():
         nb.NumbaBackend(reorder_every=0)
     with pytest.raises(ValueError, match="reorder_above"):
         nb.NumbaBackend(reorder_above=-1)
+
+
+@needs_numba
+def test_force_pass_compiled_for_the_model_gives_the_same_bits(monkeypatch):
+    """refdem_numba.loop.specialised_contact_forces (the model's codes a constant of the
+    compiled code; used from SPECIALISE_ABOVE particles) against the reference, here from 0
+    particles: the same trajectory to the bit, like the generic loop."""
+    monkeypatch.setattr(nb, "SPECIALISE_ABOVE", 0)
+    sim = _bed(model=TRAJECTORY_MODELS["epsd + sjkr, restore_length"], steps=300)
+    ref = refdem.get_backend("numpy").run(sim)
+    be = nb.NumbaBackend(serial_below=0)
+    be.set_workers(1)
+    got = be.run(sim)
+    assert tuple(int(v) for v in nb.encode_model(sim.model)) in nb._special   # it was used
+    assert got.info["compile_s"] >= got.info["specialise_s"] >= 0.0
+    assert max(_compare(ref, got).values()) <= AXIS_ALIGNED_RTOL

@@ -47,6 +47,27 @@ INSTALL_HINT = "install it with: pip install numba"
 #: x, v, ω, F, T), random order costs 40 % at 50,000 particles and little at 10,000
 REORDER_ABOVE = 20_000
 
+#: particles from which the force pass is the one compiled for the run's contact model
+#: (refdem_numba.loop.specialised_contact_forces: ≈ 20 % faster, ≈ 6 s to compile once per
+#: model and machine), so that small runs, the test suite's among them, never wait for it
+SPECIALISE_ABOVE = 2_000
+
+_special: dict = {}   # (opts codes) -> the specialised parallel force pass, per process
+
+
+def specialised(opts) -> tuple:
+    """The specialised force pass for the codes ``opts`` and the seconds it took to get
+    (compile or load from Numba's cache; 0 once this process has it)."""
+    from refdem_numba import loop as L
+
+    key = tuple(int(v) for v in opts)
+    if key in _special:
+        return _special[key], 0.0
+    t0 = time.perf_counter()
+    f = L.specialised_contact_forces(key, True)
+    _special[key] = f
+    return f, time.perf_counter() - t0
+
 # The sub-models this backend runs: the ones transcribed in refdem_numba.kernels
 # (NATIVE; a sub-model added to the reference is not in it, so it is reported as missing
 # instead of silently ignored) and every reference sub-model written as scalar kernels,
@@ -271,6 +292,7 @@ class NumbaEngine(StateHooks):
         self.reorder_above = reorder_above
         self.reorder_every = max(1, int(reorder_every))
         self.reorders = 0
+        self.specialise_s = 0.0
         rec = sim.record
         self.want_rec = bool(rec.contacts or rec.energy_every)
         self.nlist = NumbaNeighbours(self.skin, self.want_rec, self.model["rolling"].name == "epsd")
@@ -289,6 +311,7 @@ class NumbaEngine(StateHooks):
         starting threads costs more than it saves; the numbers are the same either way)."""
         from refdem_numba import loop as L
 
+        self._parallel = L.PARALLEL
         return L.PARALLEL if len(self.state) >= self.serial_below else L.SERIAL
 
     # ------------------------------------------------------------------ hooks: particles and walls
@@ -354,8 +377,12 @@ class NumbaEngine(StateHooks):
         want_contacts = bool(rec.contacts and rec.every and self.step % rec.every == 0)
         want_energy = bool(rec.energy_every and self.step % rec.energy_every == 0 and self.hertz)
         L = self._kernels()
+        contact_forces = L.contact_forces
+        if N >= SPECIALISE_ABOVE and L is self._parallel:   # compiled for this contact model
+            contact_forces, dt_compile = specialised(self.opts)
+            self.specialise_s += dt_compile
         if nl.fused:   # one thread: rows add into both particles, then gravity and the kick
-            nl.n_touch = L.contact_forces(
+            nl.n_touch = contact_forces(
                 s.x, s.v, s.omega, s.radius, s.mat, nl.rowc, nl.pi, nl.pj, nl.ww, nl.wp,
                 self.wkind, self.wpar, self.wall_mat, float(self.t), self.tables.n, self.pairtab, self.opts,
                 float(dt_hist), nl.hist, nl.touch, nl.out, nl.rec, want_contacts, want_energy,
@@ -363,7 +390,7 @@ class NumbaEngine(StateHooks):
             bad = L.finish_and_kick(s.mass, s.inertia, self.gravity, s.force, s.torque, s.x, s.v, s.omega,
                                     0.5 * self.dt, kick)
         else:          # threads: per-row pass, then the per-particle gather (loop docstring)
-            nl.n_touch = L.contact_forces(
+            nl.n_touch = contact_forces(
                 s.x, s.v, s.omega, s.radius, s.mat, nl.rowc, nl.pi, nl.pj, nl.ww, nl.wp,
                 self.wkind, self.wpar, self.wall_mat, float(self.t), self.tables.n, self.pairtab, self.opts,
                 float(dt_hist),
@@ -391,7 +418,7 @@ class NumbaEngine(StateHooks):
 
     def run_info(self) -> dict:
         return {"neighbour_builds": self.nlist.builds, "skin": self.skin, "contacts": int(self.nlist.n_touch),
-                "reorders": self.reorders}
+                "reorders": self.reorders, "specialise_s": self.specialise_s}
 
 
 def _run(sim: Simulation, seed: int, progress, serial_below: int, reorder_above: int | None = None,
@@ -514,8 +541,9 @@ class NumbaBackend(BackendBase):
         compile_s = _warm_up()
         t0 = time.perf_counter()
         result = _run(sim, seed, progress, self.serial_below, self.reorder_above, self.reorder_every)
-        result.info["run_s"] = time.perf_counter() - t0
-        result.info["compile_s"] = compile_s
+        spec = result.info.get("specialise_s", 0.0)   # the model's own force pass, compiled mid-run
+        result.info["run_s"] = time.perf_counter() - t0 - spec
+        result.info["compile_s"] = compile_s + spec
         result.info["first_compile_s"] = _warm["first_compile_s"]
         result.info["threads"] = numba.get_num_threads()
         return result
