@@ -143,6 +143,9 @@ class BackendBase:
         result = self._run(simulation, seed=int(seed), progress=progress)
         result.backend = self.name
         result.wall_time = time.perf_counter() - t0
+        split = result.info.get("time_split_s")
+        if split is not None:   # what the backend's own split did not see (building its engine, ...)
+            result.info["time_outside_split_s"] = result.wall_time - sum(split.values())
         return result
 
     def _run(self, simulation: Simulation, *, seed: int, progress) -> SimulationResult:  # pragma: no cover

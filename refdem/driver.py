@@ -31,11 +31,29 @@ Two kinds of engine, because two kinds of solver exist:
   applied (a stop check, the end of a phase) and applies the same
   rules between pieces, so a stop can come up to one piece later than on a step engine.
 
+**Where the time goes** (``SimulationResult.info["time_split_s"]``, seconds of wall time): on
+a step engine the driver adds up, with :func:`time.perf_counter` around each piece of the loop
+(8 calls a step, about 1 µs, against a millisecond or more per step of any real run),
+
+* ``kick_drift``, ``rebuild``, ``forces`` — the engine's hooks: together *the force loop*
+  (:data:`FORCE_LOOP`); ``rebuild`` includes the rebuilds at the start and at a phase change;
+* ``insert`` — due insertions: drawing radii, placement (:mod:`refdem.placement`), adding;
+* ``remove`` — the removal regions' tests and the removals;
+* ``record`` — frames and energies (:class:`~refdem.simulation.Record`);
+* ``stop_checks`` — the ``when`` and ``at_rest`` rules (the kinetic energy and mass sums);
+* ``other`` — the rest of :meth:`Driver.run`: progress, the loop's own Python, the phases'
+  bookkeeping, the final snapshot (the driver's total less the parts above).
+
+A piece engine's split is its backend's (LIGGGHTS: the program's own timing breakdown and
+refdem's time around it); the driver measures there only ``engine`` (time inside the engine's
+hooks, i.e. waiting for the program) and ``driver`` (the rest).
+
 Units: SI; ``t`` in s; steps count from 0 at the start of the run.
 """
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import asdict, dataclass, replace
 from typing import Protocol
 
@@ -52,6 +70,11 @@ NO_CONTACTS = {"i": np.zeros(0, np.int64), "j": np.zeros(0, np.int64), "delta": 
 
 #: steps between progress reports of a step engine
 PROGRESS_EVERY = 50
+
+#: the parts of a step engine's run in ``SimulationResult.info["time_split_s"]`` (seconds)
+TIME_SPLIT_KEYS = ("kick_drift", "rebuild", "forces", "insert", "remove", "record", "stop_checks", "other")
+#: the parts that make the force loop (the rest is what the driver does around it)
+FORCE_LOOP = ("kick_drift", "rebuild", "forces")
 
 
 # --------------------------------------------------------------------------- the hooks
@@ -216,6 +239,8 @@ class Driver:
         self.energy: dict = {k: [] for k in ("t", "kinetic_translational", "kinetic_rotational", "elastic")}
         total = sum(p.stop.max_time for p in self.phases)
         self.progress = Progress.make(progress, total)
+        self.split = dict.fromkeys(TIME_SPLIT_KEYS, 0.0)  # s; see the module docstring
+        self._started = time.perf_counter()
 
     # ------------------------------------------------------------------ shared pieces
     def _stepping(self) -> bool:
@@ -255,23 +280,35 @@ class Driver:
     def run(self) -> SimulationResult | dict:
         """Run every phase.  A step engine gives a :class:`SimulationResult`; a piece engine
         a dict of counts for its backend to complete (its final state lives in its files)."""
+        self._started = time.perf_counter()
         return self._run_steps() if self._stepping() else self._run_pieces()
 
     # ================================================================== step engines
     def _run_steps(self) -> SimulationResult:
         e, sim = self.engine, self.sim
+        pc, split = time.perf_counter, self.split
         p = sim.particles
+        t0 = pc()
         if len(p):
             e.add_particles(p.x.copy(), p.v.copy(), p.omega.copy(), p.radius.copy(), p.material)
         e.t, e.step = self.t, self.step
         self._insert()
+        t1 = pc()
+        split["insert"] += t1 - t0
         if len(e.state):
             e.rebuild()
+        t2 = pc()
+        split["rebuild"] += t2 - t1
         e.forces(0.0, False)
+        t3 = pc()
+        split["forces"] += t3 - t2
         self._record()
+        split["record"] += pc() - t3
         reason = "max_time"
         for phase in self.phases:
-            self._begin_phase(phase)
+            t0 = pc()
+            self._begin_phase(phase)    # at most a rebuild for the new wall motions
+            split["rebuild"] += pc() - t0
             start_t, start_step = self.t, self.step
             reason = self._run_phase_steps(phase.stop)
             self.phase_log.append(PhaseRecord(phase.name, reason, start_t, self.t, self.step - start_step))
@@ -279,35 +316,57 @@ class Driver:
 
     def _run_phase_steps(self, stop: StopRule) -> str:
         e, sim, dt = self.engine, self.sim, self.dt
+        pc, split = time.perf_counter, self.split   # the time split (module docstring)
         s0 = self.step
         t0 = s0 * dt
         n_end = s0 + int(math.floor(stop.max_time / dt + 1e-9))
         max_steps = s0 + stop.max_steps if stop.max_steps is not None else math.inf
         rest = 0
+        ended = None
         while self.step < min(n_end, max_steps):
+            ta = pc()
             moved = e.kick_drift(dt) if len(e.state) else False
+            tb = pc()
+            split["kick_drift"] += tb - ta
             self.step += 1
             self.t = self.step * dt
             e.t, e.step = self.t, self.step
-            changed = self._remove() if sim.removals else False
+            changed = False
+            if sim.removals:
+                changed = self._remove()
+                ta, tb = tb, pc()
+                split["remove"] += tb - ta
             if sim.insertions:
                 changed = self._insert() or changed
+                ta, tb = tb, pc()
+                split["insert"] += tb - ta
             if len(e.state) and (changed or moved):
                 e.rebuild()
+                ta, tb = tb, pc()
+                split["rebuild"] += tb - ta
             e.forces(dt, True)
+            ta = pc()
+            split["forces"] += ta - tb
             self._record()
+            tb = pc()
+            split["record"] += tb - ta
             s = e.state
             if self.progress and self.step % PROGRESS_EVERY == 0:
                 self.progress.update(self.t, len(s), sum(s.kinetic_energy()))
+                tb = pc()   # progress counts as "other"
             if stop.when is not None and stop.when(s):
-                return "when"
-            if stop.at_rest:
+                ended = "when"
+            elif stop.at_rest:
                 check = (self.step - s0) % stop.check_every == 0
                 kt, kr = s.kinetic_energy() if check else (0.0, 0.0)
                 mass = float(np.sum(s.mass)) if check else math.nan
                 rest = self._at_rest_check(stop, self.step - s0, self.t - t0, len(s), kt, kr, rest, mass)
                 if rest >= stop.rest_checks:
-                    return "at_rest"
+                    ended = "at_rest"
+            if stop.when is not None or stop.at_rest:
+                split["stop_checks"] += pc() - tb
+            if ended:
+                return ended
         if self.step >= max_steps and max_steps < n_end:
             return "max_steps"
         return "max_time"
@@ -360,6 +419,14 @@ class Driver:
         return removed
 
     # ------------------------------------------------------------------ recording / result
+    def time_split(self) -> dict:
+        """Where the wall time of the run so far went (s; :data:`TIME_SPLIT_KEYS`), "other"
+        being the driver's total since :meth:`run` began less the named parts."""
+        split = dict(self.split)
+        named = sum(v for k, v in split.items() if k != "other")
+        split["other"] = max(0.0, time.perf_counter() - self._started - named)
+        return split
+
     def _record(self) -> None:
         rec, e = self.sim.record, self.engine
         if rec.every and self.step % rec.every == 0:
@@ -386,6 +453,7 @@ class Driver:
         info = {"insertion_finished_at": [c.finished_at for c in self.clocks],
                 "phases": [asdict(p) for p in self.phase_log]}
         info.update(e.run_info())
+        info["time_split_s"] = self.time_split()
         return SimulationResult(
             backend=self.backend, final=final, frames=self.frames,
             energy={k: np.asarray(v) for k, v in self.energy.items()},
@@ -403,17 +471,25 @@ class Driver:
         after each piece the removals, the insertions' stop conditions and the at-rest rule
         are applied, exactly the rules of the step loop."""
         e, sim = self.engine, self.sim
+        pc = time.perf_counter
+        self.engine_s = 0.0  # s inside the engine's hooks (the program working, and its answers)
+        t0 = pc()
         initial = e.start()
+        self.engine_s += pc() - t0
         atoms = initial
         self.pieces = 0
         active = list(range(len(self.clocks)))
         reason = "max_time"
         for phase in self.phases:
-            self._begin_phase(phase)
+            t0 = pc()
+            self._begin_phase(phase)   # the engine's set_walls
+            self.engine_s += pc() - t0
             start_t, start_step = self.t, self.step
             reason, atoms = self._run_phase_pieces(phase.stop, active, initial, atoms)
             self.phase_log.append(PhaseRecord(phase.name, reason, start_t, self.t, self.step - start_step))
+        t0 = pc()
         done = e.finish()
+        self.engine_s += pc() - t0
         self.step, atoms = int(done["step"]), int(done["atoms"])
         self.t = self.step * self.dt
         if self.progress:
@@ -421,7 +497,9 @@ class Driver:
         return {"step": self.step, "reason": reason, "inserted": sum(c.done for c in self.clocks),
                 "removed": initial + sum(c.done for c in self.clocks) - atoms, "pieces": self.pieces,
                 "insertion_finished_at": [c.finished_at for c in self.clocks],
-                "phases": [asdict(p) for p in self.phase_log]}
+                "phases": [asdict(p) for p in self.phase_log],
+                "time_split_s": {"engine": self.engine_s,
+                                 "driver": max(0.0, pc() - self._started - self.engine_s)}}
 
     def _run_phase_pieces(self, stop: StopRule, active: list[int], initial: int, atoms: int):
         e, sim, dt = self.engine, self.sim, self.dt
@@ -433,9 +511,12 @@ class Driver:
         rules = bool(sim.insertions or sim.removals or stop.at_rest)
         piece = stop.check_every if stop.at_rest else self.PIECE_STEPS
         rest = 0
+        pc = time.perf_counter
         while self.step < n_end:
             k = n_end - self.step if not rules else min(piece, n_end - self.step)
+            ta = pc()
             got = e.advance(k, list(active))
+            self.engine_s += pc() - ta
             self.pieces += 1
             self.step = int(got["step"])
             self.t = self.step * dt
@@ -443,14 +524,18 @@ class Driver:
             for i, count in zip(active, got["inserted"]):
                 self.clocks[i].done = int(count)
             if sim.removals:
+                ta = pc()
                 after = e.apply_removals()
+                self.engine_s += pc() - ta
                 atoms, ke, erot = int(after["atoms"]), after["ke"], after["erot"]
                 mass = after.get("mass", math.nan)
             self.removed = initial + sum(c.done for c in self.clocks) - atoms
             for i in list(active):
                 c = self.clocks[i]
                 if c.ends(self.t, self.removed):
+                    ta = pc()
                     e.stop_insertion(i)
+                    self.engine_s += pc() - ta
                     active.remove(i)
                     c.finish(self.t)
             if self.progress:

@@ -7,6 +7,7 @@ import re
 import subprocess
 import shutil
 import tempfile
+import time
 import warnings
 from pathlib import Path
 
@@ -55,6 +56,25 @@ def parse_dump(path: Path) -> list[dict]:
         else:
             k += 1
     return frames
+
+
+#: "Pair  time (%) = T (P)": LIGGGHTS 3.8's timing breakdown after each run (LAMMPS 2013's
+#: Finish::end; fixes such as the walls, the integration and the insertion count in "Other")
+_TIMING_LINE = re.compile(r"^(Pair|Neigh|Comm|Outpt|Other)\s+time \(%\) = ([0-9.eE+-]+)", re.MULTILINE)
+
+
+def parse_timing(log: str) -> dict:
+    """LIGGGHTS's own timing summed over every ``run`` of a log (s): ``loop`` (the "Loop
+    time" lines: the time stepping, without each run's set-up) and its breakdown ``pair``,
+    ``neigh``, ``comm``, ``output``, ``other`` (LIGGGHTS 3.8 prints no separate "Modify": the
+    fixes — mesh walls, integration, insertion — are in ``other``)."""
+    out = {"loop": sum(float(t) for t in re.findall(r"Loop time of ([0-9.eE+-]+) on \d+ procs", log))}
+    names = {"Pair": "pair", "Neigh": "neigh", "Comm": "comm", "Outpt": "output", "Other": "other"}
+    for key in names.values():
+        out[key] = 0.0
+    for name, t in _TIMING_LINE.findall(log):
+        out[names[name]] += float(t)
+    return out
 
 
 @functools.lru_cache(maxsize=None)
@@ -143,6 +163,7 @@ class LiggghtsBackend(BackendBase):
         binary = find_binary()
         if binary is None:
             raise BackendError(f"LIGGGHTS not found; {INSTALL_HINT}")
+        started = time.perf_counter()
         tmp = None
         if self.keep_dir is not None:
             run_dir = Path(self.keep_dir)
@@ -160,11 +181,14 @@ class LiggghtsBackend(BackendBase):
             except BaseException:
                 session.kill()
                 raise
+            files_started = time.perf_counter()
             log = (run_dir / "log.liggghts").read_text() if (run_dir / "log.liggghts").exists() else ""
             # "Loop time of T on P procs for N steps": the time-stepping alone, without start-up
-            loop_time = sum(float(t) for t in re.findall(r"Loop time of ([0-9.eE+-]+) on \d+ procs", log))
+            timing = parse_timing(log)
+            loop_time = timing["loop"]
             frames = parse_dump(run_dir / "dump.traj") if sim.record.every else []
             final_frames = parse_dump(run_dir / "dump.final")
+            files_s = time.perf_counter() - files_started
         finally:
             if tmp is not None:
                 tmp.cleanup()
@@ -186,6 +210,13 @@ class LiggghtsBackend(BackendBase):
             dt=sim.dt, inserted=out["inserted"], removed=out["removed"], stop_reason=out["reason"],
             info={"mpi_ranks": self.mpi_ranks, "skin": sim.verlet_skin(), "loop_time": loop_time or None, "pieces": out["pieces"],
                   "peak_memory_bytes": peak_memory,
+                  # where the wall time went (s): inside LIGGGHTS ("engine": its work and its
+                  # answers through the pipe), refdem's driver between pieces, reading the
+                  # log and dumps, and the rest (deck, start and end of the process, result)
+                  "time_split_s": {**out["time_split_s"], "files": files_s,
+                                   "other": max(0.0, time.perf_counter() - started - files_s
+                                                - sum(out["time_split_s"].values()))},
+                  "liggghts_timing_s": timing,
                   "insertion_finished_at": out["insertion_finished_at"], "phases": out["phases"],
                   "run_dir": str(run_dir) if tmp is None else None})
 
