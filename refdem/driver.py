@@ -44,6 +44,9 @@ a step engine the driver adds up, with :func:`time.perf_counter` around each pie
 * ``other`` — the rest of :meth:`Driver.run`: progress, the loop's own Python, the phases'
   bookkeeping, the final snapshot (the driver's total less the parts above).
 
+``info["particle_steps"]``: the particles present summed over the steps (on a piece engine
+the trapezoid of each piece's two ends), for a speed per particle of runs whose count changes.
+
 A piece engine's split is its backend's (LIGGGHTS: the program's own timing breakdown and
 refdem's time around it); the driver measures there only ``engine`` (time inside the engine's
 hooks, i.e. waiting for the program) and ``driver`` (the rest).
@@ -240,6 +243,7 @@ class Driver:
         total = sum(p.stop.max_time for p in self.phases)
         self.progress = Progress.make(progress, total)
         self.split = dict.fromkeys(TIME_SPLIT_KEYS, 0.0)  # s; see the module docstring
+        self.particle_steps = 0  # Σ over the steps of the particles present (speed per particle)
         self._started = time.perf_counter()
 
     # ------------------------------------------------------------------ shared pieces
@@ -351,6 +355,7 @@ class Driver:
             tb = pc()
             split["record"] += tb - ta
             s = e.state
+            self.particle_steps += len(s)
             if self.progress and self.step % PROGRESS_EVERY == 0:
                 self.progress.update(self.t, len(s), sum(s.kinetic_energy()))
                 tb = pc()   # progress counts as "other"
@@ -454,6 +459,7 @@ class Driver:
                 "phases": [asdict(p) for p in self.phase_log]}
         info.update(e.run_info())
         info["time_split_s"] = self.time_split()
+        info["particle_steps"] = self.particle_steps
         return SimulationResult(
             backend=self.backend, final=final, frames=self.frames,
             energy={k: np.asarray(v) for k, v in self.energy.items()},
@@ -498,6 +504,7 @@ class Driver:
                 "removed": initial + sum(c.done for c in self.clocks) - atoms, "pieces": self.pieces,
                 "insertion_finished_at": [c.finished_at for c in self.clocks],
                 "phases": [asdict(p) for p in self.phase_log],
+                "particle_steps": self.particle_steps,
                 "time_split_s": {"engine": self.engine_s,
                                  "driver": max(0.0, pc() - self._started - self.engine_s)}}
 
@@ -518,6 +525,8 @@ class Driver:
             got = e.advance(k, list(active))
             self.engine_s += pc() - ta
             self.pieces += 1
+            # the particle count inside a piece is not known: the trapezoid of its two ends
+            self.particle_steps += (int(got["step"]) - self.step) * (atoms + int(got["atoms"])) // 2
             self.step = int(got["step"])
             self.t = self.step * dt
             atoms, ke, erot, mass = int(got["atoms"]), got["ke"], got["erot"], got.get("mass", math.nan)

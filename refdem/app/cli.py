@@ -3,6 +3,8 @@
     refdem demo [--out DIR] [--particles N]        the main job (impact table + pile)
     refdem backends                                installed backends and what they support
     refdem bench --backends numpy --particles 2000,10000 [--workers 1] [--steps 200] [--json PATH]
+    refdem speed-e2e --experiment funnel --particle-diameter 0.006 --backends numba,liggghts [--json PATH]
+                                                   whole experiments timed end to end (issue 12 item 3)
     refdem funnel --diameter-mm 10 [--seeds 1,2,3] [--out DIR] [--model native]  the funnel test
     refdem funnel-study --sizes-mm 10,8 --seeds 1,2,3 --out DIR  Table 5 levels vs published
     refdem funnel-pour-study --sizes-mm 6,8,10 --seeds 1,2,3 --out DIR  overflow vs fixed-mass pour
@@ -30,6 +32,7 @@ from refdem.app.campaign_cli import add_subparser as add_campaign_parser
 from refdem.app.diagnosis_cli import add_subparser as add_diagnosis_parser
 from refdem.app.drum import add_subparser as add_drum_parser
 from refdem.app.fingerprints import add_subparser as add_fingerprints_parser
+from refdem.app.speed_e2e import add_subparser as add_speed_e2e_parser
 
 
 def _ints(text: str) -> list[int]:
@@ -275,8 +278,11 @@ def main(argv: list[str] | None = None) -> int:
     add_diagnosis_parser(sub)  # refdem compare|diagnose|investigate|add|effects (refdem.app.diagnosis_cli)
     add_fingerprints_parser(sub)  # refdem fingerprints (refdem.app.fingerprints)
     add_calibrate_parser(sub)  # refdem calibrate CONFIG.toml --out DIR (refdem.app.calibrate_cli)
+    add_speed_e2e_parser(sub)  # refdem speed-e2e (refdem.app.speed_e2e)
 
     args = parser.parse_args(argv)
+    if args.command == "speed-e2e":   # the command line goes into its JSON
+        args.command_line = "refdem " + " ".join(sys.argv[1:] if argv is None else argv)
     return args.func(args)
 
 

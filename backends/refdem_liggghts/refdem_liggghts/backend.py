@@ -217,6 +217,7 @@ class LiggghtsBackend(BackendBase):
                                    "other": max(0.0, time.perf_counter() - started - files_s
                                                 - sum(out["time_split_s"].values()))},
                   "liggghts_timing_s": timing,
+                  "particle_steps": out["particle_steps"],
                   "insertion_finished_at": out["insertion_finished_at"], "phases": out["phases"],
                   "run_dir": str(run_dir) if tmp is None else None})
 
