@@ -1,0 +1,106 @@
+"""The run driver's time split (SimulationResult.info["time_split_s"]) and ``refdem speed-e2e``.
+
+No assertion on speed: the checks are that the split's parts are disjoint pieces of the run
+(they add up to no more than the run's wall time, and with "other" to nearly all of it), that
+the particle-step count is exact where it is known in closed form, and that the command writes
+every column of its table.
+"""
+import json
+
+import pytest
+
+import refdem
+from refdem.app import speed_e2e
+from refdem.app.cli import main as cli
+from refdem.driver import FORCE_LOOP, TIME_SPLIT_KEYS
+from refdem.simulation import Particles, StopRule
+
+#: a tiny stand-in for a whole experiment: the lifted cylinder at d = 10 mm in a 50 mm
+#: cylinder (about 20 particles), every phase cut to 0.1 s of simulated time
+TINY = dict(experiment="lifted-cylinder", particle_diameter=0.010, cylinder_diameter=0.05, max_time=0.1)
+
+
+def _tiny_result(backend):
+    ex, _ = speed_e2e.make_experiment(TINY["experiment"], TINY["particle_diameter"], TINY["cylinder_diameter"])
+    be = refdem.get_backend(backend)
+    if hasattr(be, "set_workers"):
+        be.set_workers(1)
+    return be.run(speed_e2e._simulation(ex, be, 1, TINY["max_time"]), seed=1)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_time_split_covers_the_run(backend):
+    if backend not in refdem.list_backends():
+        pytest.skip(f"{backend} not installed")
+    if backend == "numba":
+        _tiny_result(backend)   # the first numba run of a process compiles (outside the driver)
+    res = _tiny_result(backend)
+    split = res.info["time_split_s"]
+    assert tuple(split) == TIME_SPLIT_KEYS
+    assert all(v >= 0.0 for v in split.values())
+    # the scene inserts, removes and checks for rest: each part of the loop took some time
+    assert all(split[k] > 0.0 for k in FORCE_LOOP + ("insert", "remove", "stop_checks"))
+    total = sum(split.values())
+    # disjoint intervals inside the run: never more than its wall time; what is left out is
+    # the engine's construction (measured: 0.2–2 % of these 0.1–0.4 s runs, warm)
+    assert total <= res.wall_time
+    assert total == pytest.approx(res.wall_time, rel=0.05)
+    assert res.info["time_outside_split_s"] == pytest.approx(res.wall_time - total, abs=1e-12)
+
+
+def test_particle_steps_of_a_fixed_count_is_count_times_steps():
+    """With no insertion or removal the particles summed over the steps are N × steps."""
+    props = refdem.PairProperties(restitution=0.3, friction=0.5, rolling_friction=0.2)
+    soil, steel = refdem.BLACK_SOIL, refdem.STAINLESS_STEEL
+    x = [[0.0, 0.0, 0.02], [0.03, 0.0, 0.02], [0.0, 0.03, 0.02]]
+    sim = refdem.Simulation(
+        materials=[soil, steel], pairs={(soil.name, steel.name): props, (soil.name, soil.name): props},
+        model=refdem.ContactModel(), particles=Particles(x=x, radius=0.004, material=soil.name),
+        walls=[refdem.Plane(material=steel, name="floor")], stop=StopRule(max_time=0.01))
+    res = refdem.get_backend("numpy").run(sim, seed=0)
+    assert res.steps > 0
+    assert res.info["particle_steps"] == 3 * res.steps
+
+
+def test_cli_writes_the_table_as_json(tmp_path, capsys):
+    if "numba" not in refdem.list_backends():
+        pytest.skip("numba not installed")
+    out = tmp_path / "e2e.json"
+    argv = ["speed-e2e", "--experiment", TINY["experiment"], "--particle-diameter", str(TINY["particle_diameter"]),
+            "--cylinder-diameter", str(TINY["cylinder_diameter"]), "--max-time", "0.05",
+            "--backends", "numba,numpy", "--versus", "numpy", "--quiet", "--json", str(out)]
+    assert cli(argv) == 0
+    data = json.loads(out.read_text())
+    assert data["command"] == "refdem " + " ".join(argv)
+    assert data["machine"]["cpus"] >= 1
+    rows = data["rows"]
+    assert [r["backend"] for r in rows] == ["numba", "numpy"]
+    for r in rows:
+        for key, _, _ in speed_e2e.COLUMNS:
+            assert r[key] is not None, key
+        assert 0.0 <= r["outside"] <= 1.0
+        assert r["wall_s"] >= r["run_s"] > 0.0
+        assert r["particles"] > 0 and r["particle_steps"] > r["steps"]
+    numba, numpy = rows
+    assert numpy["vs"] == 1.0
+    assert numba["vs"] == pytest.approx(numpy["wall_s"] / numba["wall_s"], rel=1e-12)
+    # both engines ran the same scene from the same seed: the same steps and particles
+    assert numba["steps"] == numpy["steps"] and numba["particles"] == numpy["particles"]
+    printed = capsys.readouterr().out
+    assert "10^6 particle-steps/s" in printed and "outside force loop" in printed
+
+
+def test_unknown_experiment_is_refused():
+    with pytest.raises(refdem.InvalidParameterError, match="valid: funnel, lifted-cylinder, drum"):
+        speed_e2e.make_experiment("hopper", 0.006)
+
+
+def test_liggghts_timing_is_read_from_its_log():
+    """The timing lines of LIGGGHTS 3.8's log (the format Finish::end prints), summed over runs."""
+    from refdem_liggghts.backend import parse_timing
+
+    run = ("Loop time of {loop} on 1 procs for 308 steps with 9 atoms, finish time Tue Dec 15 2026\n\n\n"
+           "Pair  time (%) = {pair} (0.17)\nNeigh time (%) = 0.25 (3.7)\nComm  time (%) = 0.125 (0.1)\n"
+           "Outpt time (%) = 0.0625 (0.1)\nOther time (%) = 1.5 (95.9)\n\nNlocal:    9 ave 9 max 9 min\n")
+    got = parse_timing(run.format(loop=2.5, pair=0.5) + run.format(loop=1.0, pair=0.25))
+    assert got == {"loop": 3.5, "pair": 0.75, "neigh": 0.5, "comm": 0.25, "output": 0.125, "other": 3.0}
