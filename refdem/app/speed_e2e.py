@@ -132,7 +132,7 @@ def run_one(experiment: str, backend: str, seed: int, particle_diameter: float =
             "force_loop_s": loop, "outside": 1.0 - loop / wall if loop is not None else None,
             "time_split_s": info.get("time_split_s"), "time_outside_split_s": info.get("time_outside_split_s"),
             "liggghts_timing_s": info.get("liggghts_timing_s"),
-            "neighbour_builds": info.get("neighbour_builds"),
+            "neighbour_builds": info.get("neighbour_builds"), "pieces": info.get("pieces"),
             "stop_reason": result.stop_reason, "phases": info.get("phases"),
             "angle_deg": float(angle), "max_time_cap_s": max_time}
 
