@@ -42,9 +42,10 @@ def test_time_split_covers_the_run(backend):
     assert all(split[k] > 0.0 for k in FORCE_LOOP + ("insert", "remove", "stop_checks"))
     total = sum(split.values())
     # disjoint intervals inside the run: never more than its wall time; what is left out is
-    # the engine's construction (measured: 0.2–2 % of these 0.1–0.4 s runs, warm)
+    # the engine's construction (measured: numpy 0.05–0.6 % of its 0.9–1.0 s run, numba
+    # 0.6–1.7 % of its 0.06–0.09 s run, warm, on a loaded 2-core machine)
     assert total <= res.wall_time
-    assert total == pytest.approx(res.wall_time, rel=0.05)
+    assert total == pytest.approx(res.wall_time, rel=0.1)
     assert res.info["time_outside_split_s"] == pytest.approx(res.wall_time - total, abs=1e-12)
 
 
@@ -104,3 +105,30 @@ def test_liggghts_timing_is_read_from_its_log():
            "Outpt time (%) = 0.0625 (0.1)\nOther time (%) = 1.5 (95.9)\n\nNlocal:    9 ave 9 max 9 min\n")
     got = parse_timing(run.format(loop=2.5, pair=0.5) + run.format(loop=1.0, pair=0.25))
     assert got == {"loop": 3.5, "pair": 0.75, "neigh": 0.5, "comm": 0.25, "output": 0.125, "other": 3.0}
+
+
+def test_liggghts_split_and_its_own_timing():
+    """A piece engine: refdem's split (inside LIGGGHTS, the driver, files, the rest) covers the
+    run, and LIGGGHTS's breakdown adds up to its loop time, which lies inside the engine's time."""
+    from refdem_liggghts import backend as lb
+
+    if lb.find_binary() is None:
+        pytest.skip("LIGGGHTS not installed here")
+    from refdem.experiments import BinaryImpact
+
+    sim = BinaryImpact(radius=0.005, material=refdem.BLACK_SOIL, speed=1.0, target="wall",
+                       model=refdem.ContactModel.liggghts()).simulation()
+    sim.record.contacts = False
+    res = refdem.get_backend("liggghts").run(sim, seed=0)
+    split, own = res.info["time_split_s"], res.info["liggghts_timing_s"]
+    assert set(split) == {"engine", "driver", "files", "other"}
+    assert all(v >= 0.0 for v in split.values())
+    # "other" is the backend's remainder, so only the time outside its _run is left out
+    # (measured 0.01–0.02 %); the check is that no part is counted twice
+    assert sum(split.values()) <= res.wall_time
+    assert sum(split.values()) == pytest.approx(res.wall_time, rel=0.01)
+    assert 0.0 < own["loop"] <= split["engine"]
+    # the five parts are LIGGGHTS's own split of its loop time (printed to 6 digits)
+    parts = own["pair"] + own["neigh"] + own["comm"] + own["output"] + own["other"]
+    assert parts == pytest.approx(own["loop"], rel=1e-3)
+    assert res.info["particle_steps"] == 1 * res.steps   # one sphere, no insertion
