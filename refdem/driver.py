@@ -33,16 +33,19 @@ Two kinds of engine, because two kinds of solver exist:
 
 **Where the time goes** (``SimulationResult.info["time_split_s"]``, seconds of wall time): on
 a step engine the driver adds up, with :func:`time.perf_counter` around each piece of the loop
-(8 calls a step, about 1 µs, against a millisecond or more per step of any real run),
+(at most 8 calls and 7 additions a step: 0.65 µs measured, against 0.1 ms or more per step
+of any real run; docs/speed/end_to_end.md),
 
 * ``kick_drift``, ``rebuild``, ``forces`` — the engine's hooks: together *the force loop*
   (:data:`FORCE_LOOP`); ``rebuild`` includes the rebuilds at the start and at a phase change;
-* ``insert`` — due insertions: drawing radii, placement (:mod:`refdem.placement`), adding;
+* ``insert`` — due insertions: drawing radii, placement (:mod:`refdem.placement`), adding
+  (and the initial particles);
 * ``remove`` — the removal regions' tests and the removals;
 * ``record`` — frames and energies (:class:`~refdem.simulation.Record`);
 * ``stop_checks`` — the ``when`` and ``at_rest`` rules (the kinetic energy and mass sums);
 * ``other`` — the rest of :meth:`Driver.run`: progress, the loop's own Python, the phases'
-  bookkeeping, the final snapshot (the driver's total less the parts above).
+  bookkeeping, the final snapshot (the driver's total less the parts above).  The few
+  statements between two hooks count in the part that follows them.
 
 ``info["particle_steps"]``: the particles present summed over the steps (on a piece engine
 the trapezoid of each piece's two ends), for a speed per particle of runs whose count changes.
