@@ -350,7 +350,8 @@ def test_numba_follows_the_reference_with_moving_walls():
                      model=refdem.ContactModel(rolling="cdt"),
                      particles=Particles(x=x, radius=r, material=soil.name, v=rng.normal(0, 0.1, (n, 3))),
                      walls=walls, stop=StopRule(max_time=1.0, max_steps=1500),
-                     record=Record(every=100, fields=("x", "v", "omega", "force", "torque"), contacts=True))
+                     record=Record(every=100, fields=("x", "v", "omega", "force", "torque"), contacts=True),
+                     skin=0.3 * r)   # one skin for both (numba's default is its own), so one rebuild schedule
     ref = refdem.get_backend("numpy").run(sim)
     got = refdem.get_backend("numba").run(sim)
     assert ref.steps == got.steps == 1500 and ref.info["neighbour_builds"] == got.info["neighbour_builds"] > 5

@@ -405,11 +405,11 @@ def test_the_first_seconds_of_a_funnel_pour_match_the_reference():
 # Spatial reordering (NumbaEngine.reorder): the particles permuted along a Morton curve at
 # every neighbour build (reorder_above=0, reorder_every=1: the most reorders possible).  The
 # physics is the same, but each particle sums its contacts in another order, so the run
-# leaves the reference's bits: measured on this bed with EPSD + SJKR + restore_length,
-# worst field relative to its max 1e-15 after 100 steps, 1.2e-12 after 300 (torque;
-# positions 5e-15) and 2e-8 after 1000 (chaos, as with the tilted plane).  So 300 steps,
-# every field to 1e-11 (about 10x the measured worst).
-REORDERED_RTOL = 1e-11
+# leaves the reference's bits: measured on this bed with EPSD + SJKR + restore_length (the
+# numba skin, 10 builds in 300 steps), worst field relative to its max 2e-16 after 100 steps,
+# 8.9e-14 after 300 (torque; positions 2e-16) and 1.2e-9 after 1000 (chaos, as with the
+# tilted plane).  So 300 steps, every field to 1e-12 (about 10x the measured worst).
+REORDERED_RTOL = 1e-12
 
 
 @needs_numba
@@ -417,7 +417,7 @@ def test_reordered_run_follows_the_reference_to_round_off():
     sim = _bed(model=TRAJECTORY_MODELS["epsd + sjkr, restore_length"], steps=300)
     ref = refdem.get_backend("numpy").run(sim)
     got = nb.NumbaBackend(reorder_above=0, reorder_every=1).run(sim)
-    assert got.info["reorders"] == got.info["neighbour_builds"] > 10
+    assert got.info["reorders"] == got.info["neighbour_builds"] >= 5
     ids = got.final["ids"]
     assert np.all(ids[1:] > ids[:-1])              # results come back in id order
     worst = _compare(ref, got)                     # the same contacts, in the reference's order

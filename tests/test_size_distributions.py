@@ -229,7 +229,12 @@ def test_a_pour_inserts_the_distribution(backend, model_for, dist):
     res = refdem.get_backend(backend).run(sim, seed=11)
     r = res.final["radius"]
     assert res.inserted == 400 and r.shape[0] == 400
-    assert res.info["skin"] == pytest.approx(0.3 * dist.min_radius, rel=1e-12)
+    # the skin follows the smallest radius (numba takes a multiple of the default: its own
+    # rebuild/row trade-off, refdem_numba.backend.SKIN_FACTOR)
+    factor = 1.0
+    if backend == "numba":
+        from refdem_numba.backend import SKIN_FACTOR as factor
+    assert res.info["skin"] == pytest.approx(factor * 0.3 * dist.min_radius, rel=1e-12)
     assert res.dt == pytest.approx(sim.dt_fraction * _rayleigh(dist.min_radius, SOIL), rel=1e-12)
     assert r.min() >= dist.min_radius and r.max() <= dist.max_radius
     # 400 draws: p-values at seed 11 are 0.011 (uniform), 0.024 (sieve), 0.035 (discrete), the

@@ -47,6 +47,15 @@ INSTALL_HINT = "install it with: pip install numba"
 #: x, v, ω, F, T), random order costs 40 % at 50,000 particles and little at 10,000
 REORDER_ABOVE = 20_000
 
+#: the numba backend's Verlet skin when the simulation leaves it to the backend: this many
+#: times Simulation.verlet_skin()'s default (0.3 × the smallest radius).  The skin decides
+#: only how often the lists are rebuilt and how many non-touching rows they hold, never the
+#: numbers: the touching rows, their order and so every sum are the same for any skin.
+#: Measured, one thread (docs/speed/README.md): the 6 mm funnel rebuilds every 3.8 steps at
+#: ×1 and every 7 at ×2, 21.4 → 14.2 s for the whole run (×3: 13.9 s); the bench bed is
+#: unchanged (its next shell of neighbours lies beyond 2.6 R)
+SKIN_FACTOR = 2.0
+
 #: particles from which the force pass is the one compiled for the run's contact model
 #: (refdem_numba.loop.specialised_contact_forces: ≈ 20 % faster, ≈ 6 s to compile once per
 #: model and machine), so that small runs, the test suite's among them, never wait for it
@@ -283,7 +292,8 @@ class NumbaEngine(StateHooks):
         self.tables = MaterialTables(sim, self.model.coefficients)
         self.material_names = self.tables.names
         self.state = ParticleState()
-        self.skin = sim.verlet_skin()
+        # the Verlet skin: the simulation's own when it sets one, else SKIN_FACTOR × the default
+        self.skin = sim.verlet_skin() if sim.skin is not None else SKIN_FACTOR * sim.verlet_skin()
         self.dt = sim.dt
         self.t = 0.0      # set by the driver
         self.step = 0
