@@ -124,7 +124,9 @@ def test_drum_sizes_follow_the_documented_diameters():
     sim = ex.simulation(seed=1)
     dt, per = ex.time_step()
     assert sim.dt == dt and dt <= ex.dt_fraction * rayleigh_time(0.0032, SOIL) and per * dt == pytest.approx(0.05)
-    assert sim.verlet_skin() == pytest.approx(0.3 * 0.0032)
+    # the skin is the backend's (Simulation.verlet_skin: 0.3 × the smallest radius present,
+    # here the fill's smallest draw, just above the distribution's 3.2 mm)
+    assert sim.verlet_skin() == pytest.approx(0.3 * sim.particles.radius.min()) and sim.verlet_skin() >= 0.3 * 0.0032
     r = sim.particles.radius
     assert r.min() >= 0.0032 and r.max() <= 0.0048 and np.ptp(r) > 0.001
 

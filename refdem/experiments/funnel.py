@@ -61,7 +61,9 @@ quantity that follows from the size then uses the diameter that makes it right:
   tall, so the largest particle finds room) and the removal depth (a centre one d_max below
   the disc's face is off the disc whatever its size);
 * the smallest radius for the time step (the Rayleigh time of the smallest particle,
-  :meth:`refdem.Simulation.rayleigh_time`) and the Verlet skin (0.3 × the smallest radius):
+  :meth:`refdem.Simulation.rayleigh_time`) and the Verlet skin (left to the backend:
+  :meth:`refdem.Simulation.verlet_skin`'s 0.3 × the smallest radius, or a backend's own
+  multiple of it; the skin changes how often lists are rebuilt, never the numbers):
   the stiffest, fastest contact and the finest gap decide those.
 
 The default rate for a distribution is the paper's rate for the paper size nearest d (within
@@ -329,7 +331,7 @@ class FunnelRepose(Experiment):
                           kinetic_energy_per_particle=self.rest_energy(), min_time=0.5,
                           check_every=200, rest_checks=3),
             record=Record(every=self.snapshot_every, fields=("x", "v", "radius")),
-            skin=0.3 * (0.5 * self.d_min), description=f"funnel angle of repose, d = {1e3 * self.d:g} mm"
+            description=f"funnel angle of repose, d = {1e3 * self.d:g} mm"
             + ("" if self.pour == "overflow" else f", {self.pour[1]:g} kg at {self.pour[2]:g} kg/s"))
 
     # ------------------------------------------------------------------ observables

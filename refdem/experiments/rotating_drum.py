@@ -47,7 +47,9 @@ the same seed gives the same fill on every backend.  Which diameter each derived
   (:func:`fill_positions`: no overlaps by construction) and the check that particles are below
   0.02 m across (a larger one would leave no measured slice and could jam the 0.04 m drum);
 * the smallest radius for the time step (``dt_fraction`` × the Rayleigh time of the smallest
-  particle: the fastest contact) and the Verlet skin (0.3 × the smallest radius).
+  particle: the fastest contact) and the Verlet skin (left to the backend:
+  :meth:`refdem.Simulation.verlet_skin`'s 0.3 × the smallest radius, or a backend's own
+  multiple; it changes how often lists are rebuilt, never the numbers).
 
 The time step is lowered (by less than one part in 0.05 s/dt) so that 0.05 s is a whole
 number of steps: every sample is then a recorded frame at exactly k·0.05 s.
@@ -336,7 +338,6 @@ class RotatingDrum(Experiment):
             phases=[Phase(StopRule(max_time=T), motions, name="warm-up"),
                     Phase(StopRule(max_time=T), name="measure")],
             record=Record(every=per_sample, fields=("x", "v", "radius")),
-            skin=0.3 * self.distribution.min_radius,
             description=f"rotating drum, d = {1e3 * self.d:g} mm, {self.rpm:g} rpm")
 
     def simulation_for(self, backend, seed: int = 0):

@@ -128,7 +128,7 @@ def build_pairs(x, radius, skin):
 
     Cells have edge ≥ 2 R_max + skin, so every candidate of a particle lies in its own cell or
     one of the 26 around it (Allen & Tildesley 2017, §5.3.2).  In a sparse system (a tall pour)
-    the edge grows until there are at most ~4 cells per particle, which keeps memory bounded
+    the edge grows until there are at most max(4 N, 2¹⁷) cells, which keeps memory bounded
     and is still correct.  Two passes over the particles (count, then fill) give each
     particle its own slice of the output, so the build is parallel and deterministic; each
     slice is then sorted by j, giving the (i, j) order the reference's list has.  Each
@@ -144,7 +144,11 @@ def build_pairs(x, radius, skin):
     cutoff = 2.0 * radius.max() + skin
     cell = cutoff
     nc = np.empty(3, np.int64)
-    limit = max(4 * N, 64)
+    # at most max(4 N, 2¹⁷) cells (8 bytes each in ``start``): a sparse system (a pour's
+    # falling stream above its heap) would otherwise grow the cells, and every particle of
+    # the dense heap would scan 27 cells each several times too large (measured on the 6 mm
+    # funnel: 1.6x the cell edge at 4 N, 4x the candidates); 2¹⁷ cells cost ~0.1 ms a build
+    limit = max(4 * N, 1 << 17)
     while True:
         total = 1
         for k in range(3):
