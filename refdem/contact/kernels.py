@@ -27,8 +27,11 @@ SQRT_5_6 = P.SQRT_5_6
 
 # --------------------------------------------------------------------------- vector helpers
 def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise dot product of two (M, 3) arrays."""
-    return np.einsum("ij,ij->i", a, b)
+    """Row-wise dot product of two (M, 3) arrays, summed (a₀b₀ + a₂b₂) + a₁b₁
+    (:func:`refdem.contact.pointwise.v_dot`): the order ``numpy.einsum("ij,ij->i")`` uses,
+    so the same bits as that einsum, but stated here rather than left to NumPy, and fast on
+    column-stored arrays (:mod:`refdem.contact.batch`, "Memory layout") as well."""
+    return P.v_dot(P.components(a), P.components(b))
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -49,7 +49,7 @@ import numpy as np
 
 from refdem.contact import kernels as K
 from refdem.contact import pointwise as P
-from refdem.contact.batch import ContactBatch, ContactForces
+from refdem.contact.batch import ContactBatch, ContactForces, stack_vectors
 from refdem.contact.coefficients import Coefficient
 from refdem.errors import InvalidParameterError, UnknownChoiceError
 
@@ -186,7 +186,7 @@ class RestitutionDamping(SubModel):
     options = {"limit_force": (False, True)}
 
     def compute(self, c, f):
-        beta = K.beta_from_restitution(c.coef["restitution"])
+        beta = c.beta  # Eq. (6) from the restitution (ContactBatch.beta)
         v_n = P.v_dot(P.components(c.v_rel), P.components(c.n))  # < 0 while approaching
         f.F_n = P.restitution_damping(f.F_n, beta, f.S_n, c.m_star, v_n, self.opts["limit_force"])
 
@@ -235,13 +235,13 @@ class MindlinTangential(SubModel):
         n, v_rel = P.components(c.n), P.components(c.v_rel)
         S_t = P.mindlin_stiffness(c.G_star, c.R_star, c.delta) if f.contact_radius is None \
             else K.mindlin_stiffness_from_radius(c.G_star, f.contact_radius)  # an adhesion law's a
-        beta = K.beta_from_restitution(c.coef["restitution"])
+        beta = c.beta  # Eq. (6) from the restitution (ContactBatch.beta)
         hist = c.history["shear"]
         F_t, xi, sliding = P.mindlin(
             v_rel, n, P.v_dot(v_rel, n), P.components(hist), c.dt, S_t, beta, c.m_star, c.coef["friction"],
             f.critical_force(self.opts["coulomb_force"]), self.opts["damping_when_sliding"],
             self.opts["restore_length"])
-        f.F_t = P.stack(F_t, c.size)
+        f.F_t = stack_vectors(F_t, c.size)
         f.sliding = np.asarray(sliding, bool)
         hist[:, 0], hist[:, 1], hist[:, 2] = xi
 
@@ -299,8 +299,8 @@ class CDTRolling(SubModel):
                          c.coef["rolling_friction"], c.R_star, c.arm_i, c.arm_j, c.is_wall,
                          self.opts["omega"] == "relative", self.opts["lever"] == "effective",
                          self.opts["wall_omega"] == "particle", self.opts["torsion"] == "torque")
-        f.T_i = f.T_i + P.stack(T_i, c.size)
-        f.T_j = f.T_j + P.stack(T_j, c.size)  # rows of wall contacts are ignored (a wall takes no torque)
+        f.T_i = f.T_i + stack_vectors(T_i, c.size)
+        f.T_j = f.T_j + stack_vectors(T_j, c.size)  # rows of wall contacts are ignored (a wall takes no torque)
 
 
 @register
@@ -337,7 +337,7 @@ class EPSDRolling(SubModel):
                           c.coef["rolling_damping"], f.critical_force(self.opts["cap_force"]), c.dt,
                           self.opts["stiffness"] == "secant")
         hist[:, 0], hist[:, 1], hist[:, 2] = M_new
-        T = P.stack(T, c.size)
+        T = stack_vectors(T, c.size)
         f.T_i = f.T_i + T
         f.T_j = f.T_j - T  # rows of wall contacts are ignored
 

@@ -15,6 +15,16 @@ found through the Verlet list (:mod:`refdem.reference.neighbours`), plus gravity
 Walls may move as prescribed rigid bodies (:mod:`refdem.kinematics`): a wall contact at time
 t uses the wall where it is at t, the velocity of the wall's surface at the contact point
 (V + Ω â × (p − a)) in place of v_j, and the wall's angular velocity Ω â as ω_j.
+
+Two things make the force pass fast without changing one number (profile and timings:
+docs/speed/numpy_reference.md):
+
+* its (M, 3) vector arrays are stored column by column (:mod:`refdem.contact.batch`,
+  "Memory layout"), so every component the contact law reads is contiguous;
+* what depends only on the two bodies of a candidate — R_i + R_j, R* (Eq. 4), m* (Eq. 8),
+  masses, radii, the material pair — is worked out once per neighbour build
+  (:class:`CandidateConstants`), and β (Eq. 6) once per material pair
+  (:class:`MaterialTables`), with the very expressions the contact law would use per step.
 """
 from __future__ import annotations
 
@@ -24,7 +34,7 @@ from numpy import take
 
 from refdem.backend import BackendBase, Capabilities
 from refdem.contact import kernels as K
-from refdem.contact.batch import ContactBatch
+from refdem.contact.batch import ContactBatch, vectors
 from refdem.contact.submodels import REGISTRY, SLOTS
 from refdem.driver import NO_CONTACTS, Driver, check_finite
 from refdem.errors import InvalidParameterError
@@ -64,6 +74,65 @@ class MaterialTables:
         self.n = n
         self.E_star = self.E_star.ravel()
         self.G_star = self.G_star.ravel()
+        # β of Eq. (6) depends on the pair's restitution only: once per pair, not per contact
+        # (the same kernel ContactBatch.beta would apply per contact, so the same numbers)
+        self.beta = None
+        if "restitution" in self.coef:
+            with np.errstate(invalid="ignore"):  # NaN for pairs that never meet
+                self.beta = K.beta_from_restitution(self.coef["restitution"])
+
+
+class CandidateConstants:
+    """Per Verlet-list row (pair candidates, then wall candidates) what depends only on the
+    two bodies, worked out once per neighbour build instead of once per step: radii, masses,
+    moments of inertia (∞ for a wall), R_i + R_j and its square (the contact test), R* (Eq. 4),
+    m* (Eq. 8) and the material-pair index into :class:`MaterialTables`.  Each is computed with
+    the expression the per-step code used (:class:`refdem.contact.batch.ContactBatch`), so
+    the forces are the same to the bit."""
+
+    def __init__(self, state: ParticleState, nl: NeighbourList, wall_mat: np.ndarray, n_mat: int) -> None:
+        s = state
+        Q = nl.wall.shape[0]
+        inf_w = np.full(Q, np.inf)
+        body_i = np.concatenate([nl.i, nl.wall_p])          # i of every row: a particle
+        self.R_i = take(s.radius, body_i)
+        self.R_j = np.concatenate([take(s.radius, nl.j), inf_w])
+        self.m_i = take(s.mass, body_i)
+        self.m_j = np.concatenate([take(s.mass, nl.j), inf_w])
+        self.I_i = take(s.inertia, body_i)
+        self.I_j = np.concatenate([take(s.inertia, nl.j), inf_w])
+        P = nl.n_pairs
+        self.rsum = self.R_i[:P] + self.R_j[:P]             # pairs only: touching if |d| < R_i + R_j
+        self.rsum2 = self.rsum * self.rsum
+        self.R_star = 1.0 / (1.0 / self.R_i + 1.0 / self.R_j)   # Eq. (4); a wall's: from R_j = ∞
+        self.m_star = 1.0 / (1.0 / self.m_i + 1.0 / self.m_j)   # Eq. (8)
+        mat_j = np.concatenate([take(s.mat, nl.j), take(wall_mat, nl.wall)])
+        self.pair_mat = take(s.mat, body_i) * n_mat + mat_j    # index into the (n_mat, n_mat) tables
+        self.build = nl.builds
+
+
+def by_columns(a: np.ndarray) -> np.ndarray:
+    """The same (N, 3) array stored column by column (refdem.contact.batch, "Memory layout")."""
+    return np.asfortranarray(a)
+
+
+def rows_of(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Rows ``idx`` of an (N, 3) array, column-stored (a gather of each component)."""
+    return take(a.T, idx, axis=1).T
+
+
+def pairs_then_walls(a_p: np.ndarray, a_w: np.ndarray) -> np.ndarray:
+    """The pair contacts' rows, then the wall contacts' rows, as one array (vectors
+    column-stored): the row order of a batch."""
+    if a_p.ndim == 1:
+        return np.concatenate([a_p, a_w])
+    return np.concatenate([a_p.T, a_w.T], axis=1).T
+
+
+def put_rows(h: np.ndarray, idx: np.ndarray, values: np.ndarray) -> None:
+    """h[idx] = values, one column at a time (faster for column-stored arrays)."""
+    for c in range(h.shape[1]):
+        h[:, c][idx] = values[:, c]
 
 
 def max_reach(sim: Simulation, model, tables: MaterialTables) -> float:
@@ -133,6 +202,7 @@ class NumpyEngine(StateHooks):
         self.step = 0
         self.contacts = _NO_CONTACTS
         self.elastic_energy = 0.0
+        self._constants: CandidateConstants | None = None
 
     # ------------------------------------------------------------------ hooks: particles and walls
     def set_walls(self, walls) -> None:
@@ -161,6 +231,14 @@ class NumpyEngine(StateHooks):
             s.v += (0.5 * self.dt) * s.force / s.mass[:, None]
             s.omega += (0.5 * self.dt) * s.torque / s.inertia[:, None]
 
+    def constants(self) -> CandidateConstants:
+        """The candidates' constants of the current neighbour build (made on first use after
+        each build: the particles present are those of the build, since the driver rebuilds
+        whenever particles come or go)."""
+        if self._constants is None or self._constants.build != self.nlist.builds:
+            self._constants = CandidateConstants(self.state, self.nlist, self.wall_mat, self.tables.n)
+        return self._constants
+
     def run_info(self) -> dict:
         return {"neighbour_builds": self.nlist.builds, "skin": self.skin,
                 "contacts": int(self.nlist.active.sum())}
@@ -177,24 +255,24 @@ class NumpyEngine(StateHooks):
         force = s.mass[:, None] * self.sim.gravity
         torque = np.zeros((N, 3))
         P = nl.n_pairs
+        cc = self.constants()
+        # the particles' vectors stored by columns, for the per-contact arithmetic (module docstring)
+        x, v, omega = by_columns(s.x), by_columns(s.v), by_columns(s.omega)
 
         # --- particle–particle contacts among the Verlet candidates
-        d = take(s.x, nl.i, axis=0) - take(s.x, nl.j, axis=0)
+        d = rows_of(x, nl.i) - rows_of(x, nl.j)
         d2 = K.dot(d, d)
-        rsum = take(s.radius, nl.i) + take(s.radius, nl.j)
-        touching = d2 < rsum * rsum
+        touching = d2 < cc.rsum2  # |x_i − x_j| < R_i + R_j, compared squared
         if self.model.beyond_contact:  # a formed contact lasts while δ > −reach (JKR neck)
             k = np.flatnonzero(~touching & nl.active[:P])
             if k.size:
-                R_i, R_j = take(s.radius, take(nl.i, k)), take(s.radius, take(nl.j, k))
-                reach = self._reach(take(s.mat, take(nl.i, k)), take(s.mat, take(nl.j, k)),
-                                    1.0 / (1.0 / R_i + 1.0 / R_j))
-                touching[k] = take(rsum, k) - np.sqrt(take(d2, k)) > -reach
+                reach = self._reach(take(cc.pair_mat, k), take(cc.R_star, k))
+                touching[k] = take(cc.rsum, k) - np.sqrt(take(d2, k)) > -reach
         pc = np.flatnonzero(touching)
         pi, pj = take(nl.i, pc), take(nl.j, pc)
         dist_p = np.sqrt(take(d2, pc))
-        n_p = take(d, pc, axis=0) / dist_p[:, None]
-        delta_p = take(rsum, pc) - dist_p
+        n_p = rows_of(d, pc) / dist_p[:, None]
+        delta_p = take(cc.rsum, pc) - dist_p
 
         # --- particle–wall contacts among each wall's candidates, each wall where it is at time t
         w_rows, w_delta, w_n, w_vel, w_omega = [], [], [], [], []
@@ -204,15 +282,15 @@ class NumpyEngine(StateHooks):
                 continue
             wall = self.walls[w_index]
             p = take(nl.wall_p, rows)
+            # row-stored positions here, as always: a tilted Plane's distance is a BLAS
+            # matrix–vector product, whose rounding may depend on the layout
             x_p, r_p = take(s.x, p, axis=0), take(s.radius, p)
             delta, n = wall.contact(x_p, r_p, self.t)
             hit = delta > 0
             if self.model.beyond_contact:  # kept necks (R* = R_i on a wall)
                 kept = ~hit & nl.active[P + rows]
                 if kept.any():
-                    pk = p[kept]
-                    hit[kept] = delta[kept] > -self._reach(
-                        take(s.mat, pk), np.full(pk.shape[0], self.wall_mat[w_index]), take(s.radius, pk))
+                    hit[kept] = delta[kept] > -self._reach(take(cc.pair_mat, P + rows[kept]), r_p[kept])
             w_active[rows[hit]] = True
             w_rows.append(rows[hit])
             w_delta.append(delta[hit])
@@ -250,41 +328,42 @@ class NumpyEngine(StateHooks):
             s.force, s.torque = force, torque
             return
 
-        # --- one batch for both kinds of contact (a wall: R, m, I = ∞; its v and ω: its motion)
+        # --- one batch for both kinds of contact (a wall: R, m, I = ∞; its v and ω: its motion);
+        # rows: the pair contacts, then the wall contacts
         ci = np.concatenate([pi, wp])
-        n = np.concatenate([n_p, wn])
+        n = pairs_then_walls(n_p, wn)
         delta = np.concatenate([delta_p, wd])
         is_wall = np.zeros(Mp + Mw, bool)
         is_wall[Mp:] = True
-        inf_w = np.full(Mw, np.inf)
-        R_i = take(s.radius, ci)
-        R_j = np.concatenate([take(s.radius, pj), inf_w])
-        omega_i = take(s.omega, ci, axis=0)
+        R_i, R_j = take(cc.R_i, rows), take(cc.R_j, rows)
+        omega_i = rows_of(omega, ci)
         # a wall's ω is its spin Ω â (the rolling models see ω_i − ω_j); 0 for a wall at rest
-        omega_j = np.concatenate([take(s.omega, pj, axis=0), w_omega])
+        omega_j = pairs_then_walls(rows_of(omega, pj), w_omega)
         arm_i = R_i - 0.5 * delta
-        arm_j = np.concatenate([take(s.radius, pj) - 0.5 * delta_p, np.zeros(Mw)])
+        arm_j = np.concatenate([R_j[:Mp] - 0.5 * delta_p, np.zeros(Mw)])
         # velocity of i's material at the contact point relative to j's:
         # (v_i + ω_i × (−arm_i n)) − (v_j + ω_j × (arm_j n)); for a wall v_j is the velocity of
         # its surface at the contact point (arm_j = 0: the spin is already in that velocity)
-        v_rel = take(s.v, ci, axis=0) - np.concatenate([take(s.v, pj, axis=0), w_vel]) \
+        v_rel = rows_of(v, ci) - pairs_then_walls(rows_of(v, pj), w_vel) \
             - K.cross(arm_i[:, None] * omega_i + arm_j[:, None] * omega_j, n)
-        mi = take(s.mat, ci)
-        mj = np.concatenate([take(s.mat, pj), take(self.wall_mat, take(nl.wall, wr))])
-        pair_mat = mi * self.tables.n + mj  # index into the flattened (n_mat, n_mat) tables
-        hist = {k: take(h, rows, axis=0) for k, h in nl.history.items()}
+        pair_mat = take(cc.pair_mat, rows)  # index into the flattened (n_mat, n_mat) tables
+        hist = {k: rows_of(h, rows) for k, h in nl.history.items()}
         batch = ContactBatch(
             n=n, delta=delta, dist=np.concatenate([dist_p, R_i[Mp:] - wd]), R_i=R_i, R_j=R_j,
-            m_i=take(s.mass, ci), m_j=np.concatenate([take(s.mass, pj), inf_w]),
-            I_i=take(s.inertia, ci), I_j=np.concatenate([take(s.inertia, pj), inf_w]), v_rel=v_rel,
+            m_i=take(cc.m_i, rows), m_j=take(cc.m_j, rows),
+            I_i=take(cc.I_i, rows), I_j=take(cc.I_j, rows), v_rel=v_rel,
             omega_i=omega_i, omega_j=omega_j,
             E_star=take(self.tables.E_star, pair_mat), G_star=take(self.tables.G_star, pair_mat),
             coef={k: take(tab, pair_mat) for k, tab in self.tables.coef.items()},
             history=hist, dt=dt_hist, is_wall=is_wall)
-        batch.arm_i, batch.arm_j = arm_i, arm_j  # computed above; the batch would recompute them
+        # known already (the batch would compute them per step with the same expressions)
+        batch.arm_i, batch.arm_j = arm_i, arm_j
+        batch.R_star, batch.m_star = take(cc.R_star, rows), take(cc.m_star, rows)
+        if self.tables.beta is not None:
+            batch.beta = take(self.tables.beta, pair_mat)
         f = self.model.compute(batch)
         for k, h in nl.history.items():
-            h[rows] = hist[k]
+            put_rows(h, rows, hist[k])
 
         F = f.force_on_i(n)
         # torque of the tangential force about each centre: r_c × F_t with r_c = −arm n (i), +arm n (j)
@@ -309,9 +388,9 @@ class NumpyEngine(StateHooks):
             self.elastic_energy = float(K.hertz_normal_energy(batch.E_star, batch.R_star, delta).sum()) \
                 if self.model["normal"].name == "hertz" else 0.0
 
-    def _reach(self, mat_i, mat_j, R_star) -> np.ndarray:
-        """The law's break-off separation of contacts between materials mat_i, mat_j."""
-        pm = mat_i * self.tables.n + mat_j
+    def _reach(self, pm, R_star) -> np.ndarray:
+        """The law's break-off separation of contacts of material pairs ``pm`` (indices into
+        the flattened tables, :attr:`CandidateConstants.pair_mat`)."""
         return self.model.reach(R_star, take(self.tables.E_star, pm),
                                 {k: take(tab, pm) for k, tab in self.tables.coef.items()})
 

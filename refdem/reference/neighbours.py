@@ -32,6 +32,12 @@ def wall_keys(ids: np.ndarray, w: np.ndarray, p: np.ndarray) -> np.ndarray:
     return -(w.astype(np.int64) + 1) * _SHIFT - ids[p].astype(np.int64) - 1
 
 
+def _history(rows: int, width: int) -> np.ndarray:
+    """Zeroed (rows, width) history, stored column by column like the force pass's vectors
+    (refdem.contact.batch, "Memory layout"), so its gathered rows need no reordering."""
+    return np.zeros((width, rows)).T
+
+
 class NeighbourList:
     """Candidate pairs (i < j) and wall candidates (wall w, particle p) with history rows.
 
@@ -50,7 +56,7 @@ class NeighbourList:
         self.wall_p = np.zeros(0, dtype=np.intp)
         self.wall_rows: list[np.ndarray] = []
         self.keys = np.zeros(0, dtype=np.int64)
-        self.history = {k: np.zeros((0, w)) for k, w in self.widths.items()}
+        self.history = {k: _history(0, w) for k, w in self.widths.items()}
         self.active = np.zeros(0, dtype=bool)   # rows in contact at the last force evaluation
         self.x_ref = np.zeros((0, 3))
         self.moving_walls: list = []             # (wall, its displacement at the last build)
@@ -114,7 +120,7 @@ class NeighbourList:
         wall_p = np.concatenate(ps) if ps else np.zeros(0, dtype=np.intp)
 
         new_keys = np.concatenate([pair_keys(ids, i, j), wall_keys(ids, wall, wall_p)])
-        new_hist = {k: np.zeros((new_keys.shape[0], w)) for k, w in self.widths.items()}
+        new_hist = {k: _history(new_keys.shape[0], w) for k, w in self.widths.items()}
         new_active = np.zeros(new_keys.shape[0], dtype=bool)
         if self.keys.shape[0] and self.active.any() and new_keys.shape[0]:
             old_rows = np.flatnonzero(self.active)      # only contacts have history to keep
