@@ -21,6 +21,7 @@ from functools import cached_property
 import numpy as np
 
 from refdem.contact import kernels as K
+from refdem.contact import pointwise as P
 
 
 def vectors(M: int, fill: float | None = None) -> np.ndarray:
@@ -75,6 +76,12 @@ class ContactBatch:
     def m_star(self) -> np.ndarray:
         """Eq. (8): m* = m_i m_j /(m_i + m_j) (wall: m_i)."""
         return 1.0 / (1.0 / self.m_i + 1.0 / self.m_j)
+
+    @cached_property
+    def v_n(self) -> np.ndarray:
+        """Normal relative velocity v_rel · n, m/s (< 0 while approaching): read by the normal
+        dashpot (Eq. 5) and the tangential law (v_t = v_rel − v_n n), computed once."""
+        return P.v_dot(P.components(self.v_rel), P.components(self.n))
 
     @cached_property
     def beta(self) -> np.ndarray:

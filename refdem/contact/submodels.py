@@ -187,7 +187,7 @@ class RestitutionDamping(SubModel):
 
     def compute(self, c, f):
         beta = c.beta  # Eq. (6) from the restitution (ContactBatch.beta)
-        v_n = P.v_dot(P.components(c.v_rel), P.components(c.n))  # < 0 while approaching
+        v_n = c.v_n  # v_rel · n, < 0 while approaching
         f.F_n = P.restitution_damping(f.F_n, beta, f.S_n, c.m_star, v_n, self.opts["limit_force"])
 
 
@@ -238,7 +238,7 @@ class MindlinTangential(SubModel):
         beta = c.beta  # Eq. (6) from the restitution (ContactBatch.beta)
         hist = c.history["shear"]
         F_t, xi, sliding = P.mindlin(
-            v_rel, n, P.v_dot(v_rel, n), P.components(hist), c.dt, S_t, beta, c.m_star, c.coef["friction"],
+            v_rel, n, c.v_n, P.components(hist), c.dt, S_t, beta, c.m_star, c.coef["friction"],
             f.critical_force(self.opts["coulomb_force"]), self.opts["damping_when_sliding"],
             self.opts["restore_length"])
         f.F_t = stack_vectors(F_t, c.size)
