@@ -34,7 +34,7 @@ from numpy import take
 
 from refdem.backend import BackendBase, Capabilities
 from refdem.contact import kernels as K
-from refdem.contact.batch import ContactBatch, vectors
+from refdem.contact.batch import ContactBatch
 from refdem.contact.submodels import REGISTRY, SLOTS
 from refdem.driver import NO_CONTACTS, Driver, check_finite
 from refdem.errors import InvalidParameterError
@@ -161,7 +161,7 @@ class NumpyBackend(BackendBase):
     """The reference solver (``backend="numpy"``)."""
 
     name = "numpy"
-    typical_speed = 0.46e6  # refdem bench, 10,000 spheres, 1 core (README "Speed")
+    typical_speed = 0.49e6  # refdem bench, 10,000 spheres, 1 core (docs/speed/numpy_reference.md)
 
     @classmethod
     def capabilities(cls) -> Capabilities:
