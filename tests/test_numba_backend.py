@@ -460,3 +460,28 @@ def test_force_pass_compiled_for_the_model_gives_the_same_bits(monkeypatch):
     assert tuple(int(v) for v in nb.encode_model(sim.model)) in nb._special   # it was used
     assert got.info["compile_s"] >= got.info["specialise_s"] >= 0.0
     assert max(_compare(ref, got).values()) <= AXIS_ALIGNED_RTOL
+
+
+@needs_numba
+@pytest.mark.parametrize("shuffled", [False, True], ids=["index order", "random order"])
+def test_pair_build_gives_the_reference_list(shuffled):
+    """refdem_numba.loop.build_pairs (cell list, pairs found in cell order, then grouped and
+    sorted) returns exactly the reference's cKDTree list, in the same (i, j) order, for
+    polydisperse spheres with a sparse stream above a dense bed, in index order and in a
+    random memory order, from both compilations."""
+    from refdem.reference.neighbours import NeighbourList
+
+    rng = np.random.default_rng(1)
+    for n in (2, 60, 2500):
+        x = rng.uniform(0.0, 0.05, (n, 3))
+        x[: n // 10, 2] += rng.uniform(0.0, 0.5, n // 10)         # the stream: a tall, sparse box
+        if not shuffled:
+            x = x[np.lexsort((x[:, 1], x[:, 0], x[:, 2]))]
+        r = rng.uniform(0.001, 0.002, n)
+        ref = NeighbourList({}, 0.0005)
+        ref.build(x, r, np.arange(n), [], 0.0)
+        assert ref.n_pairs > 0 or n == 2
+        for k in (nl.PARALLEL, nl.SERIAL):
+            pi, pj = k.build_pairs(x, r, 0.0005)
+            np.testing.assert_array_equal(pi, ref.i)
+            np.testing.assert_array_equal(pj, ref.j)

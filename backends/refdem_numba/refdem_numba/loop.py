@@ -129,9 +129,10 @@ def build_pairs(x, radius, skin):
     Cells have edge ≥ 2 R_max + skin, so every candidate of a particle lies in its own cell or
     one of the 26 around it (Allen & Tildesley 2017, §5.3.2).  In a sparse system (a tall pour)
     the edge grows until there are at most max(4 N, 2¹⁷) cells, which keeps memory bounded
-    and is still correct.  Two passes over the particles (count, then fill) give each
-    particle its own slice of the output, so the build is parallel and deterministic; each
-    slice is then sorted by j, giving the (i, j) order the reference's list has.  Each
+    and is still correct.  Two passes over the particles in cell order (count, then fill)
+    give each particle its own slice of the output, so the build is parallel and
+    deterministic; the pairs are then grouped by their smaller index and sorted, giving the
+    (i, j) order the reference's list has.  Each
     particle's cell coordinates are computed once, into arrays (no allocation per particle:
     an earlier version allocated a 3-vector per lookup, which made the build 3–4x slower).
     """
@@ -178,31 +179,57 @@ def build_pairs(x, radius, skin):
         members[fill[cid[p]]] = p
         fill[cid[p]] += 1
 
+    # 1. pairs found in cell order: the particle at position q of ``members`` pairs with the
+    #    members after it (positions k > q) in the 27 cells around it.  Each pair is found
+    #    once, and whole cells lie before or after q, so the test k > q is predictable
+    #    whatever order the particles have in memory (in index order it was a coin flip
+    #    for particles inserted in random places: a pour, a drum)
     counts = np.zeros(N + 1, np.int64)
     nothing = np.empty(0, np.int64)
-    for i in prange(N):
-        counts[i + 1] = _scan(x, radius, skin, cc, nx, ny, nz, start, members, i, nothing, False)
+    for q in prange(N):
+        counts[q + 1] = _scan(x, radius, skin, cc, nx, ny, nz, start, members, q, nothing, False)
     most = 0
-    for i in range(N):
-        most = max(most, counts[i + 1])
-        counts[i + 1] += counts[i]
+    for q in range(N):
+        most = max(most, counts[q + 1])
+        counts[q + 1] += counts[q]
     P = counts[N]
-    pi = np.empty(P, np.int64)
-    pj = np.empty(P, np.int64)
+    found = np.empty(P, np.int64)
     chunks = (N + _CHUNK - 1) // _CHUNK
     for ch in prange(chunks):
         buf = np.empty(most + 1, np.int64)   # one scratch row per chunk (see _scan)
-        for i in range(ch * _CHUNK, min(N, (ch + 1) * _CHUNK)):
-            _scan(x, radius, skin, cc, nx, ny, nz, start, members, i, buf, True)
-            a, b = counts[i], counts[i + 1]
-            for k in range(a, b):          # insertion sort of i's slice by j (a dozen entries)
-                pi[k] = i
-                v = buf[k - a]
-                m = k - 1
-                while m >= a and pj[m] > v:
-                    pj[m + 1] = pj[m]
-                    m -= 1
-                pj[m + 1] = v
+        for q in range(ch * _CHUNK, min(N, (ch + 1) * _CHUNK)):
+            n = _scan(x, radius, skin, cc, nx, ny, nz, start, members, q, buf, True)
+            for k in range(n):
+                found[counts[q] + k] = buf[k]
+    # 2. the pairs as (i, j) with i < j in index order, grouped by i (a counting sort) and
+    #    each group sorted by j: exactly the list, in exactly the order, of the reference
+    per_i = np.zeros(N + 1, np.int64)
+    for q in range(N):
+        p = members[q]
+        for r in range(counts[q], counts[q + 1]):
+            per_i[min(p, found[r]) + 1] += 1
+    for i in range(N):
+        per_i[i + 1] += per_i[i]
+    pi = np.empty(P, np.int64)
+    pj = np.empty(P, np.int64)
+    fill = per_i[:-1].copy()
+    for q in range(N):
+        p = members[q]
+        for r in range(counts[q], counts[q + 1]):
+            j = found[r]
+            i = min(p, j)
+            pj[fill[i]] = max(p, j)
+            fill[i] += 1
+    for i in prange(N):
+        a, b = per_i[i], per_i[i + 1]
+        for k in range(a, b):          # insertion sort of i's slice by j (a dozen entries)
+            pi[k] = i
+            v = pj[k]
+            m = k - 1
+            while m >= a and pj[m] > v:
+                pj[m + 1] = pj[m]
+                m -= 1
+            pj[m + 1] = v
     return pi, pj
 
 
@@ -211,15 +238,14 @@ _CHUNK = 256
 
 
 @njit(cache=True, error_model="numpy")
-def _scan(x, radius, skin, cc, nx, ny, nz, start, members, i, out, write):
-    """Candidates j > i of particle i in the 27 cells around its cell ``cc[i]``: count them,
-    and with ``write`` store them in ``out[0:]`` (which needs one slot more than their count).
+def _scan(x, radius, skin, cc, nx, ny, nz, start, members, q, out, write):
+    """Partners of the particle i = members[q]: the members at positions k > q of the 27
+    cells around i's cell with |x_i − x_j| < R_i + R_j + skin; count them, and with
+    ``write`` store their indices in ``out[0:]`` (one slot more than their count).
 
-    Branch-free on purpose: every member of the 27 cells is tested with
-    ok = (j > i) & (|x_i − x_j| < R_i + R_j + skin), stored at out[n] whatever ok is, and
-    n advanced by ok.  When particles lie in memory in no spatial order (a pour, a drum) both
-    tests are coin flips that a branch predictor cannot learn; measured on 2,000 spheres in
-    random order: 1.48 ms a build with branches, FIXME without."""
+    The distance test has no branch: every candidate is stored at out[n] and n advanced by
+    the test's outcome, which no branch predictor could learn (about a quarter pass)."""
+    i = members[q]
     n = 0
     xi0, xi1, xi2, ri = x[i, 0], x[i, 1], x[i, 2], radius[i]
     for dz in range(-1, 2):
@@ -235,10 +261,8 @@ def _scan(x, radius, skin, cc, nx, ny, nz, start, members, i, out, write):
                 if cx < 0 or cx >= nx:
                     continue
                 cell = (cz * ny + cy) * nx + cx
-                for k in range(start[cell], start[cell + 1]):
+                for k in range(max(start[cell], q + 1), start[cell + 1]):
                     j = members[k]
-                    if j <= i:
-                        continue
                     d0 = xi0 - x[j, 0]
                     d1 = xi1 - x[j, 1]
                     d2 = xi2 - x[j, 2]
