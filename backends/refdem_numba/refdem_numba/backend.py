@@ -58,8 +58,10 @@ SKIN_FACTOR = 2.0
 
 #: particles from which the force pass is the one compiled for the run's contact model
 #: (refdem_numba.loop.specialised_contact_forces: ≈ 20 % faster, ≈ 6 s to compile once per
-#: model and machine), so that small runs, the test suite's among them, never wait for it
-SPECIALISE_ABOVE = 2_000
+#: model and machine; Numba caches it on disk), so that small runs, most of the test
+#: suite's among them, never wait for it; 1,000 = the default serial_below, so the 6 mm
+#: funnel (≈ 1,200 spheres) has it
+SPECIALISE_ABOVE = 1_000
 
 _special: dict = {}   # (opts codes) -> the specialised parallel force pass, per process
 
@@ -496,7 +498,7 @@ class NumbaBackend(BackendBase):
     """
 
     name = "numba"
-    typical_speed = 3.8e6  # refdem bench, 10,000 spheres, 1 thread (README "Speed")
+    typical_speed = 3.7e6  # refdem bench, 10,000 spheres, 1 thread (README "Speed")
 
     def __init__(self, workers: int | None = None, serial_below: int = 1000,
                  reorder_above: int | None = REORDER_ABOVE, reorder_every: int = 10) -> None:
