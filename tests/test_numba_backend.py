@@ -485,3 +485,21 @@ def test_pair_build_gives_the_reference_list(shuffled):
             pi, pj = k.build_pairs(x, r, 0.0005)
             np.testing.assert_array_equal(pi, ref.i)
             np.testing.assert_array_equal(pj, ref.j)
+
+
+@needs_numba
+@pytest.mark.skipif(HAVE_NUMBA and numba.config.NUMBA_NUM_THREADS < 2, reason="needs ≥ 2 Numba threads")
+def test_default_threads_leave_busy_cores_alone(monkeypatch):
+    """workers=None: a run takes the cores no other program uses (two threads with a core
+    busy elsewhere ran at 0.61x one thread); an explicit count is obeyed whatever the load."""
+    total = numba.config.NUMBA_NUM_THREADS
+    sim = _bed(n=20, steps=5, record=Record())
+    monkeypatch.setattr(nb, "_runnable_tasks", lambda: 1 + (total - 1))   # all other cores busy
+    assert nb.NumbaBackend().run(sim).info["threads"] == 1
+    monkeypatch.setattr(nb, "_runnable_tasks", lambda: 1)                 # only this process
+    assert nb.NumbaBackend().run(sim).info["threads"] == total
+    monkeypatch.setattr(nb, "_runnable_tasks", lambda: None)              # the machine does not say
+    assert nb.free_cores(total) == total
+    monkeypatch.setattr(nb, "_runnable_tasks", lambda: 50)
+    be = nb.NumbaBackend(workers=2)
+    assert be.run(sim).info["threads"] == 2

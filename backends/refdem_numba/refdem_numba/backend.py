@@ -475,11 +475,34 @@ def _warm_up() -> float:
     return dt
 
 
+def _runnable_tasks() -> int | None:
+    """Tasks running or ready to run on the machine now, this one included (Linux
+    /proc/loadavg, the numerator of its fourth field); None where unknown."""
+    try:
+        with open("/proc/loadavg") as f:
+            return int(f.read().split()[3].split("/")[0])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def free_cores(total: int) -> int:
+    """Of ``total`` cores, how many no other program is using now: total − (runnable tasks
+    − this one), at least 1; ``total`` where the machine does not say (not Linux).  An
+    instantaneous count, so a program that starts later is not foreseen; a campaign's
+    workers set one thread each and never ask."""
+    running = _runnable_tasks()
+    if running is None:
+        return total
+    return max(1, min(total, total - (running - 1)))
+
+
 class NumbaBackend(BackendBase):
     """``backend="numba"``: the reference's physics compiled with Numba, parallel over threads.
 
-    ``NumbaBackend(workers=2)`` or :meth:`set_workers` picks the thread count (default:
-    Numba's, i.e. every core).  Results do not depend on it.  Below ``serial_below``
+    ``NumbaBackend(workers=2)`` or :meth:`set_workers` picks the thread count.  By default
+    each run takes the cores no other program is using when it starts (:func:`free_cores`):
+    measured at 50,000 spheres, two threads with one core busy elsewhere run at 0.61× one
+    thread (docs/speed/README.md).  Results do not depend on the thread count.  Below ``serial_below``
     particles the kernels run on one thread (starting threads would cost more than it saves).
 
     Spatial reordering: from ``reorder_above`` particles (default :data:`REORDER_ABOVE`;
@@ -550,6 +573,9 @@ class NumbaBackend(BackendBase):
 
         if self.workers is not None:
             numba.set_num_threads(int(self.workers))
+        else:   # every core that no other program is using now (threads waiting for a
+            # descheduled partner run slower than one thread: docs/speed/README.md)
+            numba.set_num_threads(free_cores(numba.config.NUMBA_NUM_THREADS))
         compile_s = _warm_up()
         t0 = time.perf_counter()
         result = _run(sim, seed, progress, self.serial_below, self.reorder_above, self.reorder_every)
