@@ -17,7 +17,8 @@ import pandas as pd
 import pytest
 
 from refdem.diagnosis import Measurements, ModelSpec, Point, Predictor, compare, diagnose, get_effect
-from refdem.diagnosis.diagnose import CANNOT_TELL, LIKELY, NOT_INDICATED
+from refdem.diagnosis.diagnose import CANNOT_TELL, LIKELY, NOT_INDICATED, probes_for
+from refdem.diagnosis.effects import EFFECTS
 from refdem.diagnosis.investigate import investigate
 
 pytest.importorskip("numba")
@@ -63,7 +64,11 @@ def test_negative_control_on_dem_end_to_end(tmp_path):
     # every built-in effect was actually run on the DEM (none skipped as unrunnable)
     assert {s.effect for s in diag.scores} == {"cohesion", "cohesion_jkr", "polydispersity",
                                                "wall_friction", "rolling_law", "restitution"}
-    assert runs["sensitivities"] == 2 * len(MODEL_SEEDS) * (1 + sum(len(p.specs) for p in diag.probes))
+    # every tested parameter was run: the baseline and each probe, per point and seed (counted
+    # before the noise screen, which may drop a column from diag.probes afterwards)
+    tested = probes_for(cmp.spec, list(EFFECTS.values()))
+    assert runs["sensitivities"] == 2 * len(MODEL_SEEDS) * (1 + sum(len(p.specs) for p in tested))
+    assert sum(len(p.specs) for p in diag.probes) <= sum(len(p.specs) for p in tested)
     out = diag.write(tmp_path / "diag")
     cmp.write(tmp_path / "cmp")
     d = pd.read_csv(out / "diagnosis.csv")
