@@ -581,6 +581,24 @@ def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, 
     return n_touch
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _check_and_kick(p, m, inertia, force, torque, x, v, omega, half_dt, kick):
+    """Particle p after its force sum: 1 if any of x, v, ω, F, T is not finite (then no
+    kick), else 0 after (``kick``) the closing half-kick v += ½Δt F/m, ω += ½Δt T/I
+    (reference engine, Allen & Tildesley §3.2.1)."""
+    fin = True
+    for c in range(3):
+        fin = fin and math.isfinite(force[p, c]) and math.isfinite(torque[p, c]) \
+            and math.isfinite(x[p, c]) and math.isfinite(v[p, c]) and math.isfinite(omega[p, c])
+    if not fin:
+        return 1
+    if kick:
+        for c in range(3):
+            v[p, c] = v[p, c] + half_dt * force[p, c] / m
+            omega[p, c] = omega[p, c] + half_dt * torque[p, c] / inertia[p]
+    return 0
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def gather_and_kick(off, ent, touch, out, mass, inertia, gravity, force, torque, x, v, omega, half_dt, kick):
     """Pass 2: every particle, in parallel, sums its rows (CSR) into F = m g + Σ and T = Σ,
@@ -622,16 +640,7 @@ def gather_and_kick(off, ent, touch, out, mass, inertia, gravity, force, torque,
         torque[p, 0] = t0
         torque[p, 1] = t1
         torque[p, 2] = t2
-        fin = True
-        for c in range(3):
-            fin = fin and math.isfinite(force[p, c]) and math.isfinite(torque[p, c]) \
-                and math.isfinite(x[p, c]) and math.isfinite(v[p, c]) and math.isfinite(omega[p, c])
-        if not fin:
-            bad += 1
-        elif kick:
-            for c in range(3):
-                v[p, c] = v[p, c] + half_dt * force[p, c] / m
-                omega[p, c] = omega[p, c] + half_dt * torque[p, c] / inertia[p]
+        bad += _check_and_kick(p, m, inertia, force, torque, x, v, omega, half_dt, kick)
     return bad
 
 
@@ -647,16 +656,7 @@ def finish_and_kick(mass, inertia, gravity, force, torque, x, v, omega, half_dt,
         m = mass[p]
         for c in range(3):
             force[p, c] = m * gravity[c] + force[p, c]
-        fin = True
-        for c in range(3):
-            fin = fin and math.isfinite(force[p, c]) and math.isfinite(torque[p, c]) \
-                and math.isfinite(x[p, c]) and math.isfinite(v[p, c]) and math.isfinite(omega[p, c])
-        if not fin:
-            bad += 1
-        elif kick:
-            for c in range(3):
-                v[p, c] = v[p, c] + half_dt * force[p, c] / m
-                omega[p, c] = omega[p, c] + half_dt * torque[p, c] / inertia[p]
+        bad += _check_and_kick(p, m, inertia, force, torque, x, v, omega, half_dt, kick)
     return bad
 
 
