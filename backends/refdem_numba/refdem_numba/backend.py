@@ -31,7 +31,6 @@ import time
 import numpy as np
 
 from refdem.backend import BackendBase, Capabilities
-from refdem.contact import kernels as K
 from refdem.errors import UnsupportedModelError
 from refdem.driver import NO_CONTACTS, Driver, check_finite
 from refdem.reference.engine import MaterialTables, max_reach
@@ -147,17 +146,16 @@ def encode_model(model) -> np.ndarray:
 def pair_table(tables: MaterialTables) -> np.ndarray:
     """Per material pair constants, (N_TAB, n_mat²): E*, G*, β and the pair coefficients.
 
-    β = ln e/√(ln²e + π²) (paper Eq. 6) is computed here once per pair with the reference's
-    own kernel (refdem.contact.kernels.beta_from_restitution), not per contact."""
+    β = ln e/√(ln²e + π²) (paper Eq. 6) is the reference's own per-pair table
+    (MaterialTables.beta), not computed per contact."""
     from refdem_numba.kernels import N_TAB_ALL, TAB, TAB_EXTRA
 
     n2 = tables.n * tables.n
     tab = np.zeros((N_TAB_ALL, n2))
     tab[TAB["E_star"]] = tables.E_star
     tab[TAB["G_star"]] = tables.G_star
-    if "restitution" in tables.coef:
-        with np.errstate(invalid="ignore"):
-            tab[TAB["beta"]] = K.beta_from_restitution(tables.coef["restitution"])
+    if tables.beta is not None:
+        tab[TAB["beta"]] = tables.beta
     for name in ("friction", "rolling_friction", "rolling_damping", "cohesion_energy_density"):
         if name in tables.coef:
             tab[TAB[name]] = tables.coef[name]
@@ -305,6 +303,7 @@ class NumbaEngine(StateHooks):
         self.reorder_every = max(1, int(reorder_every))
         self.reorders = 0
         self.specialise_s = 0.0
+        self._special = None   # the force pass compiled for this model, once needed (forces)
         rec = sim.record
         self.want_rec = bool(rec.contacts or rec.energy_every)
         self.nlist = NumbaNeighbours(self.skin, self.want_rec, self.model["rolling"].name == "epsd")
@@ -323,7 +322,6 @@ class NumbaEngine(StateHooks):
         starting threads costs more than it saves; the numbers are the same either way)."""
         from refdem_numba import loop as L
 
-        self._parallel = L.PARALLEL
         return L.PARALLEL if len(self.state) >= self.serial_below else L.SERIAL
 
     # ------------------------------------------------------------------ hooks: particles and walls
@@ -388,25 +386,25 @@ class NumbaEngine(StateHooks):
             return
         want_contacts = bool(rec.contacts and rec.every and self.step % rec.every == 0)
         want_energy = bool(rec.energy_every and self.step % rec.energy_every == 0 and self.hertz)
+        from refdem_numba import loop
+
         L = self._kernels()
         contact_forces = L.contact_forces
-        if N >= SPECIALISE_ABOVE and L is self._parallel:   # compiled for this contact model
-            contact_forces, dt_compile = specialised(self.opts)
-            self.specialise_s += dt_compile
-        if nl.fused:   # one thread: rows add into both particles, then gravity and the kick
-            nl.n_touch = contact_forces(
-                s.x, s.v, s.omega, s.radius, s.mat, nl.rowc, nl.pi, nl.pj, nl.ww, nl.wp,
-                self.wkind, self.wpar, self.wall_mat, float(self.t), self.tables.n, self.pairtab, self.opts,
-                float(dt_hist), nl.hist, nl.touch, nl.out, nl.rec, want_contacts, want_energy,
-                True, s.force, s.torque)
+        if N >= SPECIALISE_ABOVE and L is loop.PARALLEL:   # compiled for this contact model
+            if self._special is None:
+                self._special, dt_compile = specialised(self.opts)
+                self.specialise_s += dt_compile
+            contact_forces = self._special
+        # one thread (nl.fused): rows add straight into both particles; threads: per-row output
+        nl.n_touch = contact_forces(
+            s.x, s.v, s.omega, s.radius, s.mat, nl.rowc, nl.pi, nl.pj, nl.ww, nl.wp,
+            self.wkind, self.wpar, self.wall_mat, float(self.t), self.tables.n, self.pairtab, self.opts,
+            float(dt_hist), nl.hist, nl.touch, nl.out, nl.rec, want_contacts, want_energy,
+            nl.fused, s.force, s.torque)
+        if nl.fused:   # then gravity and the kick
             bad = L.finish_and_kick(s.mass, s.inertia, self.gravity, s.force, s.torque, s.x, s.v, s.omega,
                                     0.5 * self.dt, kick)
-        else:          # threads: per-row pass, then the per-particle gather (loop docstring)
-            nl.n_touch = contact_forces(
-                s.x, s.v, s.omega, s.radius, s.mat, nl.rowc, nl.pi, nl.pj, nl.ww, nl.wp,
-                self.wkind, self.wpar, self.wall_mat, float(self.t), self.tables.n, self.pairtab, self.opts,
-                float(dt_hist),
-                nl.hist, nl.touch, nl.out, nl.rec, want_contacts, want_energy, False, s.force, s.torque)
+        else:          # then the per-particle gather and the kick (loop docstring)
             bad = L.gather_and_kick(nl.off, nl.ent, nl.touch, nl.out, s.mass, s.inertia, self.gravity,
                                     s.force, s.torque, s.x, s.v, s.omega, 0.5 * self.dt, kick)
         if bad:

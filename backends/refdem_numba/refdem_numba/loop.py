@@ -739,7 +739,7 @@ def specialised_contact_forces(opts, parallel: bool):
     of an argument, so LLVM removes every branch of the law the model does not take.  The
     same operations in the same order, so the same bits as the generic loop (tested); the
     ``opts`` argument is ignored.  Measured on the bench bed (10,000 spheres, Hertz–Mindlin +
-    CDT, one thread): 2.23 against 2.72 ms per force pass.  Compiling costs ≈ 10 s per model
+    CDT, one thread): 2.17 against 2.72 ms per force pass.  Compiling costs ≈ 6 s per model
     and kind (parallel or serial), once per machine: Numba caches it on disk, keyed by the
     codes (a closure's variables are part of its cache key) and, through the function's
     name, by the hash of the law's source (as :func:`_twin`)."""
