@@ -1,15 +1,23 @@
-"""One hidden-effect case of the diagnosis on real DEM runs (numba), end to end.
+"""Hidden-effect cases of the diagnosis on real DEM runs (numba), end to end.
 
-    python scripts/diagnosis_dem_case.py --case wall_friction --out docs/diagnosis/dem_wall_friction
+    python scripts/diagnosis_dem_case.py --case three_tests_cohesion --out DIR
 
-The "laboratory" is the tutorial's model (docs/diagnosis/tutorial_model.toml) with the hidden
-effect on, run at seeds 501-505; `refdem investigate` then starts from the model without it.
-Every run is kept in OUT/runs.sqlite (a second call computes nothing).  Cases:
+The "laboratory" is the tutorial's model (docs/diagnosis/tutorial_model.toml: the paper's
+optimum with soil-soil mu_s and mu_r free) with the hidden effect on, run at seeds 501-505
+(n = 5 replicates); `refdem investigate` then starts from the model without it, at the model's
+seeds 1001-1003.  Every run is kept in DIR/runs.sqlite (a second call computes nothing; a
+stopped call resumes).  Cases:
 
-* wall_friction: soil-steel sliding friction 0.3 instead of 0.8, in the lifted cylinder at
-  d = 10 mm, Dc = 50, 65, 80 mm, both of its angles (the wall's friction holds the heap's
-  fitted flank but hardly its height: a fingerprint the soil's frictions cannot copy);
-* cohesion: SJKR 4e4 J/m3 soil-soil and soil-steel, same points.
+* three_tests_cohesion / three_tests_negative: SJKR cohesion 2e4 J/m3 (soil-soil and
+  soil-steel) hidden, or nothing hidden, in a three-test set at the sizes where the fingerprint
+  table (docs/fingerprints/full) sees cohesion above the seed noise: funnel d = 6, 8 mm,
+  lifted cylinder d = 6 mm at Dc = 50, 80 mm, drum d = 6 mm at 30 rpm and d = 8 mm at 10 and
+  30 rpm -- 7 conditions, 10 points;
+* funnel_only_cohesion: the same laboratory, its funnel points only (the honest failure case:
+  the funnel does not see cohesion);
+* wall_friction / cohesion: soil-steel mu_s 0.3, or SJKR 4e4, in the lifted cylinder at
+  d = 10 mm, Dc = 50, 65, 80 mm (both angles) -- the first DEM cases, which these data cannot
+  reveal (docs/diagnosis/dem_wall_friction, dem_cohesion).
 """
 from __future__ import annotations
 
@@ -25,47 +33,127 @@ from refdem.diagnosis import Measurements, ModelSpec, Point, Predictor, get_effe
 from refdem.diagnosis.investigate import investigate
 
 ROOT = Path(__file__).resolve().parents[1]
-POINTS = [("LiftedCylinder", {"particle_diameter": 0.010, "cylinder_diameter": dc}, obs)
-          for dc in (0.05, 0.065, 0.08) for obs in ("angle_height_deg", "angle_fit_deg")]
-CASES = {"wall_friction": ("wall_friction", {"soil_wall.friction": 0.3}),
-         "cohesion": ("cohesion", {"soil_soil.cohesion_energy_density": 4.0e4,
-                                   "soil_wall.cohesion_energy_density": 4.0e4})}
+CYL10 = [("LiftedCylinder", {"particle_diameter": 0.010, "cylinder_diameter": dc}, obs)
+         for dc in (0.05, 0.065, 0.08) for obs in ("angle_height_deg", "angle_fit_deg")]
+FUNNEL = [("FunnelRepose", {"particle_diameter": 0.006}, "angle_height_deg"),
+          ("FunnelRepose", {"particle_diameter": 0.006}, "angle_fit_deg"),
+          ("FunnelRepose", {"particle_diameter": 0.008}, "angle_height_deg")]
+CYL6 = [("LiftedCylinder", {"particle_diameter": 0.006, "cylinder_diameter": dc}, obs)
+        for dc in (0.05, 0.08) for obs in ("angle_height_deg", "spread_radius")]
+DRUM = [("RotatingDrum", {"particle_diameter": d, "rpm": rpm}, "dynamic_angle_deg")
+        for d, rpm in ((0.006, 30.0), (0.008, 10.0), (0.008, 30.0))]
+THREE = FUNNEL + CYL6 + DRUM
+COH2 = {"soil_soil.cohesion_energy_density": 2.0e4, "soil_wall.cohesion_energy_density": 2.0e4}
+#: case -> (hidden effect or None, its values, points measured, points given to the diagnosis)
+CASES = {
+    "three_tests_cohesion": ("cohesion", COH2, THREE, THREE),
+    "three_tests_negative": (None, {}, THREE, THREE),
+    "funnel_only_cohesion": ("cohesion", COH2, THREE, FUNNEL),
+    "wall_friction": ("wall_friction", {"soil_wall.friction": 0.3}, CYL10, CYL10),
+    "cohesion": ("cohesion", {"soil_soil.cohesion_energy_density": 4.0e4,
+                              "soil_wall.cohesion_energy_density": 4.0e4}, CYL10, CYL10),
+}
 LAB_SEEDS = (501, 502, 503, 504, 505)
+MODEL_SEEDS = (1001, 1002, 1003)
 
 
-def main(case: str, out: Path, executor: str, workers: int | None) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    store = RunStore(out / "runs.sqlite")
+def _units(exp: str) -> dict:
+    from refdem.experiments import EXPERIMENTS
+
+    return EXPERIMENTS[exp].UNITS
+
+
+def laboratory(case: str, store, executor: str, workers: int | None) -> Measurements:
+    """The hidden-effect measurements of ``case``: mean, sample std and n = 5 per point."""
+    name, values, lab_points, _ = CASES[case]
     base = ModelSpec.from_toml(ROOT / "docs" / "diagnosis" / "tutorial_model.toml")
-    name, values = CASES[case]
-    eff = get_effect(name)
-    truth = eff.apply(base, {**eff.null_values(base), **values})
-    t0 = time.perf_counter()
-    pts = [Point(e, tuple(sorted(c.items())), o) for e, c, o in POINTS]
+    truth = base
+    if name is not None:
+        eff = get_effect(name)
+        truth = eff.apply(base, {**eff.null_values(base), **values})
+    pts = [Point(e, tuple(sorted(c.items())), o) for e, c, o in lab_points]
     with Predictor(pts, backend="numba", seeds=LAB_SEEDS, store=store, executor=executor,
                    workers=workers, label="laboratory") as lab:
         p = lab.predict(truth)
-    meas = Measurements.from_frame(pd.DataFrame(
+    return Measurements.from_frame(pd.DataFrame(
         [{"experiment": e, **c, "observable": o, "value": float(p.mean[i]), "std": float(p.std[i]),
-          "n": len(LAB_SEEDS), "unit": "deg"} for i, (e, c, o) in enumerate(POINTS)]))
+          "n": len(LAB_SEEDS), "unit": _units(e)[o]} for i, (e, c, o) in enumerate(lab_points)]))
+
+
+def main(case: str, out: Path, executor: str, workers: int | None, store_path: Path | None,
+         max_steps: int) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    store = RunStore(store_path or out / "runs.sqlite")
+    base = ModelSpec.from_toml(ROOT / "docs" / "diagnosis" / "tutorial_model.toml")
+    name, values, _, given = CASES[case]
+    t0 = time.perf_counter()
+    meas = laboratory(case, store, executor, workers)
+    keep = {(e, tuple(sorted(c.items())), o) for e, c, o in given}
+    meas = Measurements(p for p in meas if (p.experiment, p.conditions, p.observable) in keep)
     meas.to_csv(out / "measurements.csv")
-    with Predictor(meas, backend="numba", seeds=(1001, 1002, 1003), store=store,
+    t_lab = time.perf_counter() - t0
+    with Predictor(meas, backend="numba", seeds=MODEL_SEEDS, store=store,
                    executor=executor, workers=workers) as pred:
-        inv = investigate(meas, base, predictor=pred, max_steps=1)
+        inv = investigate(meas, base, predictor=pred, max_steps=max_steps)
         runs = dict(pred.runs_used)
+        keys = sorted(pred.keys_used)
+        wall_by_label = dict(pred.wall_used)
     inv.write(out)
     wall = time.perf_counter() - t0
-    (out / "summary.json").write_text(json.dumps({"case": case, "truth": values, "runs": runs,
-                                                  "wall_s": wall, "stopped": inv.stopped_because}, indent=1))
+    (out / "keys.json").write_text(json.dumps(keys))
+    (out / "truth.json").write_text(json.dumps({"hidden": name, "values": values,
+                                                 "laboratory_seeds": list(LAB_SEEDS)}, indent=1))
+    summary = {"case": case, "hidden": name, "truth": values, "runs": runs, "wall_s": wall,
+               "laboratory_s": t_lab, "wall_by_label_s": wall_by_label, "executor": executor,
+               "workers": workers, "stopped": inv.stopped_because}
+    old = out / "summary.json"
+    if old.exists():
+        # a second call computes nothing: keep the first call's cost, which is the measurement
+        first = json.loads(old.read_text())
+        summary = {**summary, "first_call": first.get("first_call", first)}
+    old.write_text(json.dumps(summary, indent=1))
     print(inv.history().to_string(index=False))
     print(runs, f"{wall:.0f} s")
 
 
+def export(dirs, store_path: Path, dst: Path) -> int:
+    """Copy the runs the cases in ``dirs`` used (their keys.json) from ``store_path`` into a
+    new store ``dst`` (what docs/diagnosis/dem_tutorial.py replays); returns the count."""
+    import sqlite3
+
+    keys = sorted({k for d in dirs for k in json.loads((Path(d) / "keys.json").read_text())})
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    if dst.exists():
+        dst.unlink()
+    RunStore(dst).close()                # the schema, empty
+    con = sqlite3.connect(dst)
+    con.execute("ATTACH DATABASE ? AS src", (str(store_path),))
+    con.executemany("INSERT INTO runs SELECT * FROM src.runs WHERE key = ? AND state = 'done'",
+                    [(k,) for k in keys])
+    con.commit()
+    n = con.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+    con.execute("DETACH DATABASE src")
+    con.execute("PRAGMA journal_mode = DELETE")
+    con.execute("VACUUM")
+    con.close()
+    if n != len(keys):
+        raise SystemExit(f"only {n} of the {len(keys)} runs are done in {store_path}")
+    return n
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--case", default="wall_friction", choices=sorted(CASES))
-    ap.add_argument("--out", required=True)
+    ap.add_argument("--case", default="three_tests_cohesion", choices=sorted(CASES))
+    ap.add_argument("--out", required=True, help="case folder (with --export: the new store)")
+    ap.add_argument("--store", default=None, help="run store (default OUT/runs.sqlite)")
     ap.add_argument("--executor", default="processes")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--max-steps", type=int, default=1)
+    ap.add_argument("--export", nargs="+", default=None, metavar="CASE_DIR",
+                    help="instead of running: copy the runs these case folders used from "
+                         "--store into the new store --out (the tutorial's shipped store)")
     a = ap.parse_args()
-    main(a.case, Path(a.out), a.executor, a.workers)
+    if a.export:
+        print(export(a.export, Path(a.store), Path(a.out)), "runs exported to", a.out)
+        raise SystemExit(0)
+    main(a.case, Path(a.out), a.executor, a.workers, Path(a.store) if a.store else None, a.max_steps)

@@ -60,3 +60,47 @@ def test_tutorial_data_is_what_its_script_makes(tmp_path, monkeypatch):
     made = mod.main()
     shipped = pd.read_csv(ROOT / "docs" / "diagnosis" / "tutorial_measurements.csv")
     pd.testing.assert_frame_equal(made.reset_index(drop=True), shipped, check_dtype=False)
+
+
+# ----------------------------------------------------------------------- the DEM tutorial
+DEM_CASE = ROOT / "docs" / "diagnosis" / "dem_three_tests"
+
+
+def test_dem_tutorial_replays_the_hidden_effect_loop(tmp_path):
+    """Issue 11 item 7 on the DEM itself, in the default suite: the shipped store holds every
+    numba run of the loop (docs/diagnosis/dem_tutorial.py says how it was made), so the page
+    replays it in seconds and computes nothing."""
+    s = _run("dem_tutorial.py", tmp_path)
+    assert s["computed"] == 0
+    assert s["top"] == s["hidden"] == "cohesion" and s["verdict_top"] == "likely missing"
+    assert s["p"][0] < 0.05 < s["p"][-1]
+    assert s["rms_z"][-1] <= 0.5 * s["rms_z"][0]
+    # the funnel alone is blind to it: said plainly, not guessed
+    assert s["funnel_verdict"] == "cannot tell with these measurements"
+
+
+def test_the_shipped_dem_store_is_what_the_code_computes():
+    """One stored run of the tutorial's store computed again, here, with the same inputs: the
+    store is only worth replaying while the engine still gives its numbers.  If this fails,
+    the engine's numbers changed: make the store again (dem_tutorial.py's docstring)."""
+    import sqlite3
+
+    from refdem.campaign import api
+    from refdem.campaign.task import backend_for
+    from refdem.serialize import from_jsonable
+
+    con = sqlite3.connect(f"file:{DEM_CASE / 'runs.sqlite'}?mode=ro", uri=True)
+    rows = con.execute("SELECT key, arguments, modules, backend, seed, observables, provenance "
+                       "FROM runs WHERE state = 'done' AND experiment = 'LiftedCylinder'").fetchall()
+    con.close()
+    assert rows, "the shipped store holds no lifted-cylinder run"
+    # the cheapest one (a few seconds)
+    key, args, modules, backend, seed, obs, prov = min(rows, key=lambda r: json.loads(r[6])["wall_time"])
+    exp = api.from_dict(json.loads(args), json.loads(modules))
+    assert exp.key(backend, seed) == key
+    # as a campaign worker runs it: one thread (tests/test_numba_backend.py: the same numbers
+    # at every thread count; one thread is what the store was made with)
+    ran = exp.run(backend=backend_for(backend, True), seed=seed)
+    stored = from_jsonable(json.loads(obs)["values"])
+    for name in ("angle_height_deg", "spread_radius", "heap_height", "particles_on_disc"):
+        assert ran[name] == stored[name], (name, ran[name], stored[name])

@@ -62,6 +62,12 @@ def test_negative_control_nothing_missing(tmp_path):
     assert diag.top_missing() is None
     assert all(v != LIKELY for v in diag.verdicts.values())
     assert np.all(diag.detectable > 0)
+    # the stand-ins have no JKR form: its fingerprint is only noise, so these data could not
+    # have shown it — "cannot tell", never "not indicated" — and it ranks last
+    assert "cohesion_jkr" in diag.unseen
+    assert all(diag.verdicts[e] == CANNOT_TELL for e in diag.unseen)
+    ranked = [s.effect for s in diag.ranked()]
+    assert set(ranked[-len(diag.unseen):]) == set(diag.unseen)
 
 
 def test_hidden_cohesion_is_found_and_added(tmp_path):

@@ -298,6 +298,19 @@ def test_lack_of_fit_closed_form_and_no_dof():
         S.lack_of_fit(r, s, -1)
 
 
+def test_passing_fit_says_cannot_tell_for_an_effect_it_could_not_have_seen():
+    # the same passing residual; one candidate is a combination of the base columns (the
+    # recalibration absorbs it whole): "not indicated" would claim a negative these data
+    # cannot support, so its verdict is "cannot tell", and the headline names it
+    rng = np.random.default_rng(1)
+    r = _wls_residual(rng.normal(0.0, SIGMA))
+    t = S.diagnose(r, SIGMA, J, {"hidden": BUMP, "mimic": 0.3 + 2.0 * X})
+    assert t.lack_of_fit.passed()
+    assert t.verdicts == [S.NOT_INDICATED, S.CANNOT_TELL]
+    assert t.headline().startswith("nothing missing")
+    assert "could not have shown mimic" in t.headline()
+
+
 def test_passing_fit_means_nothing_missing():
     rng = np.random.default_rng(1)
     r = _wls_residual(rng.normal(0.0, SIGMA))

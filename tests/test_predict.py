@@ -14,7 +14,7 @@ import predict_standin  # noqa: F401 - registers Ramp
 from predict_standin import StandinSpec, seed_normal
 from refdem.campaign import RunStore
 from refdem.diagnosis.measurements import Measurements, MeasuredPoint, Point
-from refdem.diagnosis.predict import Predictor, RunFailedError
+from refdem.diagnosis.predict import Predictor, RunFailedError, RunsMissingError
 from refdem.errors import InvalidParameterError
 
 SEEDS = (1001, 1002, 1003)
@@ -201,3 +201,18 @@ def test_measurements_are_points(tmp_path):
         p = pr.predict(StandinSpec(a=1.5))
     np.testing.assert_allclose(p.mean, [1.5, 3.0], rtol=1e-12)
     assert p.points == tuple(meas)
+
+
+def test_store_only_replays_a_store_and_refuses_to_compute(tmp_path):
+    pts = [point("Parabola", "y_noisy", x=x) for x in (0.0, 1.0)]
+    spec = StandinSpec(a=2.0, b=0.5, noise=0.3)
+    with Predictor(pts, backend="numpy", seeds=SEEDS, store=tmp_path / "s.sqlite", progress=False) as pr:
+        first = pr.predict(spec)
+    with Predictor(pts, backend="numpy", seeds=SEEDS, store=tmp_path / "s.sqlite", progress=False,
+                   store_only=True) as pr:
+        again = pr.predict(spec)
+        assert np.array_equal(again.per_seed, first.per_seed) and again.computed == 0
+        with pytest.raises(RunsMissingError, match="6 of the 6 DEM runs") as err:
+            pr.predict(spec, seeds=(7, 8, 9))
+        assert len(err.value.missing) == 6      # 2 conditions × 3 seeds
+        assert sum(pr.runs_used.values()) == 0

@@ -28,6 +28,10 @@ def _common(p) -> None:
     p.add_argument("--scheduler", default=None, help="dask scheduler address (tcp://HOST:PORT)")
     p.add_argument("--method", default="gauss-newton", choices=["gauss-newton", "bayes"],
                    help="calibration method")
+    p.add_argument("--jacobian", default="auto", choices=["auto", "broyden", "finite-difference"],
+                   help="gauss-newton's Jacobian after an accepted step: new finite differences "
+                        "or Broyden's update (fewer DEM runs); auto (default): finite "
+                        "differences for a calibration, Broyden for investigate's refits")
     p.add_argument("--modules", default="",
                    help="comma-separated modules to import first (your own experiments or effects)")
 
@@ -63,6 +67,8 @@ def add_subparser(sub) -> None:
     p.add_argument("--backend", default=None)
     p.add_argument("--executor", default="serial", choices=["serial", "processes", "dask"])
     p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--jacobian", default="auto", choices=["auto", "broyden", "finite-difference"],
+                   help="the calibrations' Jacobian update (see `refdem investigate --help`)")
     p.set_defaults(func=_cmd_study)
 
 
@@ -89,12 +95,17 @@ def _effects(args):
     return [get_effect(n) for n in names] if names else list(EFFECTS.values())
 
 
+def _jac(args) -> str:
+    """A single calibration: "auto" means finite differences (see investigate's docstring)."""
+    return "finite-difference" if args.jacobian == "auto" else args.jacobian
+
+
 def _cmd_compare(args) -> int:
     from refdem.diagnosis.compare import compare
 
     meas, spec, predictor = _setup(args)
     cmp = compare(meas, spec, predictor=predictor, calibrate=not args.no_calibrate,
-                  method=args.method)
+                  method=args.method, jacobian=_jac(args))
     out = cmp.write(args.out)
     print(cmp.summary())
     print(f"report: {out / 'report.md'}")
@@ -106,7 +117,7 @@ def _cmd_diagnose(args) -> int:
     from refdem.diagnosis.diagnose import diagnose
 
     meas, spec, predictor = _setup(args)
-    cmp = compare(meas, spec, predictor=predictor, method=args.method)
+    cmp = compare(meas, spec, predictor=predictor, method=args.method, jacobian=_jac(args))
     diag = diagnose(cmp, predictor=predictor, effects=_effects(args), suggest=not args.no_suggest)
     out = Path(args.out)
     cmp.write(out / "compare")
@@ -122,7 +133,7 @@ def _cmd_investigate(args) -> int:
 
     meas, spec, predictor = _setup(args)
     inv = investigate(meas, spec, predictor=predictor, max_steps=args.max_steps,
-                      method=args.method, effects=_effects(args))
+                      method=args.method, effects=_effects(args), jacobian=args.jacobian)
     out = inv.write(args.out)
     print(inv.history().to_string(index=False))
     print(f"stopped because {inv.stopped_because}")
@@ -137,7 +148,7 @@ def _cmd_add(args) -> int:
 
     meas, spec, predictor = _setup(args)
     new = add_effect(spec, get_effect(args.effect))
-    cmp = compare(meas, new, predictor=predictor, method=args.method)
+    cmp = compare(meas, new, predictor=predictor, method=args.method, jacobian=_jac(args))
     out = cmp.write(args.out)
     cmp.spec.to_toml(out / "MODEL.toml")
     print(cmp.summary())
@@ -157,7 +168,8 @@ def _cmd_study(args) -> int:
         if missing:
             raise SystemExit(f"unknown case(s) {sorted(missing)}; valid: {[c.name for c in allc]}")
     summary = study.run_study(args.out, world=args.world, draws=args.draws, cases=cases,
-                              backend=args.backend, executor=args.executor, workers=args.workers)
+                              backend=args.backend, executor=args.executor, workers=args.workers,
+                              jacobian=args.jacobian)
     print(summary.to_string(index=False))
     return 0
 

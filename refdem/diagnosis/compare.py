@@ -89,13 +89,18 @@ class Comparison:
 def compare(measurements, spec=None, *, predictor=None, backend: str = "numba",
             seeds=DEFAULT_SEEDS, store=None, executor: str = "serial", workers=None,
             calibrate: bool = True, method: str = "gauss-newton", max_iterations: int = 8,
-            progress=print) -> Comparison:
+            jacobian: str = "finite-difference", initial_jacobian=None, final_jacobian: bool = True,
+            label: str = "calibration", progress=print) -> Comparison:
     """Calibrate ``spec``'s free parameters to ``measurements`` and compare point by point.
 
     ``spec`` defaults to :meth:`ModelSpec.default` (the paper's calibrated model);
     ``predictor`` defaults to one over the measured points with ``backend``, ``seeds``,
     ``store`` and ``executor``.  ``calibrate=False`` judges the spec as it is (its free
-    parameters' dof are then not subtracted)."""
+    parameters' dof are then not subtracted).  ``jacobian``, ``initial_jacobian`` and
+    ``final_jacobian``: how the calibration gets its Jacobian (:func:`refdem.diagnosis.fit.fit`);
+    a comparison made with ``final_jacobian=False`` is brought up to date for a diagnosis by
+    :func:`refresh`.  ``label``: the name its DEM runs are counted under (``"refit"`` in
+    investigate's later steps)."""
     from refdem.diagnosis.model_spec import ModelSpec
     from refdem.diagnosis.predict import Predictor
 
@@ -103,13 +108,31 @@ def compare(measurements, spec=None, *, predictor=None, backend: str = "numba",
     if predictor is None:
         predictor = Predictor(measurements, backend=backend, seeds=tuple(seeds), store=store,
                               executor=executor, workers=workers, progress=bool(progress))
-    predictor.label = "calibration"
+    predictor.label = label          # where the runs are counted (Predictor.runs_used)
     if calibrate:
         result = fit(measurements, spec, predictor, method=method,
-                     max_iterations=max_iterations, progress=progress)
+                     max_iterations=max_iterations, jacobian=jacobian,
+                     initial_jacobian=initial_jacobian, final_jacobian=final_jacobian,
+                     progress=progress)
     else:
         result = fit(measurements, spec, predictor, method="gauss-newton", max_iterations=0,
                      progress=progress)
+    return _comparison(measurements, result, predictor, calibrate, backend)
+
+
+def refresh(comparison: Comparison, predictor) -> Comparison:
+    """``comparison`` with the finite-difference Jacobian at its calibrated point, when its
+    calibration ended on Broyden's estimate (``final_jacobian=False``); the diagnosis needs
+    the true one (the directions the base parameters can absorb)."""
+    from refdem.diagnosis.fit import refresh_jacobian
+
+    if comparison.fit.jacobian_fresh:
+        return comparison
+    result = refresh_jacobian(comparison.measurements, comparison.fit, predictor)
+    return _comparison(comparison.measurements, result, predictor, True, comparison.backend)
+
+
+def _comparison(measurements, result, predictor, calibrate, backend) -> Comparison:
     # a parameter the fit left on a bound, with the data pulling it outward, is not free any
     # more: it cannot move the way the residuals want, so it neither uses up a degree of
     # freedom nor can it absorb an effect's fingerprint (its column leaves J for the tests;

@@ -205,6 +205,8 @@ class Diagnosis:
     refit_aic: dict = field(default_factory=dict)      # effect -> χ² + 2k after the bounded linear refit
     absorbed_in_bounds: dict = field(default_factory=dict)  # effect -> absorbed fraction within bounds
     no_value: dict = field(default_factory=dict)        # effect -> points where its runs gave no value
+    unseen: list = field(default_factory=list)          # effects whose fingerprint is below its noise
+    sensitivities: dict = field(default_factory=dict)   # effect -> (n, k) ∂μ/∂ψ at the null (probe's names)
 
     @property
     def nothing_missing(self) -> bool:
@@ -217,7 +219,9 @@ class Diagnosis:
         would explain the most; Akaike's criterion), then the largest statistic."""
         order = {LIKELY: 0, CANNOT_TELL: 0, NOT_INDICATED: 1}
         big = float("inf")
-        return sorted(self.scores, key=lambda s: (order[self.verdicts[s.effect]],
+        # an effect these measurements cannot see comes last: its "refit" fits noise columns
+        return sorted(self.scores, key=lambda s: (2 if s.effect in self.unseen else
+                                                  order[self.verdicts[s.effect]],
                                                   self.refit_aic.get(s.effect, big), -s.statistic))
 
     def top_missing(self):
@@ -250,6 +254,36 @@ class Diagnosis:
         plots.fingerprints(self, out / "fingerprints.png")
         (out / "report.md").write_text(report.diagnosis_markdown(self))
         return out
+
+
+#: two explanations whose bounded refits end within this much of each other in χ² + 2k cannot
+#: be told apart by the data (Burnham & Anderson, *Model Selection and Multimodel Inference*,
+#: 2nd ed., §2.6: ΔAIC ≤ 2, "substantial support" for both)
+RIVAL_DELTA_AIC = 2.0
+
+
+def rival_explanations(scores, verdicts: dict, refit_aic: dict, *, alpha: float = 0.05,
+                       delta: float = RIVAL_DELTA_AIC) -> list:
+    """The effects to call "cannot tell" because the data explain them about equally well.
+
+    The twin rule of :func:`refdem.diagnosis.statistics.verdicts` compares the *directions* of
+    two projected fingerprints (|cos| ≥ 0.95).  Two effects with distinct directions can still
+    fit these particular data equally well — the cohesion and the wall friction of the
+    stand-ins' lifted cylinder differ only through the grain size, and with two sizes the
+    data sometimes preferred the wrong one (4 of 20 draws, docs/diagnosis/study.md).  What
+    decides is whether the best ``likely missing`` effect fits clearly better than every other
+    plausible one (its own p < alpha): if another ends its bounded refit within ``delta`` of
+    it in χ² + 2k, both are "cannot tell", and the suggestion step looks for the test that
+    separates them."""
+    best = [s for s in scores if verdicts.get(s.effect) == LIKELY]
+    if not best:
+        return []
+    top = min(best, key=lambda s: refit_aic.get(s.effect, np.inf))
+    a_top = refit_aic.get(top.effect, np.inf)
+    close = [s.effect for s in scores
+             if s.effect != top.effect and s.p_value < alpha
+             and refit_aic.get(s.effect, np.inf) - a_top < delta]
+    return [top.effect, *close] if close else []
 
 
 def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: bool = True,
@@ -319,14 +353,20 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
     # on its bound, an effect it would mimic beyond the bound cannot be told from "the
     # parameter's range is too narrow" — the report says so instead of guessing
     similarity = statistics.similarity_matrix(scores)
-    # effects whose fingerprint is below their own finite-difference noise are not judged
-    # (and are nobody's twin): "not indicated", with the reason in the report
+    # effects whose fingerprint is below their own finite-difference noise are not scored
+    # (and are nobody's twin): "cannot tell with these measurements" — the data could not
+    # have shown them, present or not (calling them "not indicated" would claim a negative
+    # the measurements cannot support); the report gives the reason
     real = [s for s in scores if screen[s.effect][0]]
     names_real = [s.effect for s in real]
     verdict_list = statistics.verdicts(real, similarity.loc[names_real, names_real],
                                        comparison.lof, alpha=alpha) if real else []
-    verdicts = {s.effect: NOT_INDICATED for s in scores}
+    unseen = [s.effect for s in scores if not screen[s.effect][0]]
+    verdicts = {s.effect: CANNOT_TELL for s in scores}
     verdicts.update({s.effect: v for s, v in zip(real, verdict_list)})
+    rivals = rival_explanations(real, verdicts, refit_aic, alpha=alpha)
+    for name in rivals:
+        verdicts[name] = CANNOT_TELL
     estimates = {s.effect: dict(s.estimate) for s in scores}
     detectable = None
     if comparison.lof.p_value > alpha:
@@ -335,8 +375,11 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
                      detectable=detectable, step=step,
                      fingerprint_p={name: p for name, (_, p) in screen.items()},
                      refit_aic=refit_aic, absorbed_in_bounds=absorbed_in_bounds,
-                     no_value=broken)
-    undecided = [s.effect for s in scores if verdicts[s.effect] == CANNOT_TELL]
+                     no_value=broken, unseen=unseen,
+                     sensitivities={pr.effect.name: S[pr.effect.name] for pr in probes})
+    # the suggestions are computed for the effects the data see but cannot single out; for
+    # an unseen one, the fingerprint table (`refdem fingerprints`) says which test sees it
+    undecided = [s.effect for s in scores if verdicts[s.effect] == CANNOT_TELL and s.effect not in unseen]
     if suggest and undecided:
         from refdem.diagnosis.candidates import default_candidates, suggest_tests
 

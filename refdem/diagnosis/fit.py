@@ -21,6 +21,28 @@ Two methods, one result type:
   It stops when the step would lower χ² by less than ``tol_chi2`` (a fraction of one unit of
   χ²: below what the noise can tell), or after ``max_iterations``.  Its last Jacobian is at
   the returned θ̂ exactly — the diagnosis needs it (the directions the base parameters absorb).
+
+  The Jacobian costs k batches of DEM runs, the trial point one.  With ``jacobian="broyden"``
+  an accepted step does not pay for a new finite-difference Jacobian: the
+  Jacobian is corrected by Broyden's rank-one update from the step just taken (Broyden 1965;
+  Nocedal & Wright §11.1, Eq. 11.27; in the parameters scaled by their steps, so that a
+  cohesion in J/m³ and a friction coefficient weigh alike), and it is recomputed by finite
+  differences only when that model fails — two rejected trials in a row (one may be only the
+  seed noise of the comparison), or a predicted drop below ``tol_chi2``, which must then be
+  confirmed by the true Jacobian before the fit stops.  A
+  known Jacobian can seed the search (``initial_jacobian``: the refit after the diagnosis
+  starts from the base parameters' J and the effect's fingerprint, both already computed);
+  ``final_jacobian=False`` skips the finite differences at θ̂ when the search ends for another
+  reason than convergence (``max_iterations``) and nothing downstream needs them (a refit
+  whose lack-of-fit test passes ends the loop; :func:`refresh_jacobian` computes them later if
+  it does not); a convergence is always confirmed by finite differences, since on the noisy
+  objective Broyden's estimate alone stops early (measured on the stand-ins: χ² 14.5 instead
+  of 9.8 after a refit).  ``jacobian="finite-difference"`` (the default) recomputes J at
+  every accepted step.  Measured on the stand-ins (tests/test_diagnosis_jacobian.py, 8 truths):
+  Broyden's search saves about 10 % of a calibration's runs but sometimes stops early on the
+  noisy objective (χ² 20.5 against 9.7 in one of the 8), so a calibration that the diagnosis
+  will judge uses finite differences; a refit after an effect was added (investigate) starts
+  from the Jacobian already paid for and uses Broyden's update.
 * ``"bayes"`` — the sequential Gaussian-process calibration of :mod:`refdem.calibration`
   (fewer DEM runs for more parameters); the Jacobian at θ̂ is then computed by the same
   common-random-number differences, so that both methods hand the diagnosis the same thing.
@@ -40,6 +62,7 @@ import numpy as np
 from refdem.errors import InvalidParameterError
 
 METHODS = ("gauss-newton", "bayes")
+JACOBIANS = ("broyden", "finite-difference")
 
 
 @dataclass
@@ -61,6 +84,7 @@ class FitResult:
     notes: list = field(default_factory=list)
     at_bound: list = field(default_factory=list)  # parameters that ended on a bound
     noise: object = None              # statistics.NoiseModel of sigma (its dofs: bootstrap p-values)
+    jacobian_fresh: bool = True       # jacobian from finite differences at θ̂ (False: Broyden's estimate)
 
 
 def pooled_tau(points, per_seed: np.ndarray) -> np.ndarray:
@@ -133,19 +157,47 @@ def _steps(names, bounds, values, rel_step):
 
 def fit(measurements, spec, predictor, *, method: str = "gauss-newton", seeds=None,
         max_iterations: int = 5, rel_step: float = 0.1, tol_chi2: float = 0.5,
+        jacobian: str = "finite-difference", initial_jacobian=None, final_jacobian: bool = True,
         progress=print, **bayes_options) -> FitResult:
     """Fit ``spec``'s free parameters to ``measurements`` with DEM runs from ``predictor``
     (a :class:`~refdem.diagnosis.predict.Predictor` over the same points).  See the module
-    docstring for Eq. (1) and the methods; ``seeds`` default to the predictor's."""
+    docstring for Eq. (1), the methods and the Jacobian options (``jacobian``,
+    ``initial_jacobian`` (n_points, k) in the order of ``spec.free_names()``,
+    ``final_jacobian``); ``seeds`` default to the predictor's."""
     if method not in METHODS:
         raise InvalidParameterError(f"unknown calibration method {method!r}; valid: {list(METHODS)}")
+    if jacobian not in JACOBIANS:
+        raise InvalidParameterError(f"unknown Jacobian update {jacobian!r}; valid: {list(JACOBIANS)}")
     names = list(spec.free_names())
+    if initial_jacobian is not None:
+        initial_jacobian = np.asarray(initial_jacobian, float)
+        if initial_jacobian.shape != (len(measurements), len(names)):
+            raise InvalidParameterError(
+                f"initial_jacobian has shape {initial_jacobian.shape}; the fit needs "
+                f"({len(measurements)} points, {len(names)} free parameters {names})")
     if method == "bayes" and names:
         return _fit_bayes(measurements, spec, predictor, names, seeds=seeds, rel_step=rel_step,
                           progress=progress, **bayes_options)
     return _fit_gauss_newton(measurements, spec, predictor, names, seeds=seeds,
                              max_iterations=max_iterations, rel_step=rel_step,
-                             tol_chi2=tol_chi2, progress=progress)
+                             tol_chi2=tol_chi2, update=jacobian, J0=initial_jacobian,
+                             final_jacobian=final_jacobian, progress=progress)
+
+
+def broyden_update(J: np.ndarray, d: np.ndarray, dmu: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Broyden's rank-one correction of the Jacobian J after a step d that changed the model
+    by dmu (Broyden 1965; Nocedal & Wright, *Numerical Optimization*, Eq. 11.27), done in the
+    scaled parameters u = d/scale so that parameters of very different units weigh alike:
+    J_u ← J_u + (dmu − J_u u) uᵀ / (uᵀu), J = J_u / scale.  The new J reproduces the step
+    (J d = dmu) and is unchanged in every direction orthogonal to it."""
+    scale = np.abs(np.asarray(scale, float))
+    u = np.asarray(d, float) / scale
+    uu = float(u @ u)
+    if uu == 0.0:
+        return J.copy()
+    Ju = J * scale[None, :]
+    Ju = Ju + np.outer(np.asarray(dmu, float) - Ju @ u, u) / uu
+    return Ju / scale[None, :]
 
 
 def _say(progress, text):
@@ -224,15 +276,31 @@ def _chi2(measurements, mean, sigma):
 
 
 def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterations,
-                      rel_step, tol_chi2, progress) -> FitResult:
+                      rel_step, tol_chi2, progress, update="finite-difference", J0=None,
+                      final_jacobian=True) -> FitResult:
     y = np.asarray(measurements.values, float)
     runs0 = sum(predictor.runs_used.values())
     bounds = np.asarray(spec.bounds(), float) if names else np.zeros((0, 2))
     lam = 1e-3
     history = []
     cur = spec
-    base, J, steps, tau = _linearise(measurements, cur, predictor, names, seeds=seeds,
-                                     rel_step=rel_step)
+    if J0 is not None and names:
+        # a known Jacobian seeds the search: only the starting point is run
+        base = predictor.predict_many([cur], seeds=seeds)[0]
+        J, steps = np.array(J0, float), _steps(names, bounds, cur.values(), rel_step)
+        tau, fresh = pooled_tau(predictor.points, base.per_seed), False
+    else:
+        base, J, steps, tau = _linearise(measurements, cur, predictor, names, seeds=seeds,
+                                         rel_step=rel_step)
+        fresh = True
+
+    def relinearise():
+        # the finite-difference Jacobian at the current point (its base runs reused)
+        nonlocal base, J, steps, tau, fresh
+        base, J, steps, tau = _linearise(measurements, cur, predictor, names, seeds=seeds,
+                                         rel_step=rel_step, base_prediction=base)
+        fresh = True
+
     # σ is held fixed during the search (estimated at the start): with σ re-estimated at every
     # iterate the objective itself would move, and a step judged downhill under one σ could
     # end uphill under the next
@@ -242,40 +310,63 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
     for it in range(max_iterations + 1):
         vals = cur.values()
         history.append({"iteration": it, **{nm: vals[nm] for nm in names}, "chi2": chi2,
-                        "lambda": lam})
+                        "lambda": lam, "jacobian": "finite differences" if fresh else "Broyden"})
         _say(progress, f"fit iteration {it}: chi2 = {chi2:.2f} at "
              + ", ".join(f"{nm} = {vals[nm]:.4g}" for nm in names))
         if not names or it == max_iterations:
             break
-        Jw = J / sigma_fit[:, None]
-        rw = (y - base.mean) / sigma_fit
-        A = Jw.T @ Jw
-        g = Jw.T @ rw
         x = np.array([vals[nm] for nm in names])
-        accepted = False
+        accepted, rejected = False, 0
         while lam < 1e6:
+            Jw = J / sigma_fit[:, None]
+            rw = (y - base.mean) / sigma_fit
+            A = Jw.T @ Jw
+            g = Jw.T @ rw
             delta = _bounded_step(A, g, lam, x, bounds)
             x_new = np.clip(x + delta, bounds[:, 0], bounds[:, 1])
             d = x_new - x
             predicted_drop = float(2 * g @ d - d @ A @ d)
             if predicted_drop < tol_chi2:
+                if not fresh:
+                    # converged by Broyden's model: confirmed (or not) by the true Jacobian
+                    _say(progress, "  converged on the updated Jacobian; checking with finite differences")
+                    relinearise()
+                    continue
                 break                       # converged: what is left is below the noise
             trial = cur.with_values(dict(zip(names, x_new)))
-            # the trial point alone first; its Jacobian only if the step is kept
+            # the trial point alone first; a new Jacobian only if the step is kept
             t_base = predictor.predict_many([trial], seeds=seeds)[0]
             t_chi2 = _chi2(measurements, t_base.mean, sigma_fit)
             if t_chi2 < chi2:
-                base, J, steps, tau = _linearise(measurements, trial, predictor, names,
-                                                 seeds=seeds, rel_step=rel_step,
-                                                 base_prediction=t_base)
-                cur, chi2 = trial, t_chi2
+                if update == "broyden":
+                    J = broyden_update(J, d, t_base.mean - base.mean,
+                                       [steps[nm] for nm in names])
+                    base, cur, fresh = t_base, trial, False
+                    tau = pooled_tau(predictor.points, base.per_seed)
+                else:
+                    cur = trial
+                    base, J, steps, tau = _linearise(measurements, trial, predictor, names,
+                                                     seeds=seeds, rel_step=rel_step,
+                                                     base_prediction=t_base)
+                    fresh = True
+                chi2 = t_chi2
                 lam = max(lam / 10, 1e-6)
                 accepted = True
                 break
+            rejected += 1
+            if not fresh and rejected >= 2:
+                # the updated Jacobian mispredicted twice (once may be the seed noise of the
+                # comparison): the true one before more damping
+                _say(progress, f"  step rejected (chi2 {t_chi2:.2f} ≥ {chi2:.2f}); "
+                     "Jacobian recomputed by finite differences")
+                relinearise()
+                continue
             lam *= 10
             _say(progress, f"  step rejected (chi2 {t_chi2:.2f} ≥ {chi2:.2f}); damping λ = {lam:g}")
         if not accepted:
             break
+    if names and final_jacobian and not fresh:
+        relinearise()
     # the noise at the fitted point (tau from its last linearisation), for the comparison and tests
     sigma, notes = noise_sigma(measurements, tau, m)
     vals = cur.values()
@@ -286,7 +377,27 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
                      prediction=base, sigma=sigma, tau=tau, jacobian=J, steps=steps,
                      chi2=_chi2(measurements, base.mean, sigma), history=history,
                      method="gauss-newton", runs=runs, notes=notes, at_bound=at_bound,
-                     noise=noise_model(measurements, predictor.points, tau, m))
+                     noise=noise_model(measurements, predictor.points, tau, m),
+                     jacobian_fresh=fresh or not names)
+
+
+def refresh_jacobian(measurements, result: FitResult, predictor, *, rel_step: float = 0.1) -> FitResult:
+    """``result`` with the finite-difference Jacobian at its θ̂ (and τ, σ steadied over the
+    neighbours) when it only had Broyden's estimate; unchanged otherwise."""
+    from dataclasses import replace
+
+    if result.jacobian_fresh or not result.names:
+        return result
+    runs0 = sum(predictor.runs_used.values())
+    base, J, steps, tau = _linearise(measurements, result.spec, predictor, result.names,
+                                     seeds=result.prediction.seeds,
+                                     base_prediction=result.prediction, rel_step=rel_step)
+    m = base.per_seed.shape[0]
+    sigma, notes = noise_sigma(measurements, tau, m)
+    return replace(result, jacobian=J, steps=steps, tau=tau, sigma=sigma,
+                   chi2=_chi2(measurements, base.mean, sigma), notes=notes,
+                   noise=noise_model(measurements, predictor.points, tau, m),
+                   runs=result.runs + sum(predictor.runs_used.values()) - runs0, jacobian_fresh=True)
 
 
 def _fit_bayes(measurements, spec, predictor, names, *, seeds, rel_step, progress,

@@ -99,22 +99,45 @@ def model_label(steps, k) -> str:
 
 def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, method="gauss-newton",
                 effects=None, candidates=None, alpha: float = 0.05, progress=print,
-                max_iterations: int = 8) -> Investigation:
-    """Run the loop from ``spec`` (default: the paper's model) on ``measurements``."""
-    from refdem.diagnosis.compare import compare
+                max_iterations: int = 8, jacobian: str = "auto") -> Investigation:
+    """Run the loop from ``spec`` (default: the paper's model) on ``measurements``.
+    ``jacobian``: how the calibrations update their Jacobian (:func:`refdem.diagnosis.fit.fit`):
+    ``"auto"`` — finite differences at every accepted step, a refit's search seeded with the
+    Jacobian already paid for (the base parameters' from the last calibration, the effect's
+    fingerprint); ``"finite-difference"`` — no seeding either; ``"broyden"`` — Broyden's
+    update after each accepted step, the refits seeded (fewest runs; measured on the
+    stand-ins it stops its refits at a higher χ²: tests/test_diagnosis_jacobian.py)."""
+    from refdem.diagnosis.compare import compare, refresh
     from refdem.diagnosis.diagnose import diagnose
     from refdem.diagnosis.effects import get_effect
     from refdem.diagnosis.model_spec import ModelSpec
 
     spec = ModelSpec.default() if spec is None else spec
+    if jacobian not in ("auto", "broyden", "finite-difference"):
+        from refdem.errors import InvalidParameterError
+
+        raise InvalidParameterError(f"unknown jacobian {jacobian!r}; valid: "
+                                    "['auto', 'broyden', 'finite-difference']")
+
+    def jac_of(step):
+        return "finite-difference" if jacobian == "auto" else jacobian
+
     inv = Investigation()
     added_names: list[str] = []
+    J0 = None
     for k in range(max_steps + 1):
         if progress:
             progress(f"=== step {k}: baseline" + "".join(f" + {a}" for a in added_names))
         predictor.label = "calibration" if k == 0 else "refit"
+        # a refit starts from the Jacobian the last step already paid for (the base
+        # parameters' J and the added effect's fingerprint) and skips the finite differences
+        # at its end unless a diagnosis follows (refresh below): the runs they cost are the
+        # bulk of a refit's
         cmp = compare(measurements, spec, predictor=predictor, method=method,
-                      max_iterations=max_iterations, progress=progress)
+                      max_iterations=max_iterations, progress=progress,
+                      jacobian=jac_of(k), initial_jacobian=J0 if jacobian != "finite-difference" else None,
+                      final_jacobian=(k == 0 or jac_of(k) != "broyden"),
+                      label="calibration" if k == 0 else "refit")
         if progress:
             progress(cmp.summary())
         if cmp.lof.p_value > alpha:
@@ -131,6 +154,13 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
             inv.stopped_because = f"max_steps = {max_steps} reached with the model still not fitting"
             break
         remaining = [e for e in (effects or _all_effects()) if e.name not in added_names]
+        if k > 0:
+            cmp = refresh(cmp, predictor)
+            if cmp.lof.p_value > alpha:
+                # σ steadied by the new finite-difference neighbours: the fit now passes
+                inv.steps.append((cmp, None, added_names[-1]))
+                inv.stopped_because = "the lack-of-fit test passes: nothing missing"
+                break
         diag = diagnose(cmp, predictor=predictor, effects=remaining, candidates=candidates,
                         alpha=alpha, progress=progress, step=k)
         inv.steps.append((cmp, diag, added_names[-1] if k else None))
@@ -147,7 +177,29 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
                                   if k not in spec.free_names()})
         seen = next((p.names for p in diag.probes if p.effect.name == top), None)
         spec = add_effect(start, get_effect(top), diag.estimates.get(top), only=seen)
+        J0 = seed_jacobian(spec, cmp, diag, top)
     return inv
+
+
+def seed_jacobian(spec, cmp, diag, effect: str):
+    """The refit's starting Jacobian over ``spec.free_names()``: the base parameters' columns
+    from the last calibration (at its θ̂), the added effect's from its fingerprint (at its
+    null value) — the best linear model already paid for.  None when a column is not known
+    (a discrete effect, or a parameter neither computed), and the refit then starts from
+    finite differences."""
+    S = diag.sensitivities.get(effect)
+    probe = next((p for p in diag.probes if p.effect.name == effect), None)
+    if S is None or probe is None or probe.discrete:
+        return None
+    cols = []
+    for name in spec.free_names():
+        if name in cmp.fit.names:
+            cols.append(cmp.fit.jacobian[:, cmp.fit.names.index(name)])
+        elif name in probe.names:
+            cols.append(S[:, probe.names.index(name)])
+        else:
+            return None
+    return np.column_stack(cols) if cols else None
 
 
 def _all_effects():

@@ -55,6 +55,14 @@ class RunFailedError(RuntimeError):
         self.key, self.seed, self.points, self.traceback = key, seed, points, traceback
 
 
+class RunsMissingError(InvalidParameterError):
+    """A ``store_only`` Predictor was asked for runs its store does not hold."""
+
+    def __init__(self, message: str, *, missing):
+        super().__init__(message)
+        self.missing = list(missing)
+
+
 @dataclass
 class Prediction:
     """The model at ``points``: one row of ``per_seed`` per seed, one column per point."""
@@ -143,13 +151,15 @@ class Predictor:
     compiled the backend by then) until :meth:`close`.  ``label``: the :attr:`runs_used` entry
     that runs are counted under until it is changed.  ``name``: the campaign the runs are
     registered under in the store (default ``"predict:<label>"``).  ``retry_failed``: compute
-    runs that failed earlier again (otherwise their stored error is raised).
+    runs that failed earlier again (otherwise their stored error is raised).  ``store_only``:
+    compute nothing — every run must already be in the store (a shipped store replayed, e.g.
+    docs/diagnosis/dem_tutorial.py), else :class:`RunsMissingError` says how many are not.
     """
 
     def __init__(self, points, *, backend: str = "numba", seeds=DEFAULT_SEEDS, store=None,
                  executor="serial", workers: int | None = None, progress: bool = True,
                  label: str = "predict", name: str | None = None, scheduler: str | None = None,
-                 retry_failed: bool = False, stream=None) -> None:
+                 retry_failed: bool = False, stream=None, store_only: bool = False) -> None:
         self.points = _check_points(points)
         self.seeds = _check_seeds(seeds)
         if not isinstance(backend, str) or not backend:
@@ -168,9 +178,11 @@ class Predictor:
             self._executor, self._owned = None, True
         self._executor_name, self._workers, self._scheduler = executor, workers, scheduler
         self.progress, self.stream, self.retry_failed = progress, stream, retry_failed
+        self.store_only = bool(store_only)
         self.label, self.name = label, name
         self.runs_used: dict[str, int] = {}
         self.wall_used: dict[str, float] = {}   # label -> seconds spent in predict calls
+        self.keys_used: set[str] = set()        # every run key asked for (to export a store's subset)
         self._tmpdir = None
         if store is None:
             self._tmpdir = tempfile.TemporaryDirectory(prefix="refdem-predict-")
@@ -260,10 +272,19 @@ class Predictor:
         t0 = time.perf_counter()
         per_spec = [self.tasks(s, seeds) for s in specs]
         keys_before = {t.key for ts in per_spec for t in ts.values()}
+        self.keys_used |= keys_before
         states = self.store.states(keys_before)
         done_before = {k for k, s in states.items() if s == "done"}
         name = self.name or f"predict:{label}"
         all_tasks = [t for ts in per_spec for t in ts.values()]
+        if self.store_only and len(done_before) < len(keys_before):
+            missing = sorted(keys_before - done_before)
+            raise RunsMissingError(
+                f"{len(missing)} of the {len(keys_before)} DEM runs this prediction needs are not "
+                f"in the store {self.store.path} (store_only: nothing is computed); first "
+                f"missing key {missing[0][:16]}… — the code or the inputs changed since the "
+                "store was made: make it again, or predict without store_only",
+                missing=missing)
         report = run_tasks(all_tasks, self.store, self._get_executor(), name=name,
                            retry_failed=self.retry_failed, progress=self.progress, stream=self.stream)
         if report.stopped_by:
@@ -322,4 +343,4 @@ class Predictor:
                           std=std, computed=computed)
 
 
-__all__ = ["DEFAULT_SEEDS", "Prediction", "Predictor", "RunFailedError"]
+__all__ = ["DEFAULT_SEEDS", "Prediction", "Predictor", "RunFailedError", "RunsMissingError"]

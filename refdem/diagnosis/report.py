@@ -10,7 +10,8 @@ MEANING = {
     "likely missing": "the residuals lean the way this effect pushes, beyond what recalibration can do",
     "not indicated": "the residuals give no sign of it",
     "cannot tell with these measurements": "its fingerprint is mimicked by the base parameters "
-                                           "or by another effect: these tests cannot tell",
+                                           "or by another effect, or lost in the noise: these "
+                                           "tests cannot tell",
 }
 
 
@@ -49,7 +50,11 @@ def diagnosis_markdown(diag) -> str:
     cmp = diag.comparison
     lines = ["# Which physical effect is missing?", "", f"Starting point: {cmp.summary()}", ""]
     if diag.nothing_missing:
-        lines += ["**Nothing missing**: the calibrated model fits within the noise.", ""]
+        blind = [e for e, v in diag.verdicts.items() if v == "cannot tell with these measurements"]
+        lines += ["**Nothing missing**: the calibrated model fits within the noise."
+                  + (f"  That says nothing about {', '.join(blind)}: these measurements could "
+                     "not have shown them (absorbed by the base parameters, or below the noise; "
+                     "table below)." if blind else ""), ""]
         if diag.detectable is not None:
             t = pd.DataFrame({"point": [p.label() for p in cmp.measurements],
                               "smallest revealed shift": diag.detectable})
@@ -89,9 +94,10 @@ def diagnosis_markdown(diag) -> str:
         lines += [f"Not judged: {e} — its runs gave no value at {', '.join(where)}.", ""]
     weak = [e for e, p in diag.fingerprint_p.items() if not p < 0.01 and e not in diag.no_value]
     if weak:
-        lines += ["Not judged — their fingerprints are below the noise of their own finite "
-                  "differences at these conditions (p of \"only noise\" ≥ 0.01), so they can "
-                  "neither be scored nor be another effect's twin: "
+        lines += ["Not scored (verdict \"cannot tell\") — their fingerprints are below the noise "
+                  "of their own finite differences at these conditions (p of \"only noise\" ≥ "
+                  "0.01), so they can neither be scored nor be another effect's twin; "
+                  "`refdem fingerprints` says which test and condition would see them: "
                   + ", ".join(f"{e} (p = {diag.fingerprint_p[e]:.2g})" for e in weak) + ".", ""]
     if diag.suggestions:
         lines += ["## Which test would tell", ""] + [f"* **{e}**: {s}" for e, s in diag.suggestions.items()] + [""]

@@ -981,8 +981,10 @@ def verdicts(scores: Sequence[EffectScore], similarity: pd.DataFrame | None, lof
 
     1. The lack-of-fit test cannot be done (dof < 1): every effect "cannot tell with these
        measurements" — they do not constrain the model beyond the calibration.
-    2. The lack-of-fit test passes (p >= alpha): every effect "not indicated"; the report
-       says "nothing missing" (with :func:`detectable_shift` for what that is worth).
+    2. The lack-of-fit test passes (p >= alpha): the report says "nothing missing" (with
+       :func:`detectable_shift` for what that is worth); an effect whose fingerprint the base
+       parameters absorb (absorbed_fraction >= absorbed_max) is "cannot tell" — the data
+       could not have shown it, present or not — and every other effect "not indicated".
     3. Otherwise, per effect e:
        a. absorbed_fraction >= absorbed_max: "cannot tell" (the base parameters can mimic it);
        b. e is *significant* (p_adjusted < alpha) or *plausible* (its own p_value < alpha),
@@ -998,7 +1000,8 @@ def verdicts(scores: Sequence[EffectScore], similarity: pd.DataFrame | None, lof
     if not lof.testable:
         return [CANNOT_TELL] * len(scores)
     if lof.passed(alpha):
-        return [NOT_INDICATED] * len(scores)
+        return [CANNOT_TELL if e.absorbed_fraction >= absorbed_max else NOT_INDICATED
+                for e in scores]
     if similarity is None:
         similarity = similarity_matrix(scores)
     names = [e.effect for e in scores]
@@ -1313,7 +1316,10 @@ class DiagnosisTable:
         if not lof.testable:
             return "cannot tell: " + lof.note
         if lof.passed(self.alpha):
-            return (f"nothing missing: the model fits the measurements ({lof.summary()})")
+            blind = [e.effect for e, v in zip(self.scores, self.verdicts) if v == CANNOT_TELL]
+            tail = (f"; these measurements could not have shown {', '.join(blind)}"
+                    if blind else "")
+            return (f"nothing missing: the model fits the measurements ({lof.summary()}){tail}")
         ranked = sorted(zip(self.scores, self.verdicts), key=lambda t: -t[0].statistic)
         missing = [e.effect for e, v in ranked if v == LIKELY_MISSING]
         # "cannot tell" comes in two kinds worth naming apart: effects the data would take

@@ -140,7 +140,7 @@ def _unit(exp, obs):
 
 
 def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds=(1001, 1002, 1003),
-             store=None, executor="serial", workers=None, max_steps=2):
+             store=None, executor="serial", workers=None, max_steps=2, jacobian="auto"):
     from refdem.diagnosis.investigate import investigate
     from refdem.diagnosis.model_spec import ModelSpec
     from refdem.diagnosis.predict import Predictor
@@ -154,7 +154,8 @@ def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds=(100
     meas = laboratory(case.points, truth, lab_seeds, backend, kw)
     pred = Predictor(meas, backend=backend, seeds=tuple(model_seeds), progress=False, **kw)
     t0 = time.perf_counter()
-    inv = investigate(meas, base, predictor=pred, max_steps=max_steps, progress=None)
+    inv = investigate(meas, base, predictor=pred, max_steps=max_steps, progress=None,
+                      jacobian=jacobian)
     h = inv.history()
     cmp0, diag0, _ = inv.steps[0]
     first = diag0.ranked()[0].effect if diag0 is not None and diag0.scores else None
@@ -195,7 +196,8 @@ def summarise(rows: pd.DataFrame, cases) -> pd.DataFrame:
 
 
 def run_study(out, *, world="standin", draws=20, cases=None, backend=None, store=None,
-              executor="serial", workers=None, progress=print) -> pd.DataFrame:
+              executor="serial", workers=None, progress=print,
+              jacobian="auto") -> pd.DataFrame:
     """Every case × ``draws``; writes ``runs.csv`` and ``summary.csv``/``summary.md`` in ``out``."""
     from refdoe.paper.section import md_table
 
@@ -220,7 +222,8 @@ def run_study(out, *, world="standin", draws=20, cases=None, backend=None, store
     rows = []
     for case in cases:
         for j in range(draws):
-            r = run_case(case, j, backend=backend, store=store, executor=executor, workers=workers)
+            r = run_case(case, j, backend=backend, store=store, executor=executor, workers=workers,
+                         jacobian=jacobian)
             rows.append(r)
             if progress:
                 progress(f"{case.name} draw {j}: first {r['first']}, verdict {r['verdict']}, "

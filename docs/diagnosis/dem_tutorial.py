@@ -1,0 +1,141 @@
+"""Tutorial, part 2: the loop on real DEM measurements with a hidden effect.
+
+    python docs/diagnosis/dem_tutorial.py [--out DIR]
+
+Part 1 (tutorial.py) runs on closed-form stand-ins so that every step takes seconds.  This
+part runs the same loop on the DEM itself: the "laboratory" measurements in
+``dem_three_tests/measurements.csv`` were made with the numba engine, five replicates per
+point (seeds 501-505), from the paper's calibrated black soil *with an effect switched on that
+the model under test does not have* (``dem_three_tests/truth.json`` says which; read it after
+the diagnosis, not before).  Three tests, seven conditions, ten measured points:
+
+* the funnel (the paper's test) at d = 6 and 8 mm — the height angle, and at 6 mm the fitted
+  flank angle too;
+* the lifted cylinder at d = 6 mm, Dc = 50 and 80 mm — the height angle and the heap's spread;
+* the rotating drum at d = 6 mm, 30 rpm and d = 8 mm, 10 and 30 rpm — the dynamic angle.
+
+The 1,000-odd DEM runs the loop needs (about an hour and a half on two cores) are shipped in
+``dem_three_tests/runs.sqlite``, the campaign store, each under the content key of what
+determines it.  The tutorial replays them: ``store_only=True`` makes the Predictor refuse to
+compute anything, so it takes seconds — and a changed engine shows up as missing runs instead
+of an hour of computing.  ``tests/test_diagnosis_docs.py`` runs this file, and recomputes one
+stored run to check that the store is still what the code gives.  To make the store again::
+
+    python scripts/diagnosis_dem_case.py --case three_tests_cohesion --out DIR
+    python scripts/diagnosis_dem_case.py --case funnel_only_cohesion --out DIR2 --store DIR/runs.sqlite
+
+Read the printed text from top to bottom; every number in it is computed here.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from refdem.diagnosis import Measurements, ModelSpec, Predictor
+from refdem.diagnosis.investigate import investigate
+
+HERE = Path(__file__).resolve().parent
+DATA = HERE / "dem_three_tests"
+MODEL_SEEDS = (1001, 1002, 1003)
+
+
+def say(text=""):
+    print(text)
+
+
+def main(out: Path) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    # a copy of the shipped store: replaying writes bookkeeping rows, the original stays as shipped
+    store = Path(tempfile.mkdtemp(prefix="refdem-dem-tutorial-")) / "runs.sqlite"
+    shutil.copy(DATA / "runs.sqlite", store)
+    meas = Measurements.from_csv(DATA / "measurements.csv")
+    model = ModelSpec.from_toml(HERE / "tutorial_model.toml")
+
+    say("=== 1. The measurements")
+    say(meas.to_frame().to_string(index=False))
+    say()
+    say("The model under test: the paper's calibrated soil (tutorial_model.toml), soil-soil")
+    say("friction and rolling friction free.  Its seeds (1001-1003) are not the laboratory's.")
+
+    with Predictor(meas, backend="numba", seeds=MODEL_SEEDS, store=store, store_only=True,
+                   progress=False) as pred:
+        inv = investigate(meas, model, predictor=pred, max_steps=1, progress=None)
+        computed = sum(pred.runs_used.values())
+    inv.write(out / "investigate")
+    cmp0, diag0, _ = inv.steps[0]
+
+    say()
+    say("=== 2. Compare: calibrate the free frictions to all ten points, then judge the fit")
+    say(cmp0.summary())
+    t = cmp0.table()
+    say(t[["experiment", "particle_diameter", "observable", "measured", "model", "z"]]
+        .round(3).to_string(index=False))
+    by_test = {e: float(np.sqrt(np.mean(g.z ** 2))) for e, g in t.groupby("experiment")}
+    say("RMS z per test: " + ", ".join(f"{e} {v:.2f}" for e, v in by_test.items()))
+    say("Pictures: investigate/step0/compare/parity.png and residuals.png.")
+    say("Reading: the recalibrated frictions fit the funnel, but not the drum and the")
+    say("cylinder at the same time -- no pair (mu_s, mu_r) fits all three tests.")
+
+    say()
+    say("=== 3. Diagnose: which effect would explain what the frictions cannot?")
+    say(diag0.table()[["effect", "statistic", "p_adjusted", "absorbed_fraction", "verdict"]]
+        .round(4).to_string(index=False))
+    top = diag0.top_missing()
+    say(f"Most likely missing: {top}")
+    say("Each effect was switched on by one step at the calibrated point (same seeds on both")
+    say("sides) to get its fingerprint; what the frictions can mimic was projected out; the")
+    say("score statistic says how well the rest lines up with the residuals.  An effect whose")
+    say("fingerprint is below its own seed noise at these conditions is 'cannot tell'.")
+
+    say()
+    final = inv.steps[-1][0]
+    h = inv.history()
+    say(f"=== 4. Add {top}, recalibrate everything, compare again")
+    say(h.round(4).to_string(index=False))
+    say(f"Stopped because {inv.stopped_because}.")
+    say(f"RMS z fell from {h.rms_z.iloc[0]:.2f} to {h.rms_z.iloc[-1]:.2f} "
+        f"({100 * (1 - h.rms_z.iloc[-1] / h.rms_z.iloc[0]):.0f} % lower).")
+    fitted = {k: v for k, v in final.spec.values().items() if k in final.spec.free_names()}
+    say("Fitted: " + ", ".join(f"{k} = {v:.4g}" for k, v in fitted.items()))
+
+    truth = json.loads((DATA / "truth.json").read_text())
+    say()
+    say("=== 5. The answer (dem_three_tests/truth.json)")
+    say(f"hidden: {truth['hidden']} with {truth['values']}")
+
+    say()
+    say("=== 6. The same laboratory, funnel points only")
+    funnel = meas.subset("FunnelRepose")
+    with Predictor(funnel, backend="numba", seeds=MODEL_SEEDS, store=store, store_only=True,
+                   progress=False) as pred:
+        inv_f = investigate(funnel, model, predictor=pred, max_steps=1, progress=None)
+        computed += sum(pred.runs_used.values())
+    inv_f.write(out / "funnel_only")
+    cmp_f, diag_f, _ = inv_f.steps[0]
+    say(cmp_f.summary())
+    if diag_f is not None:
+        say(diag_f.table()[["effect", "statistic", "p_adjusted", "absorbed_fraction", "verdict"]]
+            .round(4).to_string(index=False))
+    say(f"Stopped because {inv_f.stopped_because}.")
+    say("Reading: the funnel alone is blind to this effect; the report says so instead of")
+    say("guessing, and the drum and the lifted cylinder are what revealed it above.")
+    say()
+    say(f"DEM runs computed by this tutorial: {computed} (all replayed from the store).")
+    res = {"top": top, "verdict_top": diag0.verdicts.get(top) if top else None,
+            "hidden": truth["hidden"], "rms_z": list(h.rms_z), "p": list(h.p_value),
+            "funnel_verdict": (diag_f.verdicts.get(truth["hidden"]) if diag_f is not None else None),
+            "funnel_stopped": inv_f.stopped_because, "computed": computed}
+    (out / "summary.json").write_text(json.dumps(res, indent=1))
+    return res
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=None, help="output folder (default: a temporary one)")
+    a = ap.parse_args()
+    main(Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="refdem-dem-tutorial-out-")))

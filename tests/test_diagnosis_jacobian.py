@@ -1,0 +1,78 @@
+"""The calibration's Jacobian: Broyden's update against finite differences (issue 11 item 10,
+the DEM runs of a loop).  On the closed-form stand-ins, where a run costs microseconds and the
+truth is known, both ways must reach the same calibration, Broyden's with fewer runs; the
+Jacobian handed to the diagnosis must be the finite-difference one at θ̂ either way."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import refdem.diagnosis.standins  # noqa: F401 - registers the stand-in experiments
+from refdem.diagnosis import compare, investigate
+from refdem.diagnosis.fit import broyden_update, linearise
+from refdem.errors import InvalidParameterError
+
+from test_diagnosis_loop import CYLINDER, DRUM, FUNNEL, base_spec, hidden, predictor_for, synthetic
+
+
+def test_broyden_update_reproduces_the_step_and_keeps_the_rest():
+    rng = np.random.default_rng(3)
+    J = rng.normal(size=(6, 3))
+    scale = np.array([0.1, 1.0e4, 0.5])          # parameters of very different units
+    d = np.array([0.02, 3.0e3, -0.1])
+    dmu = rng.normal(size=6)
+    J1 = broyden_update(J, d, dmu, scale)
+    assert J1 @ d == pytest.approx(dmu, rel=1e-12, abs=1e-12)
+    # unchanged along any direction orthogonal to the step in the scaled parameters
+    u = d / scale
+    w = np.cross(u, [1.0, 0.0, 0.0])
+    assert J1 @ (w * scale) == pytest.approx(J @ (w * scale), rel=1e-12, abs=1e-12)
+    # a zero step changes nothing
+    assert np.array_equal(broyden_update(J, np.zeros(3), dmu, scale), J)
+
+
+def test_broyden_calibration_hands_on_the_finite_difference_jacobian(tmp_path):
+    truth = base_spec().with_values({"soil_soil.friction": 0.9, "soil_soil.rolling_friction": 0.40,
+                                     "soil_wall.rolling_friction": 0.25})
+    meas = synthetic(FUNNEL + CYLINDER + DRUM, truth)
+    pred = predictor_for(meas, tmp_path)
+    b = compare(meas, base_spec(), predictor=pred, progress=None, jacobian="broyden")
+    assert any(h["jacobian"] == "Broyden" for h in b.fit.history)   # the update was used
+    assert b.fit.chi2 < 0.1 * b.fit.history[0]["chi2"]               # and the fit went downhill
+    # the diagnosis gets the finite-difference Jacobian at θ̂, not Broyden's estimate
+    assert b.fit.jacobian_fresh
+    _, J, _ = linearise(meas, b.spec, pred, b.fit.names, seeds=b.prediction.seeds,
+                        base_prediction=b.prediction)
+    assert b.fit.jacobian == pytest.approx(J, rel=1e-12, abs=1e-12)
+
+
+def test_refit_starts_from_the_diagnosis_jacobian_and_costs_fewer_runs(tmp_path):
+    truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
+                                "soil_wall.cohesion_energy_density": 2.0e4})
+    meas = synthetic(FUNNEL + CYLINDER, truth)
+    runs, final = {}, {}
+    for jac in ("auto", "finite-difference"):
+        (tmp_path / jac).mkdir()
+        pred = predictor_for(meas, tmp_path / jac)
+        inv = investigate(meas, base_spec(), predictor=pred, max_steps=2, progress=None, jacobian=jac)
+        assert inv.steps[1][2] == "cohesion", jac
+        runs[jac] = dict(pred.runs_used)
+        final[jac] = inv.steps[-1][0]
+    # the same first calibration and diagnosis: auto differs only in the refit
+    assert runs["auto"]["calibration"] == runs["finite-difference"]["calibration"], runs
+    assert runs["auto"]["sensitivities"] == runs["finite-difference"]["sensitivities"]
+    assert runs["auto"]["refit"] < runs["finite-difference"]["refit"], runs
+    k = "soil_soil.cohesion_energy_density"
+    assert final["auto"].spec.values()[k] == pytest.approx(final["finite-difference"].spec.values()[k], rel=0.3)
+    assert final["auto"].lof.p_value > 0.05 and final["finite-difference"].lof.p_value > 0.05
+
+
+def test_bad_jacobian_options_are_refused(tmp_path):
+    meas = synthetic(CYLINDER[:3], base_spec())
+    pred = predictor_for(meas, tmp_path)
+    with pytest.raises(InvalidParameterError, match="valid"):
+        compare(meas, base_spec(), predictor=pred, progress=None, jacobian="secant")
+    with pytest.raises(InvalidParameterError, match="valid"):
+        investigate(meas, base_spec(), predictor=pred, progress=None, jacobian="secant")
+    with pytest.raises(InvalidParameterError, match="shape"):
+        compare(meas, base_spec(), predictor=pred, progress=None, initial_jacobian=np.zeros((2, 2)))
