@@ -9,9 +9,11 @@ import pytest
 import refdem
 from refdem.diagnosis import effects as E
 from refdem.diagnosis.effects import EFFECTS, Effect, EffectParameter, get_effect, register_effect
-from refdem.diagnosis.model_spec import PARAMETER_NAMES, ModelSpec
+from refdem.diagnosis.model_spec import PARAMETER_NAMES, ModelSpec, ModelSpecError
 
 BUILTIN = ["cohesion", "cohesion_jkr", "polydispersity", "wall_friction", "rolling_law", "restitution"]
+#: needs a measured sieve curve in the spec (tested below)
+SIEVE_EFFECT = "polydispersity_sieve"
 CHEAP = {
     "FunnelRepose": {"particle_diameter": 0.012},
     "LiftedCylinder": {"particle_diameter": 0.012, "cylinder_diameter": 0.05, "lift_speed": 0.2},
@@ -28,7 +30,7 @@ def registry():
     EFFECTS.update(saved)
 
 
-def test_the_six_builtins_are_registered():
+def test_the_builtins_are_registered():
     assert set(BUILTIN) <= set(EFFECTS)
     for name in BUILTIN:
         e = get_effect(name)
@@ -216,7 +218,7 @@ def test_the_builtin_entry_point_as_installed(monkeypatch, registry):
     _fake_entry_points(monkeypatch, [importlib.metadata.EntryPoint("builtin", value, E.ENTRY_POINT_GROUP)])
     EFFECTS.clear()
     names = E.load_entry_points()
-    assert sorted(names) == sorted(BUILTIN)
+    assert sorted(names) == sorted(BUILTIN + [SIEVE_EFFECT])
 
 
 def test_a_real_installed_plugin_that_imports_effect_first(tmp_path):
@@ -257,3 +259,58 @@ def test_effects_describe_themselves_as_json():
     assert d["parameters"][0] == {"name": "soil_soil.cohesion_energy_density", "null": 0.0,
                                   "bounds": [0.0, 5e4], "sign": 1, "step": 1e4}
     assert get_effect("wall_friction").to_dict()["parameters"][0]["null"] is None
+
+
+# --------------------------------------------------------------------- sieve-curve grading
+SIEVE = ([0.6, 0.8, 1.0, 1.2, 1.4], [0.0, 0.15, 0.5, 0.85, 1.0])   # apertures / d, mass passing
+
+
+def test_sieve_curve_polydispersity_builds_the_measured_grading():
+    from refdem.distributions import SieveCurve
+
+    base = ModelSpec.default().with_sieve(*SIEVE)
+    eff = get_effect("polydispersity_sieve")
+    assert eff.not_applicable(base) is None
+    # null: one size, the baseline's runs
+    cond = CHEAP["LiftedCylinder"]
+    assert eff.apply(base, None).experiment("LiftedCylinder", cond).key("numpy", 7) == \
+        ModelSpec.default().experiment("LiftedCylinder", cond).key("numpy", 7)
+    # the step is the curve as measured: apertures d·x, the measured passing fractions
+    values, h = eff.step_values(base, "size.sieve_scale")
+    assert h == 1.0
+    exp = eff.apply(base, values).experiment("LiftedCylinder", cond)
+    d = cond["particle_diameter"]
+    assert isinstance(exp.particle_diameter, SieveCurve)
+    assert exp.particle_diameter.sizes == pytest.approx([d * x for x in SIEVE[0]], rel=1e-12)
+    assert exp.particle_diameter.passing == pytest.approx(SIEVE[1])
+    # half the spread: apertures d·(1 + (x − 1)/2)
+    half = eff.apply(base, {"size.sieve_scale": 0.5}).experiment("LiftedCylinder", cond)
+    assert half.particle_diameter.sizes == pytest.approx([d * (1 + 0.5 * (x - 1)) for x in SIEVE[0]])
+
+
+def test_sieve_curve_effect_is_skipped_without_a_curve_and_says_why():
+    from refdem.diagnosis.diagnose import probes_for
+
+    base = ModelSpec.default()
+    eff = get_effect("polydispersity_sieve")
+    assert "no measured sieve curve" in eff.not_applicable(base)
+    assert "polydispersity_sieve" not in {p.effect.name for p in probes_for(base, list(EFFECTS.values()))}
+    assert "polydispersity_sieve" in {p.effect.name for p in probes_for(base.with_sieve(*SIEVE), [eff])}
+    with pytest.raises(ModelSpecError, match="no sieve curve"):
+        base.with_values({"size.sieve_scale": 1.0}).experiment("LiftedCylinder", CHEAP["LiftedCylinder"])
+
+
+def test_sieve_curve_in_model_toml_and_its_errors(tmp_path):
+    spec = ModelSpec.default().with_sieve(*SIEVE).freed("size.sieve_scale", (0.0, 1.5), value=1.0)
+    again = ModelSpec.from_toml(spec.to_toml(tmp_path / "m.toml"))
+    assert again == spec and again.sieve == (tuple(SIEVE[0]), tuple(SIEVE[1]))
+    with pytest.raises(ModelSpecError, match="ascending"):
+        ModelSpec.default().with_sieve([1.0, 0.8, 1.2], [0.0, 0.5, 1.0])
+    with pytest.raises(ModelSpecError, match="one size distribution at a time"):
+        spec.with_values({"size.relative_spread": 0.2}).experiment("LiftedCylinder", CHEAP["LiftedCylinder"])
+    with pytest.raises(ModelSpecError, match="must stay below 2.5"):
+        spec.with_values({"size.sieve_scale": 3.0}).experiment("LiftedCylinder", CHEAP["LiftedCylinder"])
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[size]\nsieve = { sizes = [0.5, 1.0], passing = [0.0, 1.0] }\n')
+    with pytest.raises(ModelSpecError, match="relative_sizes"):
+        ModelSpec.from_toml(bad)

@@ -67,6 +67,31 @@ POLYDISPERSITY = Effect(
     parameters=(EffectParameter("size.relative_spread", 0.0, (0.0, 0.5), sign=+1, step=0.4),),
 )
 
+# ---------------------------------------------------------------------------- sieve curve
+# w: the spec's measured sieve curve (ModelSpec.sieve, apertures relative to each condition's
+# particle_diameter) with its spread scaled by w about the nominal size.  Null 0 (one size),
+# sign +1.  As for the uniform spread an observable is about even in the spread near 0, so the
+# derivative there vanishes and the finite difference is a secant: its step is 1, the curve as
+# measured — "does the measured spread of sizes move the points the way the residuals ask?".
+# Bounds up to 1.5 (a refit may find the effective spread wider than sieved, e.g. from
+# clumps; the spec refuses a w that would make the smallest aperture ≤ 0).  Not measured on the
+# DEM yet: its cost is that of the curve's smallest grains (time step ∝ r_min).
+def _needs_sieve(spec):
+    if spec.sieve is None:
+        return ("the model has no measured sieve curve ([size] sieve = { relative_sizes, "
+                "passing } in MODEL.toml)")
+    return None
+
+
+POLYDISPERSITY_SIEVE = Effect(
+    name="polydispersity_sieve",
+    physics=("The soil's measured grading: grains sized as the sieve analysis says, not one "
+             "size, so that fines fill the voids and the packing locks and flows as the real "
+             "soil's (the measured curve, its spread scaled by w about the nominal size)."),
+    parameters=(EffectParameter("size.sieve_scale", 0.0, (0.0, 1.5), sign=+1, step=1.0),),
+    requires=_needs_sieve,
+)
+
 # ---------------------------------------------------------------------------- wall friction
 # The soil–steel frictions, changed from the baseline's values (null None = current), either
 # way (sign 0).  μ_s step 0.2: the half-range of the paper's Plackett–Burman screening of it
@@ -112,7 +137,8 @@ RESTITUTION = Effect(
     parameters=(EffectParameter("soil_soil.restitution", None, (0.2, 0.9), sign=0, step=0.2),),
 )
 
-BUILTIN_EFFECTS = (COHESION, COHESION_JKR, POLYDISPERSITY, WALL_FRICTION, ROLLING_LAW, RESTITUTION)
+BUILTIN_EFFECTS = (COHESION, COHESION_JKR, POLYDISPERSITY, POLYDISPERSITY_SIEVE, WALL_FRICTION,
+                   ROLLING_LAW, RESTITUTION)
 
 
 def effects() -> list[Effect]:
@@ -120,5 +146,5 @@ def effects() -> list[Effect]:
     return list(BUILTIN_EFFECTS)
 
 
-__all__ = ["BUILTIN_EFFECTS", "effects", "COHESION", "COHESION_JKR", "POLYDISPERSITY",
+__all__ = ["BUILTIN_EFFECTS", "effects", "COHESION", "COHESION_JKR", "POLYDISPERSITY", "POLYDISPERSITY_SIEVE",
            "WALL_FRICTION", "ROLLING_LAW", "RESTITUTION"]

@@ -57,6 +57,8 @@ def probes_for(spec, effects) -> list[Probe]:
     free = set(spec.free_names())
     out = []
     for eff in effects:
+        if eff.not_applicable(spec):
+            continue
         if eff.discrete:
             slot, choice = eff.choice
             if spec.choice(slot) == choice:
@@ -207,6 +209,7 @@ class Diagnosis:
     no_value: dict = field(default_factory=dict)        # effect -> points where its runs gave no value
     unseen: list = field(default_factory=list)          # effects whose fingerprint is below its noise
     sensitivities: dict = field(default_factory=dict)   # effect -> (n, k) ∂μ/∂ψ at the null (probe's names)
+    not_applicable: dict = field(default_factory=dict)  # effect -> why it was not tested on this spec
 
     @property
     def nothing_missing(self) -> bool:
@@ -376,7 +379,9 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
                      fingerprint_p={name: p for name, (_, p) in screen.items()},
                      refit_aic=refit_aic, absorbed_in_bounds=absorbed_in_bounds,
                      no_value=broken, unseen=unseen,
-                     sensitivities={pr.effect.name: S[pr.effect.name] for pr in probes})
+                     sensitivities={pr.effect.name: S[pr.effect.name] for pr in probes},
+                     not_applicable={e.name: e.not_applicable(comparison.spec) for e in effects
+                                     if e.not_applicable(comparison.spec)})
     # the suggestions are computed for the effects the data see but cannot single out; for
     # an unseen one, the fingerprint table (`refdem fingerprints`) says which test sees it
     undecided = [s.effect for s in scores if verdicts[s.effect] == CANNOT_TELL and s.effect not in unseen]

@@ -105,6 +105,10 @@ class Effect:
     physics: str
     parameters: tuple[EffectParameter, ...] = ()
     choice: tuple | None = None
+    #: ``requires(spec)`` -> None when the effect can be applied to ``spec``, else the reason
+    #: (e.g. the sieve-curve polydispersity needs a measured curve in the spec); the diagnosis
+    #: skips an effect that does not apply and says why
+    requires: object = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.isidentifier():
@@ -131,6 +135,10 @@ class Effect:
     @property
     def discrete(self) -> bool:
         return not self.parameters
+
+    def not_applicable(self, spec: ModelSpec) -> str | None:
+        """None when the effect can be switched on in ``spec``; else why not."""
+        return None if self.requires is None else self.requires(spec)
 
     @property
     def parameter_names(self) -> list[str]:

@@ -17,6 +17,14 @@ Parameter names (the only ones accepted)::
     soil_wall.<the same five>     the soil–steel pair
     soil_soil.work_of_adhesion    w of JKR (PairProperties.extra)            (J/m²)
     size.relative_spread          s: radius uniform in r(1 ± s); 0 = one size (-)
+    size.sieve_scale              w: the measured sieve curve's spread scaled by w about the
+                                  nominal size; 0 = one size, 1 = the curve as measured (-)
+
+A measured sieve curve (``sieve``: cumulative mass fraction passing each sieve, the sieve
+apertures given *relative* to each condition's ``particle_diameter`` d, so that one curve
+serves every size the measurements use) is part of the spec: with w > 0 each experiment's
+particle_diameter becomes :class:`~refdem.distributions.SieveCurve` with apertures
+d·(1 + w·(x − 1)) and the measured passing fractions.  At most one of s and w may be > 0.
 
 JKR at walls: the spec has one work of adhesion, used for soil–soil and soil–wall contacts
 alike (the soil's surface energy; no measurement separates the two).
@@ -33,6 +41,8 @@ The TOML format (``examples/model.toml``; :meth:`ModelSpec.to_toml` writes it)::
 
     [size]
     relative_spread = 0.0
+    sieve_scale = 0.0          # > 0 needs the curve:
+    sieve = { relative_sizes = [0.6, 0.8, 1.0, 1.2, 1.4], passing = [0.0, 0.15, 0.5, 0.85, 1.0] }
 
 A parameter the file does not name takes its value in :meth:`ModelSpec.default`, fixed.
 """
@@ -66,7 +76,7 @@ PAIR_FIELDS = ("friction", "rolling_friction", "restitution", "rolling_damping",
 PAIRS = ("soil_soil", "soil_wall")
 #: every parameter name a spec accepts, in the order specs hold and write them
 PARAMETER_NAMES = tuple(f"{pair}.{f}" for pair in PAIRS for f in PAIR_FIELDS) + \
-    ("soil_soil.work_of_adhesion", "size.relative_spread")
+    ("soil_soil.work_of_adhesion", "size.relative_spread", "size.sieve_scale")
 
 #: the physically valid range of each kind of parameter: (lo, hi, lo_open, hi_open)
 _RANGES = {
@@ -75,6 +85,7 @@ _RANGES = {
     "cohesion_energy_density": (0.0, math.inf, False, True),
     "work_of_adhesion": (0.0, math.inf, False, True),   # 0 = no adhesion (JKR built as none)
     "relative_spread": (0.0, 1.0, False, True),          # r(1 - s) must stay > 0
+    "sieve_scale": (0.0, math.inf, False, True),         # the smallest aperture must stay > 0
 }
 
 #: the slots a spec chooses and the valid choices (Experiment.default_model's conventions)
@@ -160,6 +171,7 @@ def _default_parameters() -> dict[str, Parameter]:
         P("soil_wall.cohesion_energy_density", 0.0),
         P("soil_soil.work_of_adhesion", 0.0),
         P("size.relative_spread", 0.0),          # the paper's DEM particles are one size
+        P("size.sieve_scale", 0.0),
     )}
 
 
@@ -194,9 +206,11 @@ class ModelSpec:
 
     choices: tuple = _DEFAULT_CHOICES
     parameters: tuple = ()
+    sieve: tuple | None = None    # ((relative apertures x...), (passing P...)) or None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "choices", _canonical_choices(self.choices))
+        object.__setattr__(self, "sieve", _canonical_sieve(self.sieve))
         given: dict[str, Parameter] = {}
         for p in self.parameters:
             if not isinstance(p, Parameter):
@@ -241,7 +255,7 @@ class ModelSpec:
 
     # ------------------------------------------------------------------ changes
     def _replace(self, changed: dict[str, Parameter]) -> "ModelSpec":
-        return ModelSpec(self.choices, tuple(changed.get(p.name, p) for p in self.parameters))
+        return ModelSpec(self.choices, tuple(changed.get(p.name, p) for p in self.parameters), self.sieve)
 
     def with_values(self, values: dict[str, float]) -> "ModelSpec":
         """The values replaced (free parameters stay free with their bounds; a value may lie
@@ -254,7 +268,12 @@ class ModelSpec:
 
     def with_choice(self, slot: str, choice: str) -> "ModelSpec":
         _check_choice(slot, choice)
-        return ModelSpec({**dict(self.choices), slot: choice}, self.parameters)
+        return ModelSpec({**dict(self.choices), slot: choice}, self.parameters, self.sieve)
+
+    def with_sieve(self, relative_sizes, passing) -> "ModelSpec":
+        """This spec with a measured sieve curve (apertures relative to each condition's
+        particle_diameter, cumulative mass fractions passing; module docstring)."""
+        return ModelSpec(self.choices, self.parameters, (tuple(relative_sizes), tuple(passing)))
 
     def freed(self, name: str, bounds, value: float | None = None) -> "ModelSpec":
         """``name`` free within ``bounds``, starting at ``value`` (default: its current value,
@@ -336,8 +355,14 @@ class ModelSpec:
             if k in args and _annotation(f) == "int" and isinstance(args[k], float) and args[k].is_integer():
                 args[k] = int(args[k])
         s = self.values()["size.relative_spread"]
+        w = self.values()["size.sieve_scale"]
+        if s > 0 and w > 0:
+            raise ModelSpecError(f"size.relative_spread = {s} and size.sieve_scale = {w}: one size "
+                                 "distribution at a time (set one of them to 0)")
         if s > 0:
             args["particle_diameter"] = self._spread_sizes(name, fields, args, s)
+        if w > 0:
+            args["particle_diameter"] = self._sieve_sizes(name, fields, args, w)
         soil_soil, soil_wall = self.pair_properties()
         return cls(**args, soil_soil=soil_soil, soil_wall=soil_wall, model=self.contact_model())
 
@@ -363,6 +388,25 @@ class ModelSpec:
         r = 0.5 * float(d)
         return UniformRadius(r * (1.0 - s), r * (1.0 + s))
 
+    def _sieve_sizes(self, name, fields, args, w):
+        from refdem.distributions import SieveCurve
+
+        if self.sieve is None:
+            raise ModelSpecError(f"size.sieve_scale = {w} > 0, but the spec has no sieve curve: "
+                                 "give [size] sieve = { relative_sizes = [...], passing = [...] }")
+        f = fields.get("particle_diameter")
+        if f is None or "SizeDistribution" not in _annotation(f):
+            raise ModelSpecError(f"size.sieve_scale = {w} > 0, but {name} takes no size distribution")
+        d = args.get("particle_diameter", f.default)
+        if not isinstance(d, (int, float)) or isinstance(d, bool):
+            raise ModelSpecError(f"size.sieve_scale = {w} needs particle_diameter as one diameter (m), got {d!r}")
+        x, passing = (np.asarray(v, float) for v in self.sieve)
+        sizes = float(d) * (1.0 + w * (x - 1.0))
+        if sizes[0] <= 0:
+            raise ModelSpecError(f"size.sieve_scale = {w} makes the smallest aperture {sizes[0]:g} m; "
+                                 f"with this curve w must stay below {1.0 / (1.0 - x[0]):g}")
+        return SieveCurve(tuple(sizes), tuple(passing))
+
     # ------------------------------------------------------------------ as data
     def to_dict(self) -> dict:
         """Nested plain data, as the TOML file: ``{"model": {slot: choice}, "soil_soil":
@@ -372,6 +416,8 @@ class ModelSpec:
             group, field = p.name.split(".", 1)
             entry = {"value": p.value, "free": True, "bounds": list(p.bounds)} if p.free else p.value
             out.setdefault(group, {})[field] = entry
+        if self.sieve is not None:
+            out["size"]["sieve"] = {"relative_sizes": list(self.sieve[0]), "passing": list(self.sieve[1])}
         return out
 
     @classmethod
@@ -385,6 +431,7 @@ class ModelSpec:
         groups = {"model", *PAIRS, "size"}
         choices = {}
         entries: dict[str, object] = {}
+        sieve = None
         for key, val in d.items():
             if "." in key:          # flat dotted key
                 entries[check_name(key)] = val
@@ -401,6 +448,12 @@ class ModelSpec:
                     choices[slot] = choice
             else:
                 for field, entry in val.items():
+                    if key == "size" and field == "sieve":
+                        if not isinstance(entry, dict) or set(entry) != {"relative_sizes", "passing"}:
+                            raise ModelSpecError("[size] sieve must be { relative_sizes = [...], "
+                                                 f"passing = [...] }}, got {entry!r}")
+                        sieve = (entry["relative_sizes"], entry["passing"])
+                        continue
                     entries[check_name(f"{key}.{field}")] = entry
         params = []
         for name, entry in entries.items():
@@ -420,7 +473,7 @@ class ModelSpec:
                 params.append(p)
             else:
                 params.append(Parameter(name, entry))
-        return cls(choices, tuple(params))
+        return cls(choices, tuple(params), sieve)
 
     def to_toml(self, path, comment: str | None = None) -> Path:
         """Write the TOML file (``comment``: lines written as ``#`` comments at the top)."""
@@ -440,6 +493,10 @@ class ModelSpec:
         for group in (*PAIRS, "size"):
             lines += ["", f"[{group}]"]
             for field, entry in d[group].items():
+                if group == "size" and field == "sieve":
+                    lines.append("sieve = { relative_sizes = [" + ", ".join(_toml_float(x) for x in entry["relative_sizes"])
+                                 + "], passing = [" + ", ".join(_toml_float(x) for x in entry["passing"]) + "] }")
+                    continue
                 unit = _UNITS.get(field)
                 note = f"   # {unit}" if unit else ""
                 if isinstance(entry, dict):
@@ -471,7 +528,26 @@ class ModelSpec:
         for p, b in zip(self.parameters, base.parameters):
             if p != b:
                 parts.append(f"{p.name}={p.value:g}" + (f" free{list(p.bounds)}" if p.free else ""))
+        if self.sieve is not None:
+            parts.append(f"sieve curve over {self.sieve[0][0]:g}–{self.sieve[0][-1]:g} × d")
         return ", ".join(parts)
+
+
+def _canonical_sieve(sieve):
+    """((x...), (P...)) as float tuples, checked as a sieve curve (SieveCurve's rules), or None."""
+    if sieve is None:
+        return None
+    from refdem.distributions import SieveCurve
+
+    try:
+        x, passing = sieve
+    except (TypeError, ValueError):
+        raise ModelSpecError(f"sieve must be (relative_sizes, passing), got {sieve!r}") from None
+    try:
+        curve = SieveCurve(tuple(x), tuple(passing))
+    except InvalidParameterError as e:
+        raise ModelSpecError(f"the sieve curve (apertures relative to particle_diameter): {e}") from None
+    return (tuple(curve.sizes), tuple(curve.passing))
 
 
 def _annotation(f) -> str:

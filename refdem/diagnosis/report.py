@@ -90,6 +90,8 @@ def diagnosis_markdown(diag) -> str:
         lines += [f"| {e} | {diag.absorbed_in_bounds[e]:.2f} | {diag.refit_aic[e]:.3g} |"
                   for e in diag.refit_aic]
         lines += [""]
+    for e, why in diag.not_applicable.items():
+        lines += [f"Not tested: {e} — {why}.", ""]
     for e, where in diag.no_value.items():
         lines += [f"Not judged: {e} — its runs gave no value at {', '.join(where)}.", ""]
     weak = [e for e, p in diag.fingerprint_p.items() if not p < 0.01 and e not in diag.no_value]
