@@ -54,6 +54,9 @@ CASES = {
                               "soil_wall.cohesion_energy_density": 4.0e4}, CYL10, CYL10),
 }
 LAB_SEEDS = (501, 502, 503, 504, 505)
+#: the calibrations' patience (refdem.diagnosis.fit: 3 rejected trials in a row below the
+#: comparison's seed noise end a fit; each trial of the three-test set is 21 DEM runs)
+PATIENCE = 3
 MODEL_SEEDS = (1001, 1002, 1003)
 
 
@@ -94,7 +97,7 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
     t_lab = time.perf_counter() - t0
     with Predictor(meas, backend="numba", seeds=MODEL_SEEDS, store=store,
                    executor=executor, workers=workers) as pred:
-        inv = investigate(meas, base, predictor=pred, max_steps=max_steps)
+        inv = investigate(meas, base, predictor=pred, max_steps=max_steps, max_rejections=PATIENCE)
         runs = dict(pred.runs_used)
         keys = sorted(pred.keys_used)
         wall_by_label = dict(pred.wall_used)

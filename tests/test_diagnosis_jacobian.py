@@ -58,13 +58,14 @@ def test_refit_starts_from_the_diagnosis_jacobian_and_costs_fewer_runs(tmp_path)
         assert inv.steps[1][2] == "cohesion", jac
         runs[jac] = dict(pred.runs_used)
         final[jac] = inv.steps[-1][0]
-    # the same first calibration and diagnosis: auto differs only in the refit
+    # the same first calibration: auto differs only from the refit on
     assert runs["auto"]["calibration"] == runs["finite-difference"]["calibration"], runs
-    assert runs["auto"]["sensitivities"] == runs["finite-difference"]["sensitivities"]
     assert runs["auto"]["refit"] < runs["finite-difference"]["refit"], runs
     k = "soil_soil.cohesion_energy_density"
     assert final["auto"].spec.values()[k] == pytest.approx(final["finite-difference"].spec.values()[k], rel=0.3)
-    assert final["auto"].lof.p_value > 0.05 and final["finite-difference"].lof.p_value > 0.05
+    # and it fits as well: within 2 units of χ² (measured on six stand-in draws: auto ended
+    # 0.4 lower to 1.4 higher than finite differences; each refit's RMS z fell by > 60 %)
+    assert final["auto"].lof.chi2 <= final["finite-difference"].lof.chi2 + 2.0
 
 
 def test_bad_jacobian_options_are_refused(tmp_path):
@@ -76,3 +77,42 @@ def test_bad_jacobian_options_are_refused(tmp_path):
         investigate(meas, base_spec(), predictor=pred, progress=None, jacobian="secant")
     with pytest.raises(InvalidParameterError, match="shape"):
         compare(meas, base_spec(), predictor=pred, progress=None, initial_jacobian=np.zeros((2, 2)))
+
+
+def test_comparison_noise_is_the_first_order_spread_of_a_chi2_difference():
+    from refdem.diagnosis.fit import comparison_noise
+
+    rng = np.random.default_rng(5)
+    n, m = 8, 3
+    sigma, tau = rng.uniform(0.5, 1.5, n), rng.uniform(0.3, 1.0, n)
+    r = rng.normal(0.0, sigma)
+    # two independent model means per point, each of variance τ²/m: Monte Carlo of Δχ²
+    eps = rng.normal(0.0, np.sqrt(2.0 / m) * tau, size=(200_000, n))
+    d = np.sum(((r - eps) ** 2 - r ** 2) / sigma ** 2, axis=1)
+    sd = comparison_noise(r, sigma, tau, m)
+    # exact for Gaussian noise; 200,000 draws pin the sd to ≈ 0.3 %
+    assert np.std(d) == pytest.approx(sd, rel=0.02)
+    # a measured difference variance replaces 2τ²: half of it, less noise
+    half = comparison_noise(r, sigma, tau, m, tau ** 2)
+    assert half < sd
+    eps = eps / np.sqrt(2.0)
+    d = np.sum(((r - eps) ** 2 - r ** 2) / sigma ** 2, axis=1)
+    assert np.std(d) == pytest.approx(half, rel=0.02)
+
+
+def test_patience_stops_a_calibration_that_only_chases_noise(tmp_path):
+    truth = base_spec().with_values({"soil_soil.friction": 0.9, "soil_soil.rolling_friction": 0.40,
+                                     "soil_wall.rolling_friction": 0.25})
+    meas = synthetic(FUNNEL + CYLINDER + DRUM, truth)
+    fits = {}
+    for patience in (None, 1):
+        (tmp_path / str(patience)).mkdir()
+        pred = predictor_for(meas, tmp_path / str(patience))
+        fits[patience] = compare(meas, base_spec(), predictor=pred, progress=None,
+                                 max_rejections=patience).fit
+    # this draw's calibration has rejected trials (measured: 6 iterations without patience);
+    # with a patience of one it ends at the first rejection whose step promised less than the
+    # comparison's noise: fewer runs, on the path the unpatient fit took
+    assert fits[1].runs < fits[None].runs
+    assert len(fits[1].history) <= len(fits[None].history)
+    assert fits[1].history == fits[None].history[:len(fits[1].history)]

@@ -28,6 +28,9 @@ def _common(p) -> None:
     p.add_argument("--scheduler", default=None, help="dask scheduler address (tcp://HOST:PORT)")
     p.add_argument("--method", default="gauss-newton", choices=["gauss-newton", "bayes"],
                    help="calibration method")
+    p.add_argument("--patience", type=int, default=None, metavar="N",
+                   help="stop a calibration after N rejected trials in a row whose step promises "
+                        "less than the seed noise of the comparison (fewer DEM runs; default: off)")
     p.add_argument("--jacobian", default="auto", choices=["auto", "broyden", "finite-difference"],
                    help="gauss-newton's Jacobian after an accepted step: new finite differences "
                         "or Broyden's update (fewer DEM runs); auto (default): finite "
@@ -105,7 +108,7 @@ def _cmd_compare(args) -> int:
 
     meas, spec, predictor = _setup(args)
     cmp = compare(meas, spec, predictor=predictor, calibrate=not args.no_calibrate,
-                  method=args.method, jacobian=_jac(args))
+                  method=args.method, jacobian=_jac(args), max_rejections=args.patience)
     out = cmp.write(args.out)
     print(cmp.summary())
     print(f"report: {out / 'report.md'}")
@@ -117,7 +120,8 @@ def _cmd_diagnose(args) -> int:
     from refdem.diagnosis.diagnose import diagnose
 
     meas, spec, predictor = _setup(args)
-    cmp = compare(meas, spec, predictor=predictor, method=args.method, jacobian=_jac(args))
+    cmp = compare(meas, spec, predictor=predictor, method=args.method, jacobian=_jac(args),
+                  max_rejections=args.patience)
     diag = diagnose(cmp, predictor=predictor, effects=_effects(args), suggest=not args.no_suggest)
     out = Path(args.out)
     cmp.write(out / "compare")
@@ -133,7 +137,8 @@ def _cmd_investigate(args) -> int:
 
     meas, spec, predictor = _setup(args)
     inv = investigate(meas, spec, predictor=predictor, max_steps=args.max_steps,
-                      method=args.method, effects=_effects(args), jacobian=args.jacobian)
+                      method=args.method, effects=_effects(args), jacobian=args.jacobian,
+                      max_rejections=args.patience)
     out = inv.write(args.out)
     print(inv.history().to_string(index=False))
     print(f"stopped because {inv.stopped_because}")
@@ -148,7 +153,8 @@ def _cmd_add(args) -> int:
 
     meas, spec, predictor = _setup(args)
     new = add_effect(spec, get_effect(args.effect))
-    cmp = compare(meas, new, predictor=predictor, method=args.method, jacobian=_jac(args))
+    cmp = compare(meas, new, predictor=predictor, method=args.method, jacobian=_jac(args),
+                  max_rejections=args.patience)
     out = cmp.write(args.out)
     cmp.spec.to_toml(out / "MODEL.toml")
     print(cmp.summary())

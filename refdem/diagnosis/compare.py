@@ -90,7 +90,8 @@ def compare(measurements, spec=None, *, predictor=None, backend: str = "numba",
             seeds=DEFAULT_SEEDS, store=None, executor: str = "serial", workers=None,
             calibrate: bool = True, method: str = "gauss-newton", max_iterations: int = 8,
             jacobian: str = "finite-difference", initial_jacobian=None, final_jacobian: bool = True,
-            label: str = "calibration", progress=print) -> Comparison:
+            label: str = "calibration", max_rejections: int | None = None,
+            progress=print) -> Comparison:
     """Calibrate ``spec``'s free parameters to ``measurements`` and compare point by point.
 
     ``spec`` defaults to :meth:`ModelSpec.default` (the paper's calibrated model);
@@ -100,7 +101,7 @@ def compare(measurements, spec=None, *, predictor=None, backend: str = "numba",
     ``final_jacobian``: how the calibration gets its Jacobian (:func:`refdem.diagnosis.fit.fit`);
     a comparison made with ``final_jacobian=False`` is brought up to date for a diagnosis by
     :func:`refresh`.  ``label``: the name its DEM runs are counted under (``"refit"`` in
-    investigate's later steps)."""
+    investigate's later steps).  ``max_rejections``: the calibration's patience (fit's)."""
     from refdem.diagnosis.model_spec import ModelSpec
     from refdem.diagnosis.predict import Predictor
 
@@ -113,7 +114,7 @@ def compare(measurements, spec=None, *, predictor=None, backend: str = "numba",
         result = fit(measurements, spec, predictor, method=method,
                      max_iterations=max_iterations, jacobian=jacobian,
                      initial_jacobian=initial_jacobian, final_jacobian=final_jacobian,
-                     progress=progress)
+                     max_rejections=max_rejections, progress=progress)
     else:
         result = fit(measurements, spec, predictor, method="gauss-newton", max_iterations=0,
                      progress=progress)

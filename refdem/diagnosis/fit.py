@@ -19,7 +19,19 @@ Two methods, one result type:
   largely cancels in the differences; Glasserman, *Monte Carlo Methods in Financial
   Engineering*, §7.1).  The step solves (JᵀWJ + λ D) δ = JᵀW r, W = diag(1/σ²), D = diag(JᵀWJ).
   It stops when the step would lower χ² by less than ``tol_chi2`` (a fraction of one unit of
-  χ²: below what the noise can tell), or after ``max_iterations``.  Its last Jacobian is at
+  χ²: below what the noise can tell), or after ``max_iterations`` — and, when
+  ``max_rejections`` is given (a patience, off by default), after that many rejected trials in
+  a row whose step promises less than the seed noise of the comparison
+  (:func:`comparison_noise`).  The rejections matter on a DEM: a trial point is run at the same
+  seeds, but a chaotic granular flow shares little of its noise between two parameter values,
+  so a trial's χ² differs from the current one by seed noise of order 2·sqrt(1.25·χ²) (each
+  point's two means, σ² = s²/n + τ²/m with n = 5, m = 3); a trial that promises less than that
+  is accepted or rejected by chance, and chasing it costs a batch of runs per try (measured on
+  the three-test DEM case, docs/diagnosis/dem_three_tests: rejected trials at χ² 230 and 222
+  against 214, each 21 runs).  The patience saves those batches at a price measured on the
+  stand-ins: it stops some fits early (the by-hand page's refit ended at p = 0.007 instead of
+  above 0.05, one refit of tests/test_diagnosis_jacobian.py 3 units of χ² higher), so it is an
+  option (``--patience`` of the diagnosis commands), not the default.  Its last Jacobian is at
   the returned θ̂ exactly — the diagnosis needs it (the directions the base parameters absorb).
 
   The Jacobian costs k batches of DEM runs, the trial point one.  With ``jacobian="broyden"``
@@ -158,7 +170,7 @@ def _steps(names, bounds, values, rel_step):
 def fit(measurements, spec, predictor, *, method: str = "gauss-newton", seeds=None,
         max_iterations: int = 5, rel_step: float = 0.1, tol_chi2: float = 0.5,
         jacobian: str = "finite-difference", initial_jacobian=None, final_jacobian: bool = True,
-        progress=print, **bayes_options) -> FitResult:
+        max_rejections: int | None = None, progress=print, **bayes_options) -> FitResult:
     """Fit ``spec``'s free parameters to ``measurements`` with DEM runs from ``predictor``
     (a :class:`~refdem.diagnosis.predict.Predictor` over the same points).  See the module
     docstring for Eq. (1), the methods and the Jacobian options (``jacobian``,
@@ -181,7 +193,8 @@ def fit(measurements, spec, predictor, *, method: str = "gauss-newton", seeds=No
     return _fit_gauss_newton(measurements, spec, predictor, names, seeds=seeds,
                              max_iterations=max_iterations, rel_step=rel_step,
                              tol_chi2=tol_chi2, update=jacobian, J0=initial_jacobian,
-                             final_jacobian=final_jacobian, progress=progress)
+                             final_jacobian=final_jacobian, max_rejections=max_rejections,
+                             progress=progress)
 
 
 def broyden_update(J: np.ndarray, d: np.ndarray, dmu: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -238,7 +251,26 @@ def _linearise(measurements, spec, predictor, names, *, seeds=None, rel_step=0.1
             "observable or condition for these points, or other starting parameter values")
     # a neighbour without a value leaves its column at 0 (that parameter does not move there)
     J[~np.isfinite(J)] = 0.0
-    return base, J, steps, _tau_near(predictor, base, shifted)
+    return base, J, steps, _tau_near(predictor, base, shifted), _difference_variance(predictor, base, shifted)
+
+
+def _difference_variance(predictor, base, shifted) -> np.ndarray | None:
+    """Seed-to-seed variance of the per-seed differences between each finite-difference
+    neighbour and the base (ddof = 1), averaged over the neighbours and pooled per
+    (experiment, observable) like τ: the noise a comparison between two nearby parameter
+    values carries per seed, common random numbers included (2τ²(1 − ρ), ρ the correlation
+    the shared seeds leave).  None without neighbours."""
+    m = base.per_seed.shape[0]
+    if not shifted or m < 2:
+        return None
+    var = np.mean([np.var(pr.per_seed - base.per_seed, axis=0, ddof=1) for pr in shifted], axis=0)
+    out = np.empty_like(var)
+    groups: dict = {}
+    for i, p in enumerate(predictor.points):
+        groups.setdefault((p.experiment, p.observable), []).append(i)
+    for idx in groups.values():
+        out[idx] = np.nanmean(var[idx])
+    return out
 
 
 def _tau_near(predictor, base, shifted) -> np.ndarray:
@@ -249,6 +281,21 @@ def _tau_near(predictor, base, shifted) -> np.ndarray:
     var = [pooled_tau(predictor.points, base.per_seed) ** 2]
     var += [pooled_tau(predictor.points, pr.per_seed) ** 2 for pr in shifted]
     return np.sqrt(np.mean(var, axis=0))
+
+
+def comparison_noise(residual, sigma, tau, m: int, difference_variance=None) -> float:
+    """The standard deviation of the seed noise in χ²(trial) − χ²(current) for a trial point
+    run at the same seeds.  Each point's model mean moves by noise of variance v_i/m, v_i the
+    per-seed variance of a difference between two nearby parameter values — measured on the
+    last finite differences (``difference_variance``; 2τ²(1 − ρ) with the correlation ρ the
+    common seeds leave), else 2τ_i² (no shared noise, as in a chaotic flow).  With ε_i that
+    noise, Δχ² = Σ (ε_i² − 2 r_i ε_i)/σ_i², whose variance for Gaussian ε is
+    Var Δχ² = Σ (4 z_i² s_i + 2 s_i²), z_i = r_i/σ_i, s_i = (v_i/m)/σ_i²."""
+    z2 = (np.asarray(residual, float) / sigma) ** 2
+    tau2 = 2.0 * np.asarray(tau, float) ** 2
+    v = tau2 if difference_variance is None else np.asarray(difference_variance, float)
+    share = np.where(np.isfinite(v), v, tau2) / max(m, 1) / sigma ** 2
+    return float(np.sqrt(np.sum(4.0 * z2 * share + 2.0 * share ** 2)))
 
 
 def _bounded_step(A, g, lam, x, bounds) -> np.ndarray:
@@ -277,7 +324,7 @@ def _chi2(measurements, mean, sigma):
 
 def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterations,
                       rel_step, tol_chi2, progress, update="finite-difference", J0=None,
-                      final_jacobian=True) -> FitResult:
+                      final_jacobian=True, max_rejections=None) -> FitResult:
     y = np.asarray(measurements.values, float)
     runs0 = sum(predictor.runs_used.values())
     bounds = np.asarray(spec.bounds(), float) if names else np.zeros((0, 2))
@@ -288,17 +335,17 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
         # a known Jacobian seeds the search: only the starting point is run
         base = predictor.predict_many([cur], seeds=seeds)[0]
         J, steps = np.array(J0, float), _steps(names, bounds, cur.values(), rel_step)
-        tau, fresh = pooled_tau(predictor.points, base.per_seed), False
+        tau, fresh, dvar = pooled_tau(predictor.points, base.per_seed), False, None
     else:
-        base, J, steps, tau = _linearise(measurements, cur, predictor, names, seeds=seeds,
-                                         rel_step=rel_step)
+        base, J, steps, tau, dvar = _linearise(measurements, cur, predictor, names, seeds=seeds,
+                                               rel_step=rel_step)
         fresh = True
 
     def relinearise():
         # the finite-difference Jacobian at the current point (its base runs reused)
-        nonlocal base, J, steps, tau, fresh
-        base, J, steps, tau = _linearise(measurements, cur, predictor, names, seeds=seeds,
-                                         rel_step=rel_step, base_prediction=base)
+        nonlocal base, J, steps, tau, fresh, dvar
+        base, J, steps, tau, dvar = _linearise(measurements, cur, predictor, names, seeds=seeds,
+                                               rel_step=rel_step, base_prediction=base)
         fresh = True
 
     # σ is held fixed during the search (estimated at the start): with σ re-estimated at every
@@ -345,15 +392,25 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
                     tau = pooled_tau(predictor.points, base.per_seed)
                 else:
                     cur = trial
-                    base, J, steps, tau = _linearise(measurements, trial, predictor, names,
-                                                     seeds=seeds, rel_step=rel_step,
-                                                     base_prediction=t_base)
+                    base, J, steps, tau, dvar = _linearise(measurements, trial, predictor, names,
+                                                           seeds=seeds, rel_step=rel_step,
+                                                           base_prediction=t_base)
                     fresh = True
                 chi2 = t_chi2
                 lam = max(lam / 10, 1e-6)
                 accepted = True
                 break
             rejected += 1
+            noise = comparison_noise(y - base.mean, sigma_fit, tau, m, dvar)
+            if max_rejections is not None and rejected >= max_rejections and predicted_drop < noise:
+                # on a noisy objective a trial's χ² differs from the current one by seed noise
+                # (comparison_noise): after this many rejections in a row, with the step
+                # promising less than that noise, the improvement left cannot be told from
+                # chance, and every further trial is a full batch of DEM runs
+                _say(progress, f"  step rejected (chi2 {t_chi2:.2f} ≥ {chi2:.2f}); {rejected} in a "
+                     f"row, the step promising {predicted_drop:.1f} < the comparison's noise "
+                     f"{noise:.1f}: stopping")
+                break
             if not fresh and rejected >= 2:
                 # the updated Jacobian mispredicted twice (once may be the seed noise of the
                 # comparison): the true one before more damping
@@ -389,7 +446,7 @@ def refresh_jacobian(measurements, result: FitResult, predictor, *, rel_step: fl
     if result.jacobian_fresh or not result.names:
         return result
     runs0 = sum(predictor.runs_used.values())
-    base, J, steps, tau = _linearise(measurements, result.spec, predictor, result.names,
+    base, J, steps, tau, _ = _linearise(measurements, result.spec, predictor, result.names,
                                      seeds=result.prediction.seeds,
                                      base_prediction=result.prediction, rel_step=rel_step)
     m = base.per_seed.shape[0]
@@ -420,7 +477,7 @@ def _fit_bayes(measurements, spec, predictor, names, *, seeds, rel_step, progres
     res = calibrate_bayes(evaluate, names, bounds, targets,
                           start={nm: start[nm] for nm in names}, progress=progress, **options)
     fitted = spec.with_values(dict(res.best))
-    base, J, steps, tau = _linearise(measurements, fitted, predictor, names, seeds=seeds,
+    base, J, steps, tau, _ = _linearise(measurements, fitted, predictor, names, seeds=seeds,
                                      rel_step=rel_step)
     sigma, notes = noise_sigma(measurements, tau, base.per_seed.shape[0])
     vals = fitted.values()

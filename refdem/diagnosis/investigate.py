@@ -99,14 +99,16 @@ def model_label(steps, k) -> str:
 
 def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, method="gauss-newton",
                 effects=None, candidates=None, alpha: float = 0.05, progress=print,
-                max_iterations: int = 8, jacobian: str = "auto") -> Investigation:
+                max_iterations: int = 8, jacobian: str = "auto",
+                max_rejections: int | None = None) -> Investigation:
     """Run the loop from ``spec`` (default: the paper's model) on ``measurements``.
     ``jacobian``: how the calibrations update their Jacobian (:func:`refdem.diagnosis.fit.fit`):
     ``"auto"`` — finite differences at every accepted step, a refit's search seeded with the
     Jacobian already paid for (the base parameters' from the last calibration, the effect's
     fingerprint); ``"finite-difference"`` — no seeding either; ``"broyden"`` — Broyden's
     update after each accepted step, the refits seeded (fewest runs; measured on the
-    stand-ins it stops its refits at a higher χ²: tests/test_diagnosis_jacobian.py)."""
+    stand-ins it stops its refits at a higher χ²: tests/test_diagnosis_jacobian.py).
+    ``max_rejections``: every calibration's patience (:func:`refdem.diagnosis.fit.fit`)."""
     from refdem.diagnosis.compare import compare, refresh
     from refdem.diagnosis.diagnose import diagnose
     from refdem.diagnosis.effects import get_effect
@@ -137,7 +139,8 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
                       max_iterations=max_iterations, progress=progress,
                       jacobian=jac_of(k), initial_jacobian=J0 if jacobian != "finite-difference" else None,
                       final_jacobian=(k == 0 or jac_of(k) != "broyden"),
-                      label="calibration" if k == 0 else "refit")
+                      label="calibration" if k == 0 else "refit",
+                      max_rejections=max_rejections)
         if progress:
             progress(cmp.summary())
         if cmp.lof.p_value > alpha:
