@@ -57,6 +57,9 @@ LAB_SEEDS = (501, 502, 503, 504, 505)
 #: the calibrations' patience (refdem.diagnosis.fit: 3 rejected trials in a row below the
 #: comparison's seed noise end a fit; each trial of the three-test set is 21 DEM runs)
 PATIENCE = 3
+#: Levenberg-Marquardt iterations per calibration (each one about 63 DEM runs, ~8 min on two
+#: cores for the three-test set); the default 8 would make a loop of several hours
+MAX_ITERATIONS = 3
 MODEL_SEEDS = (1001, 1002, 1003)
 
 
@@ -97,7 +100,11 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
     t_lab = time.perf_counter() - t0
     with Predictor(meas, backend="numba", seeds=MODEL_SEEDS, store=store,
                    executor=executor, workers=workers) as pred:
-        inv = investigate(meas, base, predictor=pred, max_steps=max_steps, max_rejections=PATIENCE)
+        # candidates=[]: no search for a separating test (its candidate runs, a lifted cylinder
+        # at Dc = 120 mm or a drum at 10 rpm and d = 6 mm, cost 1-2 min each)
+        inv = investigate(meas, base, predictor=pred, max_steps=max_steps, max_rejections=PATIENCE,
+                          candidates=[], max_iterations=MAX_ITERATIONS,
+                          refit_jacobian="broyden")
         runs = dict(pred.runs_used)
         keys = sorted(pred.keys_used)
         wall_by_label = dict(pred.wall_used)

@@ -116,3 +116,26 @@ def test_patience_stops_a_calibration_that_only_chases_noise(tmp_path):
     assert fits[1].runs < fits[None].runs
     assert len(fits[1].history) <= len(fits[None].history)
     assert fits[1].history == fits[None].history[:len(fits[1].history)]
+
+
+def test_broyden_refits_cost_one_batch_per_iteration(tmp_path):
+    """refit_jacobian="broyden" (the DEM case's choice, docs/diagnosis/dem_tutorial.py): the
+    first calibration and the diagnosis as before, the refit seeded from them and updated by
+    Broyden — fewer runs than the default refit, the hidden effect still added and the error
+    still falling by more than half."""
+    truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
+                                "soil_wall.cohesion_energy_density": 2.0e4})
+    meas = synthetic(FUNNEL + CYLINDER, truth)
+    runs, invs = {}, {}
+    for name, kw in (("auto", {}), ("broyden", {"refit_jacobian": "broyden"})):
+        (tmp_path / name).mkdir()
+        pred = predictor_for(meas, tmp_path / name)
+        invs[name] = investigate(meas, base_spec(), predictor=pred, max_steps=1, progress=None, **kw)
+        runs[name] = dict(pred.runs_used)
+    assert runs["broyden"]["calibration"] == runs["auto"]["calibration"]
+    assert runs["broyden"]["sensitivities"] == runs["auto"]["sensitivities"]
+    assert runs["broyden"]["refit"] < runs["auto"]["refit"], runs
+    inv = invs["broyden"]
+    assert inv.steps[1][2] == "cohesion"
+    h = inv.history()
+    assert h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]

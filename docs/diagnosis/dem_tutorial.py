@@ -45,6 +45,8 @@ MODEL_SEEDS = (1001, 1002, 1003)
 #: the calibrations' patience, as the store was made (scripts/diagnosis_dem_case.py: a fit stops
 #: after 3 rejected trials in a row that promise less than the seed noise of a comparison)
 PATIENCE = 3
+#: and its iterations per calibration (a cost bound, as the store was made)
+MAX_ITERATIONS = 3
 
 
 def say(text=""):
@@ -68,7 +70,9 @@ def main(out: Path) -> dict:
     with Predictor(meas, backend="numba", seeds=MODEL_SEEDS, store=store, store_only=True,
                    progress=False) as pred:
         inv = investigate(meas, model, predictor=pred, max_steps=1, progress=None,
-                          max_rejections=PATIENCE)
+                          max_rejections=PATIENCE, candidates=[],
+                          max_iterations=MAX_ITERATIONS,
+                          refit_jacobian="broyden")
         computed = sum(pred.runs_used.values())
     inv.write(out / "investigate")
     cmp0, diag0, _ = inv.steps[0]
@@ -118,7 +122,9 @@ def main(out: Path) -> dict:
     with Predictor(funnel, backend="numba", seeds=MODEL_SEEDS, store=store, store_only=True,
                    progress=False) as pred:
         inv_f = investigate(funnel, model, predictor=pred, max_steps=1, progress=None,
-                            max_rejections=PATIENCE)
+                            max_rejections=PATIENCE, candidates=[],
+                          max_iterations=MAX_ITERATIONS,
+                          refit_jacobian="broyden")
         computed += sum(pred.runs_used.values())
     inv_f.write(out / "funnel_only")
     cmp_f, diag_f, _ = inv_f.steps[0]

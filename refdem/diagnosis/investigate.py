@@ -100,7 +100,7 @@ def model_label(steps, k) -> str:
 def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, method="gauss-newton",
                 effects=None, candidates=None, alpha: float = 0.05, progress=print,
                 max_iterations: int = 8, jacobian: str = "auto",
-                max_rejections: int | None = None) -> Investigation:
+                max_rejections: int | None = None, refit_jacobian: str | None = None) -> Investigation:
     """Run the loop from ``spec`` (default: the paper's model) on ``measurements``.
     ``jacobian``: how the calibrations update their Jacobian (:func:`refdem.diagnosis.fit.fit`):
     ``"auto"`` — finite differences at every accepted step, a refit's search seeded with the
@@ -108,7 +108,10 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
     fingerprint); ``"finite-difference"`` — no seeding either; ``"broyden"`` — Broyden's
     update after each accepted step, the refits seeded (fewest runs; measured on the
     stand-ins it stops its refits at a higher χ²: tests/test_diagnosis_jacobian.py).
-    ``max_rejections``: every calibration's patience (:func:`refdem.diagnosis.fit.fit`)."""
+    ``max_rejections``: every calibration's patience (:func:`refdem.diagnosis.fit.fit`).
+    ``refit_jacobian``: the refits' Jacobian update alone (e.g. ``"broyden"``: a refit then
+    costs one batch of runs per iteration, its Jacobian seeded from the diagnosis; the first
+    calibration, which the diagnosis judges, keeps ``jacobian``'s)."""
     from refdem.diagnosis.compare import compare, refresh
     from refdem.diagnosis.diagnose import diagnose
     from refdem.diagnosis.effects import get_effect
@@ -122,6 +125,8 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
                                     "['auto', 'broyden', 'finite-difference']")
 
     def jac_of(step):
+        if step > 0 and refit_jacobian is not None:
+            return refit_jacobian
         return "finite-difference" if jacobian == "auto" else jacobian
 
     inv = Investigation()
@@ -137,7 +142,8 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
         # bulk of a refit's
         cmp = compare(measurements, spec, predictor=predictor, method=method,
                       max_iterations=max_iterations, progress=progress,
-                      jacobian=jac_of(k), initial_jacobian=J0 if jacobian != "finite-difference" else None,
+                      jacobian=jac_of(k),
+                      initial_jacobian=J0 if (jacobian != "finite-difference" or jac_of(k) == "broyden") else None,
                       final_jacobian=(k == 0 or jac_of(k) != "broyden"),
                       label="calibration" if k == 0 else "refit",
                       max_rejections=max_rejections)

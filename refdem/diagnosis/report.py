@@ -94,11 +94,14 @@ def diagnosis_markdown(diag) -> str:
         lines += [f"Not tested: {e} — {why}.", ""]
     for e, where in diag.no_value.items():
         lines += [f"Not judged: {e} — its runs gave no value at {', '.join(where)}.", ""]
-    weak = [e for e, p in diag.fingerprint_p.items() if not p < 0.01 and e not in diag.no_value]
+    # the effects with no parameter column above its own noise (diag.unseen; the p shown is
+    # the joint one of all its columns, which can be small while no single column passes)
+    weak = [e for e in diag.unseen if e not in diag.no_value]
     if weak:
-        lines += ["Not scored (verdict \"cannot tell\") — their fingerprints are below the noise "
-                  "of their own finite differences at these conditions (p of \"only noise\" ≥ "
-                  "0.01), so they can neither be scored nor be another effect's twin; "
+        lines += ["Not scored (verdict \"cannot tell\") — no parameter of theirs has a fingerprint "
+                  "above the noise of its own finite differences at these conditions (p of \"only "
+                  "noise\" ≥ 0.01 for each; the joint p is shown), so they can neither be scored "
+                  "nor be another effect's twin; "
                   "`refdem fingerprints` says which test and condition would see them: "
                   + ", ".join(f"{e} (p = {diag.fingerprint_p[e]:.2g})" for e in weak) + ".", ""]
     if diag.suggestions:
