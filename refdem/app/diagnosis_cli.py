@@ -53,6 +53,12 @@ def add_subparser(sub) -> None:
     _common(p)
     p.add_argument("--effects", default="", help="comma-separated effects (default: all registered)")
     p.add_argument("--max-steps", type=int, default=3)
+    p.add_argument("--max-iterations", type=int, default=8,
+                   help="Levenberg-Marquardt iterations per calibration (default 8)")
+    p.add_argument("--refit-jacobian", default=None, choices=["broyden", "finite-difference"],
+                   help="the refits' Jacobian alone (broyden: one batch of runs per iteration, "
+                        "seeded from the diagnosis; default: as --jacobian)")
+    p.add_argument("--no-suggest", action="store_true", help="do not look for a separating test")
     p.set_defaults(func=_cmd_investigate)
     p = sub.add_parser("add", help="add one effect to the model, recalibrate and compare")
     p.add_argument("effect", help="effect name (see `refdem effects`)")
@@ -138,7 +144,9 @@ def _cmd_investigate(args) -> int:
     meas, spec, predictor = _setup(args)
     inv = investigate(meas, spec, predictor=predictor, max_steps=args.max_steps,
                       method=args.method, effects=_effects(args), jacobian=args.jacobian,
-                      max_rejections=args.patience)
+                      max_rejections=args.patience, max_iterations=args.max_iterations,
+                      refit_jacobian=args.refit_jacobian,
+                      candidates=[] if args.no_suggest else None)
     out = inv.write(args.out)
     print(inv.history().to_string(index=False))
     print(f"stopped because {inv.stopped_because}")
