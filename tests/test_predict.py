@@ -216,3 +216,15 @@ def test_store_only_replays_a_store_and_refuses_to_compute(tmp_path):
             pr.predict(spec, seeds=(7, 8, 9))
         assert len(err.value.missing) == 6      # 2 conditions × 3 seeds
         assert sum(pr.runs_used.values()) == 0
+
+
+def test_failed_runs_as_nan_for_callers_that_judge_each_model_apart(tmp_path):
+    pts = [point("Parabola", "y", x=1.0), point("Parabola", "y", x=2.0)]
+    with Predictor(pts, backend="numpy", seeds=(5, 6), store=tmp_path / "s.sqlite", progress=False) as pr:
+        ok, bad = pr.predict_many([StandinSpec(), StandinSpec(fail_at=2.0)], failed="nan")
+        assert np.isfinite(ok.per_seed).all()
+        assert np.isfinite(bad.per_seed[:, 0]).all() and np.isnan(bad.per_seed[:, 1]).all()
+        assert len(pr.failures) == 2
+        assert all("asked to fail" in err for _, _, err in pr.failures.values())
+        with pytest.raises(InvalidParameterError, match="'raise' or 'nan'"):
+            pr.predict_many([StandinSpec()], failed="skip")

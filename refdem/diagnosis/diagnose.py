@@ -98,7 +98,9 @@ def fingerprints(comparison, probes, predictor, seeds=None, base=None,
     specs = [s for pr in probes for s in pr.specs]
     if base is None:
         specs = [comparison.spec] + specs
-    preds = predictor.predict_many(specs, seeds=seeds) if specs else []
+    # a probe whose runs fail (e.g. a size spread the drum's fill lattice has no room for)
+    # gives nan there: that effect is then not judged (diagnose: no_value), the others are
+    preds = predictor.predict_many(specs, seeds=seeds, failed="nan") if specs else []
     if base is None:
         base, preds = preds[0], preds[1:]
     m = base.per_seed.shape[0]
@@ -321,6 +323,11 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
             # a run of the effect gave no value there (e.g. no heap to fit a line to): the
             # effect is not judged, and the report says where
             broken[name] = [comparison.measurements[i].label() for i in np.flatnonzero(bad)]
+            errors = sorted({err.split("\n")[0] for pts, _, err in getattr(predictor, "failures", {}).values()
+                             if any(p.as_point() in pts or p in pts for p in
+                                    [comparison.measurements[i] for i in np.flatnonzero(bad)])})
+            if errors:
+                broken[name] = broken[name] + [f"(run failed: {e})" for e in errors[:2]]
             S[name] = np.zeros_like(S[name])
             S_err[name] = np.ones_like(S_err[name])
         cols = [j for j in range(len(pr.names))

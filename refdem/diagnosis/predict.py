@@ -183,6 +183,7 @@ class Predictor:
         self.runs_used: dict[str, int] = {}
         self.wall_used: dict[str, float] = {}   # label -> seconds spent in predict calls
         self.keys_used: set[str] = set()        # every run key asked for (to export a store's subset)
+        self.failures: dict[str, tuple] = {}    # key -> (points, seed, error) of runs taken as nan
         self._tmpdir = None
         if store is None:
             self._tmpdir = tempfile.TemporaryDirectory(prefix="refdem-predict-")
@@ -262,10 +263,16 @@ class Predictor:
         """The model ``spec`` at every point (its runs computed where the store lacks them)."""
         return self.predict_many([spec], seeds, label=label)[0]
 
-    def predict_many(self, specs, seeds=None, *, label: str | None = None) -> list[Prediction]:
+    def predict_many(self, specs, seeds=None, *, label: str | None = None,
+                     failed: str = "raise") -> list[Prediction]:
         """Every model of ``specs`` at every point, their runs computed as one batch.  A run
         shared by several models (equal keys) is computed once and counted for the first
-        model that needs it."""
+        model that needs it.  ``failed="nan"``: a failed run gives nan at its points (and is
+        listed in :attr:`failures`) instead of raising :class:`RunFailedError` — for callers
+        that judge each model apart (the diagnosis's probes: one effect whose runs cannot be
+        set up must not stop the others)."""
+        if failed not in ("raise", "nan"):
+            raise InvalidParameterError(f"failed must be 'raise' or 'nan', got {failed!r}")
         specs = list(specs)
         seeds = self.seeds if seeds is None else _check_seeds(seeds)
         label = self.label if label is None else label
@@ -296,7 +303,7 @@ class Predictor:
         rows = self._rows(keys_before)
         out, counted = [], set(done_before)
         for tasks in per_spec:
-            out.append(self._prediction(tasks, seeds, rows, counted))
+            out.append(self._prediction(tasks, seeds, rows, counted, failed))
         self.wall_used[label] = self.wall_used.get(label, 0.0) + time.perf_counter() - t0
         return out
 
@@ -306,7 +313,7 @@ class Predictor:
             rows[k] = self.store.get(k)
         return rows
 
-    def _prediction(self, tasks, seeds, rows, counted: set) -> Prediction:
+    def _prediction(self, tasks, seeds, rows, counted: set, failed: str = "raise") -> Prediction:
         from refdem.serialize import from_jsonable
 
         per_seed = np.full((len(seeds), len(self.points)), np.nan)
@@ -314,6 +321,10 @@ class Predictor:
         for (name, conditions, seed), task in tasks.items():
             row = rows[task.key]
             idx = self.groups[(name, conditions)]
+            if row["state"] != "done" and failed == "nan":
+                self.failures[task.key] = (tuple(self.points[i] for i in idx), seed,
+                                           row.get("error") or f"the run is {row['state']}")
+                continue
             if row["state"] != "done":
                 labels = "; ".join(_label(self.points[i]) for i in idx)
                 why = row.get("error") or f"the run is {row['state']}"
