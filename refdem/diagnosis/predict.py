@@ -284,8 +284,10 @@ class Predictor:
         done_before = {k for k, s in states.items() if s == "done"}
         name = self.name or f"predict:{label}"
         all_tasks = [t for ts in per_spec for t in ts.values()]
-        if self.store_only and len(done_before) < len(keys_before):
-            missing = sorted(keys_before - done_before)
+        # a failed run is a stored outcome too (raised, or nan with failed="nan")
+        stored = {k for k, st in states.items() if st == "done" or (st == "failed" and not self.retry_failed)}
+        if self.store_only and len(stored) < len(keys_before):
+            missing = sorted(keys_before - stored)
             raise RunsMissingError(
                 f"{len(missing)} of the {len(keys_before)} DEM runs this prediction needs are not "
                 f"in the store {self.store.path} (store_only: nothing is computed); first "
