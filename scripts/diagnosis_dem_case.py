@@ -138,7 +138,8 @@ def export(dirs, store_path: Path, dst: Path) -> int:
     RunStore(dst).close()                # the schema, empty
     con = sqlite3.connect(dst)
     con.execute("ATTACH DATABASE ? AS src", (str(store_path),))
-    con.executemany("INSERT INTO runs SELECT * FROM src.runs WHERE key = ? AND state = 'done'",
+    # failed runs too: a stored outcome the replay must find (e.g. a drum fill with no room)
+    con.executemany("INSERT INTO runs SELECT * FROM src.runs WHERE key = ? AND state IN ('done', 'failed')",
                     [(k,) for k in keys])
     con.commit()
     n = con.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
@@ -147,7 +148,7 @@ def export(dirs, store_path: Path, dst: Path) -> int:
     con.execute("VACUUM")
     con.close()
     if n != len(keys):
-        raise SystemExit(f"only {n} of the {len(keys)} runs are done in {store_path}")
+        raise SystemExit(f"only {n} of the {len(keys)} runs are done or failed in {store_path}")
     return n
 
 

@@ -99,6 +99,11 @@ def main(out: Path) -> dict:
     say("sides) to get its fingerprint; what the frictions can mimic was projected out; the")
     say("score statistic says how well the rest lines up with the residuals.  An effect whose")
     say("fingerprint is below its own seed noise at these conditions is 'cannot tell'.")
+    say("Fingerprints below their noise here: " + (", ".join(
+        f"{e} (p of 'only noise' {diag0.fingerprint_p[e]:.2g})" for e in diag0.unseen) or "none"))
+    fitted0 = {k: round(v, 4) for k, v in cmp0.fit.values.items()}
+    say(f"The calibration moved the free frictions from the model's {dict((k, model.values()[k]) for k in fitted0)}")
+    say(f"to {fitted0}: that is where every fingerprint above was taken.")
 
     say()
     final = inv.steps[-1][0]
@@ -106,15 +111,29 @@ def main(out: Path) -> dict:
     say(f"=== 4. Add {top}, recalibrate everything, compare again")
     say(h.round(4).to_string(index=False))
     say(f"Stopped because {inv.stopped_because}.")
-    say(f"RMS z fell from {h.rms_z.iloc[0]:.2f} to {h.rms_z.iloc[-1]:.2f} "
-        f"({100 * (1 - h.rms_z.iloc[-1] / h.rms_z.iloc[0]):.0f} % lower).")
+    change = 100 * (1 - h.rms_z.iloc[-1] / h.rms_z.iloc[0])
+    say(f"RMS z went from {h.rms_z.iloc[0]:.2f} to {h.rms_z.iloc[-1]:.2f} "
+        + (f"({change:.0f} % lower)." if change > 0 else f"({-change:.0f} % higher): the added "
+           "effect did not explain the misfit."))
     fitted = {k: v for k, v in final.spec.values().items() if k in final.spec.free_names()}
     say("Fitted: " + ", ".join(f"{k} = {v:.4g}" for k, v in fitted.items()))
 
     truth = json.loads((DATA / "truth.json").read_text())
     say()
     say("=== 5. The answer (dem_three_tests/truth.json)")
-    say(f"hidden: {truth['hidden']} with {truth['values']}")
+    say(f"hidden: {truth['hidden']} with {truth['values']}, the frictions at the model's start values")
+    if top == truth["hidden"]:
+        say("The diagnosis named the hidden effect.")
+    else:
+        say(f"The diagnosis named {top}, not {truth['hidden']}: a wrong attribution, and the")
+        say("reason is worth learning.  The calibration could not fit the data, so it pushed the")
+        say("rolling friction far up to make up for the missing attraction.  There, heaps are")
+        say("already held by rolling friction and one step of cohesion changes little: its")
+        say("fingerprint at the calibrated point sank into the seed noise, and the diagnosis --")
+        say("a local test, linearised at the calibrated point -- could not see it.  Another")
+        say("effect that does move these heaps there took its place.  See dem_three_tests/README.md")
+        say("for what would make the test see past this (fingerprints from the start point too,")
+        say("larger secant steps, or refitting the leading candidates in full).")
 
     say()
     say("=== 6. The same laboratory, funnel points only")
@@ -134,11 +153,15 @@ def main(out: Path) -> dict:
             .round(4).to_string(index=False))
     say(f"Stopped because {inv_f.stopped_because}.")
     say("Reading: the funnel alone is blind to this effect; the report says so instead of")
-    say("guessing, and the drum and the lifted cylinder are what revealed it above.")
+    say("guessing.  The drum and the lifted cylinder are what showed above that the model")
+    say("lacks something.")
     say()
     say(f"DEM runs computed by this tutorial: {computed} (all replayed from the store).")
     res = {"top": top, "verdict_top": diag0.verdicts.get(top) if top else None,
             "hidden": truth["hidden"], "rms_z": list(h.rms_z), "p": list(h.p_value),
+            "hidden_verdict": diag0.verdicts.get(truth["hidden"]),
+            "hidden_unseen": truth["hidden"] in diag0.unseen,
+            "calibrated": dict(cmp0.fit.values),
             "funnel_verdict": (diag_f.verdicts.get(truth["hidden"]) if diag_f is not None else None),
             "funnel_stopped": inv_f.stopped_because, "computed": computed}
     (out / "summary.json").write_text(json.dumps(res, indent=1))
