@@ -53,6 +53,17 @@ def say(text=""):
     print(text)
 
 
+def replay(meas, model, store):
+    """``refdem investigate`` on ``meas`` from the stored runs alone, with the settings the
+    store was made with (scripts/diagnosis_dem_case.py); returns it and the runs computed."""
+    with Predictor(meas, backend="numba", seeds=MODEL_SEEDS, store=store, store_only=True,
+                   progress=False) as pred:
+        inv = investigate(meas, model, predictor=pred, max_steps=1, progress=None,
+                          max_rejections=PATIENCE, candidates=[], max_iterations=MAX_ITERATIONS,
+                          refit_jacobian="broyden")
+        return inv, sum(pred.runs_used.values())
+
+
 def main(out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     # a copy of the shipped store: replaying writes bookkeeping rows, the original stays as shipped
@@ -67,13 +78,7 @@ def main(out: Path) -> dict:
     say("The model under test: the paper's calibrated soil (tutorial_model.toml), soil-soil")
     say("friction and rolling friction free.  Its seeds (1001-1003) are not the laboratory's.")
 
-    with Predictor(meas, backend="numba", seeds=MODEL_SEEDS, store=store, store_only=True,
-                   progress=False) as pred:
-        inv = investigate(meas, model, predictor=pred, max_steps=1, progress=None,
-                          max_rejections=PATIENCE, candidates=[],
-                          max_iterations=MAX_ITERATIONS,
-                          refit_jacobian="broyden")
-        computed = sum(pred.runs_used.values())
+    inv, computed = replay(meas, model, store)
     inv.write(out / "investigate")
     cmp0, diag0, _ = inv.steps[0]
 
@@ -138,13 +143,8 @@ def main(out: Path) -> dict:
     say()
     say("=== 6. The same laboratory, funnel points only")
     funnel = meas.subset("FunnelRepose")
-    with Predictor(funnel, backend="numba", seeds=MODEL_SEEDS, store=store, store_only=True,
-                   progress=False) as pred:
-        inv_f = investigate(funnel, model, predictor=pred, max_steps=1, progress=None,
-                            max_rejections=PATIENCE, candidates=[],
-                          max_iterations=MAX_ITERATIONS,
-                          refit_jacobian="broyden")
-        computed += sum(pred.runs_used.values())
+    inv_f, more = replay(funnel, model, store)
+    computed += more
     inv_f.write(out / "funnel_only")
     cmp_f, diag_f, _ = inv_f.steps[0]
     say(cmp_f.summary())
