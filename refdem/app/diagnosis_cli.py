@@ -15,6 +15,11 @@ import sys
 from pathlib import Path
 
 
+#: --jacobian's choices: "auto" and refdem.diagnosis.fit.JACOBIANS (kept literal here so that
+#: building the parser imports no numerics)
+JACOBIAN_CHOICES = ("auto", "broyden", "finite-difference")
+
+
 def _common(p) -> None:
     p.add_argument("measurements", help="tidy CSV: experiment, condition columns, observable, value, std, n, unit")
     p.add_argument("--model", default=None, help="MODEL.toml (default: the paper's calibrated model)")
@@ -31,10 +36,10 @@ def _common(p) -> None:
     p.add_argument("--patience", type=int, default=None, metavar="N",
                    help="stop a calibration after N rejected trials in a row whose step promises "
                         "less than the seed noise of the comparison (fewer DEM runs; default: off)")
-    p.add_argument("--jacobian", default="auto", choices=["auto", "broyden", "finite-difference"],
+    p.add_argument("--jacobian", default="auto", choices=JACOBIAN_CHOICES,
                    help="gauss-newton's Jacobian after an accepted step: new finite differences "
                         "or Broyden's update (fewer DEM runs); auto (default): finite "
-                        "differences for a calibration, Broyden for investigate's refits")
+                        "differences, investigate's refits seeded with the Jacobian already paid for")
     p.add_argument("--modules", default="",
                    help="comma-separated modules to import first (your own experiments or effects)")
 
@@ -55,7 +60,7 @@ def add_subparser(sub) -> None:
     p.add_argument("--max-steps", type=int, default=3)
     p.add_argument("--max-iterations", type=int, default=8,
                    help="Levenberg-Marquardt iterations per calibration (default 8)")
-    p.add_argument("--refit-jacobian", default=None, choices=["broyden", "finite-difference"],
+    p.add_argument("--refit-jacobian", default=None, choices=JACOBIAN_CHOICES[1:],
                    help="the refits' Jacobian alone (broyden: one batch of runs per iteration, "
                         "seeded from the diagnosis; default: as --jacobian)")
     p.add_argument("--no-suggest", action="store_true", help="do not look for a separating test")
@@ -76,7 +81,7 @@ def add_subparser(sub) -> None:
     p.add_argument("--backend", default=None)
     p.add_argument("--executor", default="serial", choices=["serial", "processes", "dask"])
     p.add_argument("--workers", type=int, default=None)
-    p.add_argument("--jacobian", default="auto", choices=["auto", "broyden", "finite-difference"],
+    p.add_argument("--jacobian", default="auto", choices=JACOBIAN_CHOICES,
                    help="the calibrations' Jacobian update (see `refdem investigate --help`)")
     p.set_defaults(func=_cmd_study)
 

@@ -323,9 +323,8 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
             # a run of the effect gave no value there (e.g. no heap to fit a line to): the
             # effect is not judged, and the report says where
             broken[name] = [comparison.measurements[i].label() for i in np.flatnonzero(bad)]
-            errors = sorted({err.split("\n")[0] for pts, _, err in getattr(predictor, "failures", {}).values()
-                             if any(p.as_point() in pts or p in pts for p in
-                                    [comparison.measurements[i] for i in np.flatnonzero(bad)])})
+            errors = sorted({err.split("\n")[0] for idx, _, err in getattr(predictor, "failures", {}).values()
+                             if set(idx) & set(np.flatnonzero(bad))})
             if errors:
                 broken[name] = broken[name] + [f"(run failed: {e})" for e in errors[:2]]
             S[name] = np.zeros_like(S[name])
@@ -387,8 +386,8 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
                      refit_aic=refit_aic, absorbed_in_bounds=absorbed_in_bounds,
                      no_value=broken, unseen=unseen,
                      sensitivities={pr.effect.name: S[pr.effect.name] for pr in probes},
-                     not_applicable={e.name: e.not_applicable(comparison.spec) for e in effects
-                                     if e.not_applicable(comparison.spec)})
+                     not_applicable={e.name: why for e in effects
+                                     if (why := e.not_applicable(comparison.spec))})
     # the suggestions are computed for the effects the data see but cannot single out; for
     # an unseen one, the fingerprint table (`refdem fingerprints`) says which test sees it
     undecided = [s.effect for s in scores if verdicts[s.effect] == CANNOT_TELL and s.effect not in unseen]

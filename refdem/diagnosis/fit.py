@@ -256,21 +256,14 @@ def _linearise(measurements, spec, predictor, names, *, seeds=None, rel_step=0.1
 
 def _difference_variance(predictor, base, shifted) -> np.ndarray | None:
     """Seed-to-seed variance of the per-seed differences between each finite-difference
-    neighbour and the base (ddof = 1), averaged over the neighbours and pooled per
-    (experiment, observable) like τ: the noise a comparison between two nearby parameter
+    neighbour and the base, pooled per (experiment, observable) as τ is (:func:`pooled_tau`)
+    and averaged over the neighbours: the noise a comparison between two nearby parameter
     values carries per seed, common random numbers included (2τ²(1 − ρ), ρ the correlation
     the shared seeds leave).  None without neighbours."""
-    m = base.per_seed.shape[0]
-    if not shifted or m < 2:
+    if not shifted or base.per_seed.shape[0] < 2:
         return None
-    var = np.mean([np.var(pr.per_seed - base.per_seed, axis=0, ddof=1) for pr in shifted], axis=0)
-    out = np.empty_like(var)
-    groups: dict = {}
-    for i, p in enumerate(predictor.points):
-        groups.setdefault((p.experiment, p.observable), []).append(i)
-    for idx in groups.values():
-        out[idx] = np.nanmean(var[idx])
-    return out
+    return np.mean([pooled_tau(predictor.points, pr.per_seed - base.per_seed) ** 2
+                    for pr in shifted], axis=0)
 
 
 def _tau_near(predictor, base, shifted) -> np.ndarray:

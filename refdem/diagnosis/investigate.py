@@ -115,14 +115,14 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
     from refdem.diagnosis.compare import compare, refresh
     from refdem.diagnosis.diagnose import diagnose
     from refdem.diagnosis.effects import get_effect
+    from refdem.diagnosis.fit import JACOBIANS
     from refdem.diagnosis.model_spec import ModelSpec
 
     spec = ModelSpec.default() if spec is None else spec
-    if jacobian not in ("auto", "broyden", "finite-difference"):
+    if jacobian not in ("auto", *JACOBIANS):
         from refdem.errors import InvalidParameterError
 
-        raise InvalidParameterError(f"unknown jacobian {jacobian!r}; valid: "
-                                    "['auto', 'broyden', 'finite-difference']")
+        raise InvalidParameterError(f"unknown jacobian {jacobian!r}; valid: {['auto', *JACOBIANS]}")
 
     def jac_of(step):
         if step > 0 and refit_jacobian is not None:
@@ -135,7 +135,6 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
     for k in range(max_steps + 1):
         if progress:
             progress(f"=== step {k}: baseline" + "".join(f" + {a}" for a in added_names))
-        predictor.label = "calibration" if k == 0 else "refit"
         # a refit starts from the Jacobian the last step already paid for (the base
         # parameters' J and the added effect's fingerprint) and skips the finite differences
         # at its end unless a diagnosis follows (refresh below): the runs they cost are the

@@ -368,24 +368,9 @@ class ModelSpec:
 
     @staticmethod
     def _spread_sizes(name, fields, args, s):
-        from refdem.distributions import SizeDistribution, UniformRadius
+        from refdem.distributions import UniformRadius
 
-        f = fields.get("particle_diameter")
-        if f is None:
-            raise ModelSpecError(f"size.relative_spread = {s} > 0, but {name} has no particle_diameter")
-        if "SizeDistribution" not in _annotation(f):
-            from refdem.experiments import EXPERIMENTS
-
-            able = sorted(n for n, c in EXPERIMENTS.items() if _takes_spec(c) and "SizeDistribution" in
-                          _annotation({f.name: f for f in dataclasses.fields(c)}.get("particle_diameter")))
-            raise ModelSpecError(
-                f"size.relative_spread = {s} > 0, but {name} takes one particle_diameter (a float), "
-                f"not a SizeDistribution; experiments that can run a size spread: {able}")
-        d = args.get("particle_diameter", f.default)
-        if isinstance(d, SizeDistribution) or not isinstance(d, (int, float)):
-            raise ModelSpecError(
-                f"size.relative_spread = {s} needs particle_diameter as one diameter (m), got {d!r}")
-        r = 0.5 * float(d)
+        r = 0.5 * _nominal_diameter(name, fields, args, f"size.relative_spread = {s}")
         return UniformRadius(r * (1.0 - s), r * (1.0 + s))
 
     def _sieve_sizes(self, name, fields, args, w):
@@ -394,14 +379,9 @@ class ModelSpec:
         if self.sieve is None:
             raise ModelSpecError(f"size.sieve_scale = {w} > 0, but the spec has no sieve curve: "
                                  "give [size] sieve = { relative_sizes = [...], passing = [...] }")
-        f = fields.get("particle_diameter")
-        if f is None or "SizeDistribution" not in _annotation(f):
-            raise ModelSpecError(f"size.sieve_scale = {w} > 0, but {name} takes no size distribution")
-        d = args.get("particle_diameter", f.default)
-        if not isinstance(d, (int, float)) or isinstance(d, bool):
-            raise ModelSpecError(f"size.sieve_scale = {w} needs particle_diameter as one diameter (m), got {d!r}")
+        d = _nominal_diameter(name, fields, args, f"size.sieve_scale = {w}")
         x, passing = (np.asarray(v, float) for v in self.sieve)
-        sizes = float(d) * (1.0 + w * (x - 1.0))
+        sizes = d * (1.0 + w * (x - 1.0))
         if sizes[0] <= 0:
             raise ModelSpecError(f"size.sieve_scale = {w} makes the smallest aperture {sizes[0]:g} m; "
                                  f"with this curve w must stay below {1.0 / (1.0 - x[0]):g}")
@@ -548,6 +528,28 @@ def _canonical_sieve(sieve):
     except InvalidParameterError as e:
         raise ModelSpecError(f"the sieve curve (apertures relative to particle_diameter): {e}") from None
     return (tuple(curve.sizes), tuple(curve.passing))
+
+
+def _nominal_diameter(name, fields, args, what: str) -> float:
+    """The one ``particle_diameter`` (m) of experiment ``name`` that a size spread (``what``,
+    e.g. "size.relative_spread = 0.2") replaces by a distribution; refused, saying which
+    experiments can, when the experiment takes no distribution or already has one."""
+    from refdem.distributions import SizeDistribution
+    from refdem.experiments import EXPERIMENTS
+
+    f = fields.get("particle_diameter")
+    if f is None:
+        raise ModelSpecError(f"{what} > 0, but {name} has no particle_diameter")
+    if "SizeDistribution" not in _annotation(f):
+        able = sorted(n for n, c in EXPERIMENTS.items() if _takes_spec(c) and "SizeDistribution" in
+                      _annotation({f.name: f for f in dataclasses.fields(c)}.get("particle_diameter")))
+        raise ModelSpecError(
+            f"{what} > 0, but {name} takes one particle_diameter (a float), "
+            f"not a SizeDistribution; experiments that can run a size spread: {able}")
+    d = args.get("particle_diameter", f.default)
+    if isinstance(d, (SizeDistribution, bool)) or not isinstance(d, (int, float)):
+        raise ModelSpecError(f"{what} needs particle_diameter as one diameter (m), got {d!r}")
+    return float(d)
 
 
 def _annotation(f) -> str:

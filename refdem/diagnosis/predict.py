@@ -183,7 +183,7 @@ class Predictor:
         self.runs_used: dict[str, int] = {}
         self.wall_used: dict[str, float] = {}   # label -> seconds spent in predict calls
         self.keys_used: set[str] = set()        # every run key asked for (to export a store's subset)
-        self.failures: dict[str, tuple] = {}    # key -> (points, seed, error) of runs taken as nan
+        self.failures: dict[str, tuple] = {}    # key -> (point indices, seed, error) of runs taken as nan
         self._tmpdir = None
         if store is None:
             self._tmpdir = tempfile.TemporaryDirectory(prefix="refdem-predict-")
@@ -324,7 +324,7 @@ class Predictor:
             row = rows[task.key]
             idx = self.groups[(name, conditions)]
             if row["state"] != "done" and failed == "nan":
-                self.failures[task.key] = (tuple(self.points[i] for i in idx), seed,
+                self.failures[task.key] = (tuple(idx), seed,
                                            row.get("error") or f"the run is {row['state']}")
                 continue
             if row["state"] != "done":

@@ -47,10 +47,12 @@ def comparison_markdown(cmp) -> str:
 
 
 def diagnosis_markdown(diag) -> str:
+    from refdem.diagnosis.diagnose import CANNOT_TELL
+
     cmp = diag.comparison
     lines = ["# Which physical effect is missing?", "", f"Starting point: {cmp.summary()}", ""]
     if diag.nothing_missing:
-        blind = [e for e, v in diag.verdicts.items() if v == "cannot tell with these measurements"]
+        blind = [e for e, v in diag.verdicts.items() if v == CANNOT_TELL]
         lines += ["**Nothing missing**: the calibrated model fits within the noise."
                   + (f"  That says nothing about {', '.join(blind)}: these measurements could "
                      "not have shown them (absorbed by the base parameters, or below the noise; "
