@@ -92,6 +92,39 @@ def test_hidden_cohesion_is_found_and_added(tmp_path):
     assert final.spec.values()["soil_soil.cohesion_energy_density"] == pytest.approx(2.0e4, rel=0.3)
 
 
+def test_effect_absorbed_by_the_calibration_is_nominated_from_the_start_and_refitted(tmp_path):
+    """Funnel and drum only: the calibration absorbs the hidden cohesion (absorbed ≥ 0.9 at
+    the calibrated point, nothing there is ``likely missing``, so the loop used to stop with
+    "cannot tell"); the second look from the start point sees it, the DEM refit confirms it
+    and the error falls (measured: RMS z 1.66 → 0.68, p 0.005 → 0.40)."""
+    truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
+                                "soil_wall.cohesion_energy_density": 2.0e4})
+    drum = [("StandinDrum", {"particle_diameter": 0.008, "rpm": r}, "dynamic_angle_deg")
+            for r in (5.0, 10.0, 20.0, 30.0)]
+    meas = synthetic(FUNNEL + drum, truth)
+    pred = predictor_for(meas, tmp_path)
+    inv = investigate(meas, base_spec(), predictor=pred, max_steps=1, progress=None)
+    cmp0, diag0, _ = inv.steps[0]
+    assert cmp0.lof.p_value < 0.05
+    # at the calibrated point the local test cannot judge cohesion ...
+    assert diag0.verdicts["cohesion"] == CANNOT_TELL
+    assert diag0.top_missing() is None
+    # ... from the start point it is nominated, and its refit is the one chosen
+    assert diag0.second_look is not None and diag0.second_look.indicated[0] == "cohesion"
+    chosen = [t for t in inv.trials if t.chosen]
+    assert [t.effect for t in chosen] == ["cohesion"] and chosen[0].source == "start point"
+    assert chosen[0].delta_aic > 0
+    assert all(t.delta_aic <= chosen[0].delta_aic for t in inv.trials)
+    assert inv.steps[1][2] == "cohesion"
+    h = inv.history()
+    assert h.p_value.iloc[-1] > 0.05
+    assert h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]
+    out = inv.write(tmp_path / "inv")
+    assert "Second look from the start point" in (out / "step0" / "diagnose" / "report.md").read_text()
+    refits = pd.read_csv(out / "refits.csv")
+    assert refits.chosen.sum() == 1 and refits.effect[refits.chosen].item() == "cohesion"
+
+
 def test_cohesion_in_funnel_only_cannot_tell_and_cylinder_resolves(tmp_path):
     truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
                                 "soil_wall.cohesion_energy_density": 2.0e4})

@@ -34,3 +34,34 @@ def test_the_best_likely_effect_is_the_one_compared():
 def test_nothing_likely_nothing_to_compare():
     s = _scores(a=1e-4, b=1e-5)
     assert rival_explanations(s, {"a": CANNOT_TELL, "b": NOT_INDICATED}, {"a": 1.0, "b": 1.0}) == []
+
+
+# ------------------------------------------------------------------ contenders for the refits
+def _diagnosis(second_look_order, top=None):
+    from refdem.diagnosis.diagnose import Diagnosis
+
+    scores = [NS(effect=top, statistic=1.0)] if top else []
+    verdicts = {top: LIKELY} if top else {}
+    d = Diagnosis(comparison=None, probes=[], scores=scores, similarity=None, verdicts=verdicts,
+                  estimates={})
+    d.second_look = NS(ranked=lambda: list(second_look_order))
+    return d
+
+
+def test_contenders_count_physical_effects_and_keep_every_form_of_one():
+    """Two forms of cohesion (SJKR, JKR) nominated from the start point are one physical effect:
+    both are refitted, and the limit counts the next effect separately."""
+    order = ["cohesion_jkr", "cohesion", "wall_friction", "restitution"]
+    assert _diagnosis(order).contenders(limit=1) == ["cohesion_jkr", "cohesion"]
+    assert _diagnosis(order).contenders(limit=2) == ["cohesion_jkr", "cohesion", "wall_friction"]
+    # the calibrated point's leader comes first and uses one of the places
+    assert _diagnosis(order, top="rolling_law").contenders(limit=2) == ["rolling_law", "cohesion_jkr", "cohesion"]
+    assert _diagnosis([], top="rolling_law").contenders(limit=2) == ["rolling_law"]
+
+
+def test_effect_kinds():
+    from refdem.diagnosis import get_effect
+
+    assert get_effect("cohesion").kind == get_effect("cohesion_jkr").kind == "cohesion"
+    assert get_effect("polydispersity").kind == get_effect("polydispersity_sieve").kind == "polydispersity"
+    assert get_effect("wall_friction").kind == "wall_friction"

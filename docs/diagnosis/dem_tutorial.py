@@ -99,7 +99,7 @@ def main(out: Path) -> dict:
     say(diag0.table()[["effect", "statistic", "p_adjusted", "absorbed_fraction", "verdict"]]
         .round(4).to_string(index=False))
     top = diag0.top_missing()
-    say(f"Most likely missing: {top}")
+    say(f"The local test's leader at the calibrated point: {top}")
     say("Each effect was switched on by one step at the calibrated point (same seeds on both")
     say("sides) to get its fingerprint; what the frictions can mimic was projected out; the")
     say("score statistic says how well the rest lines up with the residuals.  An effect whose")
@@ -110,10 +110,39 @@ def main(out: Path) -> dict:
     say(f"The calibration moved the free frictions from the model's {dict((k, model.values()[k]) for k in fitted0)}")
     say(f"to {fitted0}: that is where every fingerprint above was taken.")
 
+    look = diag0.second_look
+    if look is not None:
+        say()
+        say("=== 4. A second look from where the calibration started")
+        say("A local test cannot see what the calibration has absorbed.  So the effects the")
+        say("calibrated point could not judge are tested again at the start point (the model's")
+        say("own values): their fingerprints there, the residual there, the frictions' Jacobian")
+        say("there (the calibration's first, already paid for).")
+        say(f"Bounded linear refit from the start, frictions alone: chi2 {look.base_chi2:.1f}")
+        by = {sc.effect: sc for sc in look.scores}
+        for pr in look.probes:
+            e = pr.effect.name
+            seen, pn = look.screen[e]
+            if e in by:
+                est = ", ".join(f"{k} = {v:.3g}" for k, v in look.estimates[e].items())
+                say(f"  {e}: fingerprint seen (p of 'only noise' {pn:.2g}), statistic {by[e].statistic:.3g}, "
+                    f"p (Holm) {by[e].p_adjusted:.3g}, chi2 with it {look.refit_chi2[e]:.1f} "
+                    f"(dAIC {look.delta_aic(e):.1f}), estimate {est}"
+                    + (" -> nominated" if e in look.indicated else ""))
+            else:
+                say(f"  {e}: fingerprint not above its noise there either (p {pn:.2g})")
+        say("This linearisation only nominates: the DEM refits below decide.")
+
     say()
     final = inv.steps[-1][0]
     h = inv.history()
-    say(f"=== 4. Add {top}, recalibrate everything, compare again")
+    added = inv.steps[1][2] if len(inv.steps) > 1 else None
+    say("=== 5. Refit each contender on the DEM, add the one that lowers the error most")
+    if inv.trials:
+        say(inv.trials_table()[["effect", "nominated_at", "chi2", "dof", "p_value", "rms_z",
+                                "parameters_added", "delta_aic", "dem_runs", "chosen"]]
+            .round(4).to_string(index=False))
+        say("dAIC = chi2(baseline) - chi2(refit) - 2k, k the parameters the effect adds (Akaike).")
     say(h.round(4).to_string(index=False))
     say(f"Stopped because {inv.stopped_because}.")
     change = 100 * (1 - h.rms_z.iloc[-1] / h.rms_z.iloc[0])
@@ -125,23 +154,24 @@ def main(out: Path) -> dict:
 
     truth = json.loads((DATA / "truth.json").read_text())
     say()
-    say("=== 5. The answer (dem_three_tests/truth.json)")
+    say("=== 6. The answer (dem_three_tests/truth.json)")
     say(f"hidden: {truth['hidden']} with {truth['values']}, the frictions at the model's start values")
-    if top == truth["hidden"]:
-        say("The diagnosis named the hidden effect.")
+    if top != truth["hidden"]:
+        say(f"The local test at the calibrated point named {top}, not {truth['hidden']}.  The")
+        say("calibration could not fit the data, so it pushed the rolling friction far up to make")
+        say("up for the missing attraction.  There heaps are already held by rolling friction and")
+        say("one step of cohesion changes little: its fingerprint at the calibrated point sank")
+        say("into the seed noise.  Another effect that does move these heaps there led instead.")
+    if added == truth["hidden"]:
+        say(f"The loop added {added}, the hidden effect: its refit from the start point is what")
+        say("lowered the error, and the local leader's refit did not.")
+    elif added:
+        say(f"The loop added {added}, not the hidden {truth['hidden']}: a wrong attribution.")
     else:
-        say(f"The diagnosis named {top}, not {truth['hidden']}: a wrong attribution, and the")
-        say("reason is worth learning.  The calibration could not fit the data, so it pushed the")
-        say("rolling friction far up to make up for the missing attraction.  There, heaps are")
-        say("already held by rolling friction and one step of cohesion changes little: its")
-        say("fingerprint at the calibrated point sank into the seed noise, and the diagnosis --")
-        say("a local test, linearised at the calibrated point -- could not see it.  Another")
-        say("effect that does move these heaps there took its place.  See dem_three_tests/README.md")
-        say("for what would make the test see past this (fingerprints from the start point too,")
-        say("larger secant steps, or refitting the leading candidates in full).")
+        say(f"The loop added nothing: {inv.stopped_because}.")
 
     say()
-    say("=== 6. The same laboratory, funnel points only")
+    say("=== 7. The same laboratory, funnel points only")
     funnel = meas.subset("FunnelRepose")
     inv_f, more = replay(funnel, model, store)
     computed += more
@@ -157,7 +187,10 @@ def main(out: Path) -> dict:
     say("lacks something.")
     say()
     say(f"DEM runs computed by this tutorial: {computed} (all replayed from the store).")
-    res = {"top": top, "verdict_top": diag0.verdicts.get(top) if top else None,
+    res = {"top": top, "verdict_top": diag0.verdicts.get(top) if top else None, "added": added,
+           "nominated_from_start": list(look.indicated) if look is not None else [],
+           "trials": [{"effect": t.effect, "source": t.source, "chi2": t.comparison.lof.chi2,
+                       "delta_aic": t.delta_aic, "chosen": t.chosen} for t in inv.trials],
             "hidden": truth["hidden"], "rms_z": list(h.rms_z), "p": list(h.p_value),
             "hidden_verdict": diag0.verdicts.get(truth["hidden"]),
             "hidden_unseen": truth["hidden"] in diag0.unseen,

@@ -64,6 +64,10 @@ def add_subparser(sub) -> None:
                    help="the refits' Jacobian alone (broyden: one batch of runs per iteration, "
                         "seeded from the diagnosis; default: as --jacobian)")
     p.add_argument("--no-suggest", action="store_true", help="do not look for a separating test")
+    p.add_argument("--max-contenders", type=int, default=2,
+                   help="effects refitted on the DEM per step, the one lowering Akaike's "
+                        "criterion most added (default 2: the calibrated point's leader and "
+                        "the best nominated from the start point)")
     p.set_defaults(func=_cmd_investigate)
     p = sub.add_parser("add", help="add one effect to the model, recalibrate and compare")
     p.add_argument("effect", help="effect name (see `refdem effects`)")
@@ -150,7 +154,7 @@ def _cmd_investigate(args) -> int:
     inv = investigate(meas, spec, predictor=predictor, max_steps=args.max_steps,
                       method=args.method, effects=_effects(args), jacobian=args.jacobian,
                       max_rejections=args.patience, max_iterations=args.max_iterations,
-                      refit_jacobian=args.refit_jacobian,
+                      refit_jacobian=args.refit_jacobian, max_contenders=args.max_contenders,
                       candidates=[] if args.no_suggest else None)
     out = inv.write(args.out)
     print(inv.history().to_string(index=False))

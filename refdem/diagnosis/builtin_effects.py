@@ -90,6 +90,7 @@ POLYDISPERSITY_SIEVE = Effect(
              "soil's (the measured curve, its spread scaled by w about the nominal size)."),
     parameters=(EffectParameter("size.sieve_scale", 0.0, (0.0, 1.5), sign=+1, step=1.0),),
     requires=_needs_sieve,
+    family="polydispersity",
 )
 
 # ---------------------------------------------------------------------------- wall friction

@@ -40,6 +40,7 @@ class Comparison:
     backend: str = "numba"
     notes: list = field(default_factory=list)
     jacobian_free: np.ndarray | None = None   # J of the parameters still free (not on a bound)
+    start: object = None         # the ModelSpec the calibration started from (the user's values)
 
     @property
     def prediction(self):
@@ -118,7 +119,9 @@ def compare(measurements, spec=None, *, predictor=None, backend: str = "numba",
     else:
         result = fit(measurements, spec, predictor, method="gauss-newton", max_iterations=0,
                      progress=progress)
-    return _comparison(measurements, result, predictor, calibrate, backend)
+    out = _comparison(measurements, result, predictor, calibrate, backend)
+    out.start = spec if calibrate else None
+    return out
 
 
 def refresh(comparison: Comparison, predictor) -> Comparison:
@@ -130,7 +133,9 @@ def refresh(comparison: Comparison, predictor) -> Comparison:
     if comparison.fit.jacobian_fresh:
         return comparison
     result = refresh_jacobian(comparison.measurements, comparison.fit, predictor)
-    return _comparison(comparison.measurements, result, predictor, True, comparison.backend)
+    out = _comparison(comparison.measurements, result, predictor, True, comparison.backend)
+    out.start = comparison.start
+    return out
 
 
 def _comparison(measurements, result, predictor, calibrate, backend) -> Comparison:

@@ -16,8 +16,14 @@ the effect would push them, beyond what re-calibration would do.  The *absorbed 
 ≥ 0.9, or two effects leave the same projected fingerprint, the measurements cannot tell, and
 the diagnosis names the test and condition that would (``suggest``).
 
+When the model does not fit and the calibration moved the base parameters far, the effects
+left "cannot tell" get a second look from the user's start point (:class:`SecondLook`): a
+calibration can absorb a missing effect where its small step no longer shows.  The second
+look only nominates; refits on the DEM decide (:mod:`refdem.diagnosis.investigate`).
+
 Cost: one batch of (number of effect parameters) specs at the comparison's seeds, plus, for a
-suggestion, the baseline, its Jacobian and the undecided effects at the candidate points.
+suggestion, the baseline, its Jacobian and the undecided effects at the candidate points, plus,
+for a second look, the baseline and the undecided effects' steps at the start point.
 """
 from __future__ import annotations
 
@@ -137,6 +143,43 @@ def measurable(S: np.ndarray, se: np.ndarray, m: int, alpha: float = 0.01) -> tu
     return p < alpha, p
 
 
+def screen_fingerprints(probes, S, S_err, m, comparison, predictor):
+    """Each parameter's fingerprint screened against its own finite-difference noise.
+
+    A column that is only noise is dropped (a random direction lines up with a large residual
+    by chance, and would make a real effect's estimate or another effect's twin out of
+    nothing); an effect with no real column left is not judged.  A probe whose runs gave no
+    value somewhere (e.g. no heap to fit a line to) is not judged either, and ``broken`` says
+    where.  Returns (probes with only their real columns, S, S_err, screen: effect ->
+    (seen, p of "only noise"), broken)."""
+    S, S_err = dict(S), dict(S_err)
+    screen, kept, broken = {}, [], {}
+    for pr in probes:
+        name = pr.effect.name
+        bad = ~np.isfinite(S[name]).all(axis=1)
+        if bad.any():
+            # a run of the effect gave no value there (e.g. no heap to fit a line to): the
+            # effect is not judged, and the report says where
+            broken[name] = [comparison.measurements[i].label() for i in np.flatnonzero(bad)]
+            errors = sorted({err.split("\n")[0] for idx, _, err in getattr(predictor, "failures", {}).values()
+                             if set(idx) & set(np.flatnonzero(bad))})
+            if errors:
+                broken[name] = broken[name] + [f"(run failed: {e})" for e in errors[:2]]
+            S[name] = np.zeros_like(S[name])
+            S_err[name] = np.ones_like(S_err[name])
+        cols = [j for j in range(len(pr.names))
+                if measurable(S[name][:, j], S_err[name][:, j], m)[0]]
+        screen[name] = measurable(S[name], S_err[name], m)
+        if cols and len(cols) < len(pr.names):
+            pr = Probe(pr.effect, [pr.names[j] for j in cols], {pr.names[j]: pr.nulls[pr.names[j]] for j in cols},
+                       {pr.names[j]: pr.steps[pr.names[j]] for j in cols}, [pr.specs[j] for j in cols],
+                       pr.discrete)
+            S[name], S_err[name] = S[name][:, cols], S_err[name][:, cols]
+        screen[name] = (bool(cols), screen[name][1])
+        kept.append(pr)
+    return kept, S, S_err, screen, broken
+
+
 def bounded_refit(comparison, probe, S_e) -> tuple[float, np.ndarray, float]:
     """The effect added and every free parameter refitted, to first order and *within the
     bounds*: min |r_w − J_w Δθ − S_w Δψ|² over Δθ inside the base parameters' bounds and Δψ
@@ -212,6 +255,7 @@ class Diagnosis:
     unseen: list = field(default_factory=list)          # effects whose fingerprint is below its noise
     sensitivities: dict = field(default_factory=dict)   # effect -> (n, k) ∂μ/∂ψ at the null (probe's names)
     not_applicable: dict = field(default_factory=dict)  # effect -> why it was not tested on this spec
+    second_look: object = None                          # SecondLook from the user's start, or None
 
     @property
     def nothing_missing(self) -> bool:
@@ -237,6 +281,31 @@ class Diagnosis:
         if ranked and self.verdicts[ranked[0].effect] == LIKELY:
             return ranked[0].effect
         return None
+
+    def contenders(self, limit: int = 2) -> list:
+        """The effects worth a full refit on the DEM, best first: the ``likely missing`` effect
+        of the calibrated point (:meth:`top_missing`), then the best physical effect the second
+        look from the user's start point indicates among those the calibrated point could not
+        judge (:class:`SecondLook`) — every form of it the look indicates (SJKR and JKR
+        cohesion: :attr:`~refdem.diagnosis.effects.Effect.kind`).  ``limit`` counts physical
+        effects, not forms.  A refit, not this linear test, decides between them
+        (:func:`refdem.diagnosis.investigate.investigate`)."""
+        from refdem.diagnosis.effects import get_effect
+
+        top = self.top_missing()
+        out = [top] if top else []
+        kinds = [get_effect(top).kind] if top else []
+        if self.second_look is not None:
+            for e in self.second_look.ranked():
+                kind = get_effect(e).kind
+                if e in out:
+                    continue
+                if kind in kinds[1 if top else 0:]:
+                    out.append(e)                 # another form of a nominated effect
+                elif len(set(kinds)) < limit and kind not in kinds:
+                    kinds.append(kind)
+                    out.append(e)
+        return out
 
     def table(self) -> pd.DataFrame:
         rows = []
@@ -291,13 +360,139 @@ def rival_explanations(scores, verdicts: dict, refit_aic: dict, *, alpha: float 
     return [top.effect, *close] if close else []
 
 
+@dataclass
+class SecondLook:
+    """The effects the calibrated point could not judge, looked at from the user's start point.
+
+    A calibration can absorb a missing effect into a base parameter pushed far from its
+    starting value (cohesion into a rolling friction raised from 0.46 to 0.81, measured on the
+    DEM: docs/diagnosis/dem_three_tests).  There the effect's small step changes little — the
+    heaps are already held — and the local score test cannot see it.  From the point the user
+    started from, the same step can be large.  The second look repeats the test there: the
+    fingerprints at θ0 (CRN, the sensitivity seeds), the residual at θ0, the base parameters'
+    Jacobian at θ0 (the calibration's first, so no new run), the score test, and the bounded
+    linearised refit from θ0 of the base parameters alone and with the effect.
+
+    It is a linearisation at a point that is not a fit, so it only *nominates*: an effect it
+    indicates (seen above its noise, p (Holm) < α, and ΔAIC = χ²_base − χ²_effect − 2k > 2 in
+    the bounded refits from θ0) is refitted on the DEM beside the calibrated point's leader,
+    and the refits' χ² decide."""
+    comparison: object           # at θ0, not calibrated (its J at θ0)
+    probes: list
+    scores: list
+    screen: dict                 # effect -> (seen, p of "only noise")
+    refit_chi2: dict             # effect -> χ² after the bounded linear refit from θ0 (+ effect)
+    base_chi2: float             # χ² after the bounded linear refit from θ0, base parameters alone
+    estimates: dict              # effect -> {parameter: value} of that refit (within bounds)
+    sensitivities: dict          # effect -> (n, k) fingerprint at θ0 (the probe's names)
+    indicated: list              # effects that pass, in ranked order
+    runs: int = 0
+
+    def delta_aic(self, effect: str) -> float:
+        k = len(next(p.names for p in self.probes if p.effect.name == effect))
+        return self.base_chi2 - self.refit_chi2[effect] - 2 * k
+
+    def ranked(self) -> list:
+        return list(self.indicated)
+
+
+def bounded_base_refit(comparison) -> float:
+    """χ² after the bounded linear refit of the base parameters alone (:func:`bounded_refit`
+    with no effect): what recalibration from this point achieves to first order."""
+    from scipy.optimize import lsq_linear
+
+    fit = comparison.fit
+    rw = comparison.residual / comparison.sigma
+    if not fit.names:
+        return float(rw @ rw)
+    Jw = fit.jacobian / comparison.sigma[:, None]
+    vals = comparison.spec.values()
+    bounds = np.asarray(comparison.spec.bounds(), float).reshape(-1, 2)
+    th = np.array([vals[n] for n in fit.names])
+    scale = np.maximum(np.linalg.norm(Jw, axis=0), 1e-300)
+    res = lsq_linear(Jw / scale, rw, bounds=((bounds[:, 0] - th) * scale, (bounds[:, 1] - th) * scale),
+                     method="bvls")
+    return float(np.sum((rw - Jw @ (res.x / scale)) ** 2))
+
+
+def second_look(comparison, diag, *, predictor, effects, alpha: float = 0.05,
+                progress=print) -> SecondLook | None:
+    """:class:`SecondLook` of the effects ``diag`` left "cannot tell" (those whose runs failed,
+    or that do not apply, excepted), from ``comparison.start``; None when there is no start
+    point, nothing to look at, or the calibration did not move any free parameter by more
+    than its finite-difference step (the start point would then see what the calibrated
+    point saw).  Cost: the baseline and each tested parameter at θ0 with the sensitivity
+    seeds; the start's Jacobian is the calibration's first, already stored."""
+    from refdem.diagnosis.compare import _comparison
+    from refdem.diagnosis.fit import fit as fit_model
+
+    start = getattr(comparison, "start", None)
+    if start is None or not comparison.fit.names:
+        return None
+    v0, v1 = start.values(), comparison.spec.values()
+    if not any(abs(v1[n] - v0[n]) > abs(comparison.fit.steps[n]) for n in comparison.fit.names):
+        return None
+    which = [e for e in effects if diag.verdicts.get(e.name) == CANNOT_TELL
+             and e.name not in diag.no_value and e.name not in diag.not_applicable]
+    if not which:
+        return None
+    runs0 = sum(predictor.runs_used.values())
+    meas = comparison.measurements
+    seeds = comparison.prediction.seeds
+    predictor.label = "sensitivities"
+    # the start point as the calibration first saw it: θ0, its runs and its Jacobian
+    result = fit_model(meas, start, predictor, max_iterations=0, seeds=seeds, progress=None)
+    start_cmp = _comparison(meas, result, predictor, True, comparison.backend)
+    probes = probes_for(start, which)
+    if not probes:
+        return None
+    if progress:
+        progress(f"second look from the start point ({', '.join(f'{n} = {v0[n]:.4g}' for n in comparison.fit.names)}): "
+                 f"{', '.join(p.effect.name for p in probes)}")
+    predictor.label = "sensitivities"
+    S, S_err = fingerprints(start_cmp, probes, predictor, seeds=sensitivity_seeds(seeds), with_errors=True)
+    probes, S, S_err, screen, _ = screen_fingerprints(probes, S, S_err, len(seeds), start_cmp, predictor)
+    seen = [pr for pr in probes if screen[pr.effect.name][0]]
+    base_chi2 = bounded_base_refit(start_cmp)
+    scores, refit_chi2, estimates = [], {}, {}
+    if seen:
+        signs = {pr.effect.name: [1] if pr.discrete else
+                 [next(p.sign for p in pr.effect.parameters if p.name == nm) for nm in pr.names]
+                 for pr in seen}
+        scores = statistics.score_tests(
+            start_cmp.residual, start_cmp.sigma, start_cmp.fit.jacobian,
+            {pr.effect.name: S[pr.effect.name] for pr in seen}, signs, adjust="holm",
+            parameters={pr.effect.name: pr.names for pr in seen},
+            nulls={pr.effect.name: [pr.nulls[n] for n in pr.names] for pr in seen},
+            chi2_total=start_cmp.lof.chi2, noise=start_cmp.fit.noise)
+        for pr in seen:
+            chi2_after, dpsi, _ = bounded_refit(start_cmp, pr, S[pr.effect.name])
+            refit_chi2[pr.effect.name] = chi2_after
+            estimates[pr.effect.name] = {nm: pr.nulls[nm] + float(d) for nm, d in zip(pr.names, dpsi)}
+    look = SecondLook(start_cmp, probes, scores, screen, refit_chi2, base_chi2, estimates,
+                      {pr.effect.name: S[pr.effect.name] for pr in probes}, [])
+    ok = [sc.effect for sc in scores if sc.p_adjusted < alpha and look.delta_aic(sc.effect) > RIVAL_DELTA_AIC]
+    look.indicated = sorted(ok, key=lambda e: -look.delta_aic(e))
+    look.runs = sum(predictor.runs_used.values()) - runs0
+    if progress:
+        for sc in scores:
+            progress(f"  {sc.effect}: statistic {sc.statistic:.3g}, p (Holm) {sc.p_adjusted:.3g}, "
+                     f"ΔAIC {look.delta_aic(sc.effect):.3g} in the linear refit from the start"
+                     + (" — indicated: it will be refitted" if sc.effect in ok else ""))
+    return look
+
+
+
 def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: bool = True,
-             alpha: float = 0.05, progress=print, step: int = 0) -> Diagnosis:
+             alpha: float = 0.05, progress=print, step: int = 0,
+             look_from_start: bool = True) -> Diagnosis:
     """Score every effect (default: all registered) against ``comparison``'s residuals.
 
     ``candidates``: points (tests and conditions, :class:`~refdem.diagnosis.measurements.Point`)
     where an undecided pair could be told apart; default
     :func:`refdem.diagnosis.candidates.default_candidates` of the measurements.
+    ``look_from_start``: when the model does not fit, give the effects left "cannot tell" a
+    :class:`SecondLook` from ``comparison.start`` (the values the user calibrated from).
     """
     from refdem.diagnosis.effects import EFFECTS
 
@@ -311,35 +506,7 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
     S, S_err = fingerprints(comparison, probes, predictor,
                             seeds=sensitivity_seeds(comparison.prediction.seeds), with_errors=True)
     m = len(comparison.prediction.seeds)
-    # each parameter's fingerprint is screened against its own finite-difference noise; a
-    # column that is only noise is dropped (a random direction lines up with a large residual
-    # by chance, and would make a real effect's estimate or another effect's twin out of
-    # nothing); an effect with no real column left is not judged
-    screen, kept, broken = {}, [], {}
-    for pr in probes:
-        name = pr.effect.name
-        bad = ~np.isfinite(S[name]).all(axis=1)
-        if bad.any():
-            # a run of the effect gave no value there (e.g. no heap to fit a line to): the
-            # effect is not judged, and the report says where
-            broken[name] = [comparison.measurements[i].label() for i in np.flatnonzero(bad)]
-            errors = sorted({err.split("\n")[0] for idx, _, err in getattr(predictor, "failures", {}).values()
-                             if set(idx) & set(np.flatnonzero(bad))})
-            if errors:
-                broken[name] = broken[name] + [f"(run failed: {e})" for e in errors[:2]]
-            S[name] = np.zeros_like(S[name])
-            S_err[name] = np.ones_like(S_err[name])
-        cols = [j for j in range(len(pr.names))
-                if measurable(S[name][:, j], S_err[name][:, j], m)[0]]
-        screen[name] = measurable(S[name], S_err[name], m)
-        if cols and len(cols) < len(pr.names):
-            pr = Probe(pr.effect, [pr.names[j] for j in cols], {pr.names[j]: pr.nulls[pr.names[j]] for j in cols},
-                       {pr.names[j]: pr.steps[pr.names[j]] for j in cols}, [pr.specs[j] for j in cols],
-                       pr.discrete)
-            S[name], S_err[name] = S[name][:, cols], S_err[name][:, cols]
-        screen[name] = (bool(cols), screen[name][1])
-        kept.append(pr)
-    probes = kept
+    probes, S, S_err, screen, broken = screen_fingerprints(probes, S, S_err, m, comparison, predictor)
     signs = {pr.effect.name: [1] if pr.discrete else
              [next(p.sign for p in pr.effect.parameters if p.name == nm) for nm in pr.names]
              for pr in probes}
@@ -391,6 +558,10 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
     # the suggestions are computed for the effects the data see but cannot single out; for
     # an unseen one, the fingerprint table (`refdem fingerprints`) says which test sees it
     undecided = [s.effect for s in scores if verdicts[s.effect] == CANNOT_TELL and s.effect not in unseen]
+    if comparison.lof.p_value <= alpha and look_from_start:
+        # something is missing: what the calibration may have absorbed gets a second look
+        diag.second_look = second_look(comparison, diag, predictor=predictor, effects=effects,
+                                       alpha=alpha, progress=progress)
     if suggest and undecided:
         from refdem.diagnosis.candidates import default_candidates, suggest_tests
 

@@ -109,6 +109,11 @@ class Effect:
     #: (e.g. the sieve-curve polydispersity needs a measured curve in the spec); the diagnosis
     #: skips an effect that does not apply and says why
     requires: object = None
+    #: the physical effect this is one form of (default: the sub-model slot it chooses in,
+    #: else its name): SJKR and JKR are two forms of cohesion, and data that prefer one form
+    #: by less than ΔAIC 2 still say "cohesion" (investigate adds the better form and says
+    #: the form cannot be told); two different families that close are "cannot tell"
+    family: str | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.isidentifier():
@@ -135,6 +140,13 @@ class Effect:
     @property
     def discrete(self) -> bool:
         return not self.parameters
+
+    @property
+    def kind(self) -> str:
+        """The physical effect this is a form of (:attr:`family`)."""
+        if self.family:
+            return self.family
+        return self.choice[0] if self.choice is not None else self.name
 
     def not_applicable(self, spec: ModelSpec) -> str | None:
         """None when the effect can be switched on in ``spec``; else why not."""

@@ -1,11 +1,22 @@
-"""The loop: compare → diagnose → add the most likely missing effect → recalibrate → compare …
+"""The loop: compare → diagnose → refit the contenders → add the best → compare …
 
 It stops when the lack-of-fit test passes (p > 0.05: nothing left that the noise cannot
-explain), when no effect is ``likely missing`` (the rest is either not indicated or cannot be
-told apart with these measurements — the report says which, and which test would tell), or
-after ``max_steps``.  Every comparison recalibrates all free parameters, the added effect's
-included, starting from the diagnosis's one-step estimate.  The error history (χ², RMS z,
-DEM runs, per step and per test) is what the user watches fall.
+explain), when no effect is nominated (the rest is either not indicated or cannot be told
+apart with these measurements — the report says which, and which test would tell), when no
+contender's refit lowers Akaike's criterion, when two contenders' refits end within ΔAIC 2 of
+each other, or after ``max_steps``.
+
+The diagnosis's linear tests nominate at most ``max_contenders`` effects
+(:meth:`~refdem.diagnosis.diagnose.Diagnosis.contenders`): its ``likely missing`` leader at
+the calibrated point, and the best one its second look from the user's start point indicates
+among the effects the calibrated point could not judge.  Each is added and every free
+parameter recalibrated on the DEM, starting from the user's values with the effect at its
+estimate; the refits' χ² decide (ΔAIC = χ²_before − χ²_refit − 2k).  Why both: a calibration
+can absorb a missing effect into a base parameter pushed far from where it started, and there
+a local test cannot see the effect (cohesion into a rolling friction raised from 0.46 to 0.81,
+measured on the DEM: docs/diagnosis/dem_three_tests); the local leader can then be an effect
+that does not fit once refitted.  The error history (χ², RMS z, DEM runs, per step and per
+test) is what the user watches fall; every refit, chosen or not, is in ``refits.csv``.
 """
 from __future__ import annotations
 
@@ -44,9 +55,23 @@ def add_effect(spec, effect, estimate: dict | None = None, only=None):
 
 
 @dataclass
+class Trial:
+    """One contender refitted on the DEM at a step (:meth:`Diagnosis.contenders`)."""
+    step: int
+    effect: str
+    source: str                  # "calibrated point" or "start point" (the SecondLook)
+    comparison: object           # its refit's comparison
+    parameters_added: int        # k: its freed parameters (a discrete choice counts as one)
+    delta_aic: float             # χ²(step's model) − χ²(refit) − 2k: > 0 is a lower AIC
+    chosen: bool = False
+
+
+@dataclass
 class Investigation:
     steps: list = field(default_factory=list)        # (comparison, diagnosis or None, added effect)
     stopped_because: str = ""
+    trials: list = field(default_factory=list)       # Trial, every contender refitted
+    notes: list = field(default_factory=list)        # what the choices between refits left open
 
     @property
     def final_spec(self):
@@ -56,6 +81,8 @@ class Investigation:
         rows, total = [], 0
         for k, (cmp, diag, added) in enumerate(self.steps):
             total += cmp.fit.runs + (diag.runs if diag is not None else 0)
+            # the contenders refitted at the step before and not chosen cost runs too
+            total += sum(t.comparison.fit.runs for t in self.trials if t.step == k - 1 and not t.chosen)
             rows.append({"step": k, "model": model_label(self.steps, k), "chi2": cmp.lof.chi2,
                          "dof": cmp.lof.dof, "p_value": cmp.lof.p_value, "rms_z": cmp.lof.rms_z,
                          "dem_runs": total})
@@ -72,6 +99,14 @@ class Investigation:
                              "points": int(sel.sum()), "rms_z": float(np.sqrt(np.mean(z[sel] ** 2)))})
         return pd.DataFrame(rows)
 
+    def trials_table(self) -> pd.DataFrame:
+        return pd.DataFrame([{"step": t.step, "effect": t.effect, "nominated_at": t.source,
+                              "chi2": t.comparison.lof.chi2, "dof": t.comparison.lof.dof,
+                              "p_value": t.comparison.lof.p_value, "rms_z": t.comparison.lof.rms_z,
+                              "parameters_added": t.parameters_added, "delta_aic": t.delta_aic,
+                              "dem_runs": t.comparison.fit.runs, "chosen": t.chosen}
+                             for t in self.trials])
+
     def write(self, out) -> Path:
         from refdem.diagnosis import plots, report
 
@@ -79,6 +114,8 @@ class Investigation:
         out.mkdir(parents=True, exist_ok=True)
         self.history().to_csv(out / "history.csv", index=False)
         self.history_by_experiment().to_csv(out / "history_by_experiment.csv", index=False)
+        if self.trials:
+            self.trials_table().to_csv(out / "refits.csv", index=False)
         plots.history(self, out / "history.png")
         for k, (cmp, diag, _) in enumerate(self.steps):
             cmp.write(out / f"step{k}" / "compare")
@@ -100,7 +137,8 @@ def model_label(steps, k) -> str:
 def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, method="gauss-newton",
                 effects=None, candidates=None, alpha: float = 0.05, progress=print,
                 max_iterations: int = 8, jacobian: str = "auto",
-                max_rejections: int | None = None, refit_jacobian: str | None = None) -> Investigation:
+                max_rejections: int | None = None, refit_jacobian: str | None = None,
+                max_contenders: int = 2) -> Investigation:
     """Run the loop from ``spec`` (default: the paper's model) on ``measurements``.
     ``jacobian``: how the calibrations update their Jacobian (:func:`refdem.diagnosis.fit.fit`):
     ``"auto"`` — finite differences at every accepted step, a refit's search seeded with the
@@ -111,9 +149,15 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
     ``max_rejections``: every calibration's patience (:func:`refdem.diagnosis.fit.fit`).
     ``refit_jacobian``: the refits' Jacobian update alone (e.g. ``"broyden"``: a refit then
     costs one batch of runs per iteration, its Jacobian seeded from the diagnosis; the first
-    calibration, which the diagnosis judges, keeps ``jacobian``'s)."""
+    calibration, which the diagnosis judges, keeps ``jacobian``'s).
+    ``max_contenders``: how many physical effects a step refits on the DEM, each in every
+    form nominated (:meth:`~refdem.diagnosis.diagnose.Diagnosis.contenders`); the one whose
+    refit lowers Akaike's criterion most is added, none if no refit lowers it, none if two
+    different effects end within ΔAIC 2 of each other (the measurements cannot tell them
+    apart; two forms of one effect that close: the better form is added and the report says
+    the form cannot be told)."""
     from refdem.diagnosis.compare import compare, refresh
-    from refdem.diagnosis.diagnose import diagnose
+    from refdem.diagnosis.diagnose import RIVAL_DELTA_AIC, diagnose
     from refdem.diagnosis.effects import get_effect
     from refdem.diagnosis.fit import JACOBIANS
     from refdem.diagnosis.model_spec import ModelSpec
@@ -132,20 +176,17 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
     inv = Investigation()
     added_names: list[str] = []
     J0 = None
+    chosen = None                  # the refit the last step chose (already computed)
     for k in range(max_steps + 1):
         if progress:
             progress(f"=== step {k}: baseline" + "".join(f" + {a}" for a in added_names))
-        # a refit starts from the Jacobian the last step already paid for (the base
-        # parameters' J and the added effect's fingerprint) and skips the finite differences
-        # at its end unless a diagnosis follows (refresh below): the runs they cost are the
-        # bulk of a refit's
-        cmp = compare(measurements, spec, predictor=predictor, method=method,
-                      max_iterations=max_iterations, progress=progress,
-                      jacobian=jac_of(k),
-                      initial_jacobian=J0 if (jacobian != "finite-difference" or jac_of(k) == "broyden") else None,
-                      final_jacobian=(k == 0 or jac_of(k) != "broyden"),
-                      label="calibration" if k == 0 else "refit",
-                      max_rejections=max_rejections)
+        if chosen is not None:
+            cmp, chosen = chosen, None
+        else:
+            cmp = compare(measurements, spec, predictor=predictor, method=method,
+                          max_iterations=max_iterations, progress=progress,
+                          jacobian=jac_of(k), initial_jacobian=J0 if jacobian != "finite-difference" else None,
+                          final_jacobian=True, label="calibration", max_rejections=max_rejections)
         if progress:
             progress(cmp.summary())
         if cmp.lof.p_value > alpha:
@@ -172,21 +213,91 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
         diag = diagnose(cmp, predictor=predictor, effects=remaining, candidates=candidates,
                         alpha=alpha, progress=progress, step=k)
         inv.steps.append((cmp, diag, added_names[-1] if k else None))
-        top = diag.top_missing()
-        if top is None:
+        names = diag.contenders(limit=max_contenders)
+        if not names:
             undecided = [e for e, v in diag.verdicts.items() if v.startswith("cannot")]
             inv.stopped_because = ("no effect is likely missing" + (
                 f"; cannot tell with these measurements: {', '.join(undecided)}" if undecided else ""))
             break
-        added_names.append(top)
-        # the refit starts from the values the user gave (not from the last fit's, which a
-        # missing effect may have pushed to a bound) with the new effect at its estimate
-        start = spec.with_values({k: v for k, v in cmp.spec.values().items()
-                                  if k not in spec.free_names()})
-        seen = next((p.names for p in diag.probes if p.effect.name == top), None)
-        spec = add_effect(start, get_effect(top), diag.estimates.get(top), only=seen)
-        J0 = seed_jacobian(spec, cmp, diag, top)
+        # every contender is refitted on the DEM, all free parameters with it: the linear
+        # tests nominate, the refits' χ² decide (a local test cannot see an effect that the
+        # calibration absorbed far from where it started; docs/diagnosis/dem_three_tests)
+        trials = []
+        for name in names:
+            spec_c, J0_c, k_added, source = _contender(spec, cmp, diag, name)
+            if progress:
+                progress(f"--- refit with {name} (nominated at the {source})")
+            cmp_c = compare(measurements, spec_c, predictor=predictor, method=method,
+                            max_iterations=max_iterations, progress=progress, jacobian=jac_of(k + 1),
+                            initial_jacobian=J0_c if (jacobian != "finite-difference" or jac_of(k + 1) == "broyden") else None,
+                            final_jacobian=jac_of(k + 1) != "broyden", label="refit",
+                            max_rejections=max_rejections)
+            trials.append((Trial(k, name, source, cmp_c, k_added,
+                                 cmp.lof.chi2 - cmp_c.lof.chi2 - 2 * k_added), spec_c))
+        inv.trials += [t for t, _ in trials]
+        best, spec_best = max(trials, key=lambda t: t[0].delta_aic)
+        close = [t for t, _ in trials if t is not best and t.delta_aic > 0
+                 and best.delta_aic - t.delta_aic < RIVAL_DELTA_AIC]
+        # another form of the same physical effect that fits about as well: the effect is
+        # found, its form is not (said in the report); a different effect that close: the
+        # measurements cannot tell which is missing
+        kind = get_effect(best.effect).kind
+        rivals = [t.effect for t in close if get_effect(t.effect).kind != kind]
+        forms = [t for t in close if get_effect(t.effect).kind == kind]
+        if forms and not rivals:
+            inv.notes.append(
+                f"step {k}: {kind} added as {best.effect}; the form cannot be told: "
+                + ", ".join(f"{t.effect} ends within ΔAIC {best.delta_aic - t.delta_aic:.1f}" for t in forms))
+        if best.delta_aic <= 0:
+            inv.stopped_because = ("no contender's refit lowered the error: " + "; ".join(
+                f"{t.effect} χ² {t.comparison.lof.chi2:.1f} (ΔAIC {t.delta_aic:.1f})" for t, _ in trials)
+                + " — the missing effect is not among those the diagnosis could nominate")
+            break
+        if rivals:
+            inv.stopped_because = (f"cannot tell with these measurements: the refits with {best.effect} "
+                                   f"and {', '.join(rivals)} end within ΔAIC {RIVAL_DELTA_AIC:g}")
+            break
+        best.chosen = True
+        added_names.append(best.effect)
+        spec, chosen = spec_best, best.comparison
     return inv
+
+
+def _contender(spec, cmp, diag, name):
+    """(spec, seed Jacobian, k, where nominated) of the refit that adds ``name`` to ``spec``.
+
+    The refit starts from the values the user gave (not from the last fit's, which a missing
+    effect may have pushed to a bound) with the new effect at its estimate; an effect the
+    second look nominated takes that look's estimate and columns, and its seed Jacobian is
+    the one at the start point (where the refit starts)."""
+    from refdem.diagnosis.effects import get_effect
+
+    start = spec.with_values({k: v for k, v in cmp.spec.values().items() if k not in spec.free_names()})
+    look = diag.second_look
+    from_start = name != diag.top_missing() and look is not None and name in look.indicated
+    eff = get_effect(name)
+    if from_start:
+        seen = next(p.names for p in look.probes if p.effect.name == name)
+        new = add_effect(start, eff, look.estimates.get(name), only=seen)
+        J0 = _seed_from(new, look.comparison, look.sensitivities[name], seen)
+    else:
+        seen = next((p.names for p in diag.probes if p.effect.name == name), None)
+        new = add_effect(start, eff, diag.estimates.get(name), only=seen)
+        J0 = seed_jacobian(new, cmp, diag, name)
+    k_added = 1 if eff.discrete else len(seen or [p.name for p in eff.parameters])
+    return new, J0, k_added, "start point" if from_start else "calibrated point"
+
+
+def _seed_from(spec, cmp, S, names):
+    cols = []
+    for name in spec.free_names():
+        if name in cmp.fit.names:
+            cols.append(cmp.fit.jacobian[:, cmp.fit.names.index(name)])
+        elif name in names:
+            cols.append(S[:, list(names).index(name)])
+        else:
+            return None
+    return np.column_stack(cols) if cols else None
 
 
 def seed_jacobian(spec, cmp, diag, effect: str):

@@ -106,6 +106,33 @@ def diagnosis_markdown(diag) -> str:
                   "nor be another effect's twin; "
                   "`refdem fingerprints` says which test and condition would see them: "
                   + ", ".join(f"{e} (p = {diag.fingerprint_p[e]:.2g})" for e in weak) + ".", ""]
+    look = diag.second_look
+    if look is not None:
+        v0 = look.comparison.spec.values()
+        where = ", ".join(f"{n} = {v0[n]:.4g}" for n in look.comparison.fit.names)
+        lines += ["## Second look from the start point", "",
+                  f"The calibration moved the base parameters far from where it started ({where}); "
+                  "an effect it absorbed there can be invisible at the calibrated point.  The "
+                  "effects left \"cannot tell\" were tested again at the start point: their "
+                  "fingerprints there, against the start's residual, beyond what the base "
+                  "parameters' Jacobian there can mimic.  This linearisation only nominates; "
+                  "a refit on the DEM decides (`refdem investigate`).", "",
+                  f"Bounded linear refit from the start, base parameters alone: χ² {look.base_chi2:.1f}.", "",
+                  "| effect | fingerprint seen (p of only noise) | statistic | p (Holm) | χ² with it | ΔAIC | estimate | nominated |",
+                  "|---|---|---|---|---|---|---|---|"]
+        by = {sc.effect: sc for sc in look.scores}
+        for pr in look.probes:
+            e = pr.effect.name
+            seen, pn = look.screen[e]
+            sc = by.get(e)
+            if sc is None:
+                lines.append(f"| {e} | {'yes' if seen else 'no'} ({pn:.2g}) | — | — | — | — | — | no |")
+                continue
+            est = "; ".join(f"{k} = {v:.4g}" for k, v in look.estimates[e].items())
+            lines.append(f"| {e} | yes ({pn:.2g}) | {sc.statistic:.3g} | {sc.p_adjusted:.3g} | "
+                         f"{look.refit_chi2[e]:.1f} | {look.delta_aic(e):.1f} | {est} | "
+                         f"{'**yes**' if e in look.indicated else 'no'} |")
+        lines += ["", f"DEM runs of the second look: {look.runs}.", ""]
     if diag.suggestions:
         lines += ["## Which test would tell", ""] + [f"* **{e}**: {s}" for e, s in diag.suggestions.items()] + [""]
     lines += ["## Similarity of the effects' projected fingerprints (|cos|)", "",
@@ -139,5 +166,16 @@ def investigation_markdown(inv) -> str:
         lines += [f"RMS z fell from {first.rms_z:.2f} to {last.rms_z:.2f} "
                   f"({100 * (1 - last.rms_z / first.rms_z):.0f} % lower); χ² from "
                   f"{first.chi2:.1f} to {last.chi2:.1f} (p {first.p_value:.3g} → {last.p_value:.3g}).", ""]
+    if inv.trials:
+        t = inv.trials_table()
+        lines += ["## The contenders refitted on the DEM", "",
+                  "At each step the diagnosis nominates its leading effect at the calibrated "
+                  "point and, when the calibration moved far, the best one seen from the start "
+                  "point; each is added and every free parameter refitted on the DEM.  "
+                  "ΔAIC = χ²(the step's model) − χ²(refit) − 2k (k: the parameters it adds; "
+                  "Akaike 1974): the one with the largest positive ΔAIC is added, none if no "
+                  "refit lowers the criterion, none if two end within 2 of each other.", "",
+                  md_table(t.round(4), index=False), ""]
+        lines += [f"* {n}" for n in inv.notes] + ([""] if inv.notes else [])
     lines += ["## Final model", "", _params(inv.final_spec), ""]
     return "\n".join(lines)

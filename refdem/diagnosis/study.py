@@ -166,8 +166,9 @@ def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds=(100
     added = [a for _, _, a in inv.steps[1:] if a]
     return {"case": case.name, "draw": draw, "p0": h.p_value.iloc[0], "rms_z0": h.rms_z.iloc[0],
             "first": first, "verdict": verdict,
-            "false_alarm": bool(diag0 is not None and diag0.top_missing() is not None)
-            if case.effect is None else None,
+            # a false alarm is the loop adding an effect to a model that lacks none (the
+            # calibrated point's leader alone no longer decides: the refits do)
+            "false_alarm": bool([a for _, _, a in inv.steps[1:] if a]) if case.effect is None else None,
             "added": ",".join(added), "p_final": h.p_value.iloc[-1],
             "rms_z_final": h.rms_z.iloc[-1], "dem_runs": int(h.dem_runs.iloc[-1]),
             "wall_s": time.perf_counter() - t0}
@@ -186,9 +187,15 @@ def summarise(rows: pd.DataFrame, cases) -> pd.DataFrame:
         elif case.expect.startswith("cannot"):
             rec["verdict_rate"] = float((g.verdict == case.expect).mean())
         else:
+            # the local test at the calibrated point: the hidden effect first and likely missing
             right = (g.first == case.effect) & (g.verdict == "likely missing")
-            fixed = right & (g.p_final > 0.05) & (g.rms_z_final <= 0.5 * g.rms_z0)
             rec["right_first_rate"] = float(right.mean())
+            # the loop's decision: the first effect it added (after the refits chose)
+            first_added = g.added.fillna("").astype(str).str.split(",").str[0]
+            added_right = first_added == case.effect
+            rec["added_right_rate"] = float(added_right.mean())
+            rec["added_wrong_rate"] = float(((first_added != "") & ~added_right).mean())
+            fixed = added_right & (g.p_final > 0.05) & (g.rms_z_final <= 0.5 * g.rms_z0)
             rec["fixed_rate"] = float(fixed.mean())
         rec["mean_dem_runs"] = float(g.dem_runs.mean())
         out.append(rec)

@@ -1,0 +1,39 @@
+"""The study's rates (refdem.diagnosis.study.summarise) count what the loop decided: the first
+effect it added after the refits chose, not only the calibrated point's leader."""
+import pandas as pd
+import pytest
+
+from refdem.diagnosis.study import Case, summarise
+
+
+def test_rates_follow_the_effect_the_loop_added():
+    case = Case("cohesion", "cohesion", {}, ())
+    rows = pd.DataFrame([
+        # the leader at the calibrated point right, added, fixed
+        dict(case="cohesion", first="cohesion", verdict="likely missing", added="cohesion",
+             p0=1e-4, rms_z0=3.0, p_final=0.4, rms_z_final=1.0, dem_runs=10),
+        # the leader wrong, the second look's refit chose cohesion: right by the loop, not locally
+        dict(case="cohesion", first="rolling_law", verdict="cannot tell with these measurements",
+             added="cohesion", p0=1e-4, rms_z0=3.0, p_final=0.2, rms_z_final=1.2, dem_runs=20),
+        # a wrong effect added
+        dict(case="cohesion", first="wall_friction", verdict="not indicated", added="wall_friction",
+             p0=1e-4, rms_z0=3.0, p_final=0.01, rms_z_final=2.0, dem_runs=30),
+        # nothing added
+        dict(case="cohesion", first="cohesion", verdict="cannot tell with these measurements", added=None,
+             p0=1e-4, rms_z0=3.0, p_final=1e-4, rms_z_final=3.0, dem_runs=40),
+    ])
+    r = summarise(rows, [case]).iloc[0]
+    assert r.right_first_rate == pytest.approx(0.25)
+    assert r.added_right_rate == pytest.approx(0.5)
+    assert r.added_wrong_rate == pytest.approx(0.25)
+    assert r.fixed_rate == pytest.approx(0.5)
+    assert r.mean_dem_runs == pytest.approx(25.0)
+
+
+def test_negative_control_false_alarm_is_an_added_effect():
+    case = Case("negative control", None, {}, (), expect="nothing missing")
+    rows = pd.DataFrame([dict(case="negative control", false_alarm=f, p0=p, dem_runs=1)
+                         for f, p in ((False, 0.5), (True, 0.01), (False, 0.02), (False, 0.3))])
+    r = summarise(rows, [case]).iloc[0]
+    assert r.false_alarm_rate == pytest.approx(0.25)
+    assert r.nothing_missing_rate == pytest.approx(0.5)
