@@ -138,6 +138,31 @@ def test_fill_count_with_a_size_distribution_uses_the_mean_volume():
     assert from_dict(ex.to_dict()) == ex
 
 
+@pytest.mark.parametrize("d", [0.006, 0.008])
+def test_a_wide_size_spread_fills_on_the_close_packed_lattice(d):
+    """Radius spread 0.4 (the polydispersity effect's step): the largest grain sets the cubic
+    lattice's spacing and the whole drum has too few sites (measured: 1,444 for 1,724 grains
+    at d = 6 mm, 588 for 727 at 8 mm); the close-packed fallback holds them, no two overlapping,
+    all inside the drum."""
+    from scipy.spatial import cKDTree
+
+    r = d / 2
+    ex = RotatingDrum(UniformRadius(0.6 * r, 1.4 * r), rpm=30.0)
+    p = ex.fill(seed=3)
+    assert len(p) == ex.fill_count()
+    assert np.all(np.hypot(p.x[:, 0], p.x[:, 2]) + p.radius <= 0.1)
+    assert np.all(np.abs(p.x[:, 1]) + p.radius <= 0.02)
+    i, j = np.array(sorted(cKDTree(p.x).query_pairs(2.5 * p.radius.max()))).T
+    assert np.all(np.linalg.norm(p.x[i] - p.x[j], axis=1) >= p.radius[i] + p.radius[j])
+    # the bed starts higher than the monodisperse one (the settling phase brings it down)
+    assert p.x[:, 2].max() > 0
+
+
+def test_a_spread_too_wide_for_any_lattice_says_so():
+    with pytest.raises(InvalidParameterError, match="close-packed fill lattice"):
+        RotatingDrum(UniformRadius(0.004 * 0.5, 0.004 * 1.5), rpm=30.0).fill(seed=1)
+
+
 def test_the_end_discs_turn_with_the_drum():
     ex = RotatingDrum(0.012, rpm=30)
     sim = ex.simulation()

@@ -165,12 +165,50 @@ def fill_positions(rng: np.random.Generator, radii, drum_radius: float = 0.5 * D
     two jittered centres are at least 2 r_max apart: no overlaps by construction.  (Rejection
     sampling cannot reach this solid fraction: see the module docstring.)  The particles get
     their radii in the order given, so the site a particle lands on does not depend on its size.
-    """
+
+    When even the whole drum's cubic lattice has fewer than N sites — a wide size spread,
+    whose largest grain sets the spacing for all (measured: 1,444 sites for the 1,724 grains
+    of d = 6 mm at a radius spread of 0.4) — the sites come from a hexagonal close-packed
+    lattice instead (:func:`_close_packed_sites`: nearest neighbours s apart, √2 times
+    denser), filled from the lowest layers, the
+    jitter cut to (s − 2 r_max)/(2√3) so that no two centres come closer than 2 r_max in any
+    direction.  The bed then starts higher in the drum and settles in the settling phase.
+    A fill that fits the cubic lattice is unchanged (its runs stay what they were)."""
     radii = np.asarray(radii, float)
     n = radii.shape[0]
     r_max = float(radii.max())
     s = 2.1 * r_max
     jitter = 0.5 * (s - 2 * r_max)
+    sites = _cubic_sites(s, r_max, jitter, drum_radius, half_length)
+    if sites.shape[0] < n:
+        # a tighter 1 % gap: in the drum's 0.04 m length one more layer fits at d = 8 mm
+        s = 2.02 * r_max
+        jitter = (s - 2 * r_max) / (2 * math.sqrt(3.0))
+        sites = _close_packed_sites(s, r_max, jitter, drum_radius, half_length)
+        if sites.shape[0] < n:
+            raise InvalidParameterError(
+                f"the drum has room for {sites.shape[0]} particles of radius {r_max:g} m even on a "
+                f"close-packed fill lattice, fewer than the {n} asked for")
+    levels = np.unique(sites[:, 2])
+    z_cut = 0.0
+    if np.count_nonzero(sites[:, 2] <= 0.0) < n:  # coarse: the lowest layers that hold n
+        counts = np.cumsum([np.count_nonzero(sites[:, 2] == z) for z in levels])
+        z_cut = levels[np.searchsorted(counts, n)]
+    pool = sites[sites[:, 2] <= z_cut + 1e-12]
+    chosen = pool[rng.choice(pool.shape[0], size=n, replace=False)]
+    return chosen + rng.uniform(-jitter, jitter, size=(n, 3)) * (1 - 1e-9)
+
+
+def _inside(sites, r_max, jitter, drum_radius, half_length):
+    """The sites whose jittered sphere stays inside the drum (radially and at both ends)."""
+    rho_room = drum_radius - r_max - math.sqrt(2.0) * jitter
+    y_room = half_length - r_max - jitter
+    keep = (np.hypot(sites[:, 0], sites[:, 2]) <= rho_room) & (np.abs(sites[:, 1]) <= y_room + 1e-12)
+    return sites[keep]
+
+
+def _cubic_sites(s, r_max, jitter, drum_radius, half_length):
+    """The simple cubic fill lattice of spacing ``s`` (no layer on z = 0)."""
     y_room = half_length - r_max - jitter
     rho_room = drum_radius - r_max - math.sqrt(2.0) * jitter
     n_y = int(math.floor(2 * y_room / s + 1e-9)) + 1
@@ -180,19 +218,30 @@ def fill_positions(rng: np.random.Generator, radii, drum_radius: float = 0.5 * D
     zs = (np.arange(-k, k + 1) + 0.5) * s  # no layer on z = 0: "lower half" is z < 0 strictly
     X, Y, Z = np.meshgrid(xs, ys, zs, indexing="ij")
     sites = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
-    sites = sites[np.hypot(sites[:, 0], sites[:, 2]) <= rho_room]
-    if sites.shape[0] < n:
-        raise InvalidParameterError(
-            f"the drum has room for {sites.shape[0]} particles of radius {r_max:g} m on the fill "
-            f"lattice, fewer than the {n} asked for")
-    levels = np.unique(sites[:, 2])
-    z_cut = 0.0
-    if np.count_nonzero(sites[:, 2] <= 0.0) < n:  # coarse: the lowest layers that hold n
-        counts = np.cumsum([np.count_nonzero(sites[:, 2] == z) for z in levels])
-        z_cut = levels[np.searchsorted(counts, n)]
-    pool = sites[sites[:, 2] <= z_cut + 1e-12]
-    chosen = pool[rng.choice(pool.shape[0], size=n, replace=False)]
-    return chosen + rng.uniform(-jitter, jitter, size=(n, 3)) * (1 - 1e-9)
+    return sites[np.hypot(sites[:, 0], sites[:, 2]) <= rho_room]
+
+
+def _close_packed_sites(s, r_max, jitter, drum_radius, half_length):
+    """Hexagonal close-packed sites with nearest neighbours ``s`` apart: triangular layers of
+    spacing s in the drum's cross-section (x, z), stacked along the axis y every s·√(2/3),
+    every other layer shifted by (s/2, s/(2√3)) into the hollows of the one below (each site
+    then has its neighbours in the next layer exactly s away).  √2 times the simple cubic
+    lattice's density, and more layers in the drum's 0.04 m length."""
+    h = s * math.sqrt(2.0 / 3.0)
+    y_room = half_length - r_max - jitter
+    n_y = int(math.floor(2 * y_room / h + 1e-9)) + 1
+    ys = (np.arange(n_y) - 0.5 * (n_y - 1)) * h
+    row = s * math.sqrt(3.0) / 2
+    k = int(math.ceil(drum_radius / s)) + 2
+    q = int(math.ceil(drum_radius / row)) + 2
+    I, J = np.meshgrid(np.arange(-k, k + 1), np.arange(-q, q + 1), indexing="ij")
+    x2 = (I + 0.5 * (J % 2)).ravel() * s           # triangular lattice in (x, z)
+    z2 = J.ravel() * row
+    layers = []
+    for m, y in enumerate(ys):
+        dx, dz = (0.5 * s, s / (2 * math.sqrt(3.0))) if m % 2 else (0.0, 0.0)
+        layers.append(np.stack([x2 + dx, np.full_like(x2, y), z2 + dz], axis=1))
+    return _inside(np.concatenate(layers), r_max, jitter, drum_radius, half_length)
 
 
 @dataclass(frozen=True)
