@@ -86,17 +86,37 @@ def test_dem_tutorial_replays_the_loop_and_says_what_the_funnel_cannot_tell(dem_
     assert "nothing missing" in s["funnel_stopped"]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "measured on the shipped DEM data (docs/diagnosis/dem_three_tests/README.md): the "
-    "calibration moves soil-soil mu_r from 0.464 to 0.81 to make up for the hidden cohesion, "
-    "and there one SJKR step of 1e4 J/m3 changes the heaps by less than its own seed noise "
-    "(fingerprint p of 'only noise' 0.61): the local score test cannot see cohesion and names "
-    "the rolling law (EPSD) instead"))
-def test_dem_tutorial_names_the_hidden_cohesion_and_the_error_falls(dem_tutorial):
-    """The issue's criterion on the DEM: the hidden effect ranked first as likely missing; after
-    adding it p > 0.05 and the RMS z at least 50 % lower."""
+def test_dem_loop_adds_the_hidden_effect_and_rejects_the_local_leader(dem_tutorial):
+    """Issue 11 on the DEM: the local score test at the calibrated point names the rolling law
+    (the calibration absorbed the cohesion into mu_r 0.81, where its step is below its noise);
+    the second look from the start point nominates cohesion in both forms; the DEM refits
+    decide: the rolling law's makes the fit worse, cohesion's (JKR form) lowers chi2 127 -> 33
+    (measured, docs/diagnosis/dem_three_tests/README.md)."""
     s = dem_tutorial
-    assert s["top"] == s["hidden"] == "cohesion" and s["verdict_top"] == "likely missing"
+    assert s["top"] == "rolling_law"                 # the local test alone is wrong here
+    assert "cohesion" in s["nominated_from_start"] and "cohesion_jkr" in s["nominated_from_start"]
+    trials = {t["effect"]: t for t in s["trials"]}
+    assert trials["rolling_law"]["delta_aic"] < 0 and not trials["rolling_law"]["chosen"]
+    chosen = [t for t in s["trials"] if t["chosen"]]
+    assert len(chosen) == 1 and chosen[0]["source"] == "start point"
+    assert s["added_kind"] == s["hidden_kind"] == "cohesion"
+    # the error falls by half, to within the measured 49 % (3.57 -> 1.82)
+    assert s["rms_z"][-1] < 0.55 * s["rms_z"][0]
+    assert s["p"][-1] > s["p"][0]
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "measured on the shipped DEM data (docs/diagnosis/dem_three_tests/README.md): cohesion is "
+    "added (JKR form; the laboratory's is SJKR) and chi2 falls 127 -> 33 on 7 dof, but p = "
+    "0.006 and the RMS z falls 49 %, not 50 %: the refit stopped at its 3-iteration cost bound "
+    "still descending (chi2 58 -> 48 in its search), the SJKR form was refitted with only its "
+    "soil-steel energy density free (the soil-soil fingerprint at the start point was below "
+    "its noise), and the funnel got worse (RMS z 1.1 -> 1.6)"))
+def test_dem_tutorial_names_the_hidden_cohesion_and_the_error_falls(dem_tutorial):
+    """The issue's criterion on the DEM: the hidden effect added; after adding it p > 0.05 and
+    the RMS z at least 50 % lower."""
+    s = dem_tutorial
+    assert s["added_kind"] == s["hidden_kind"] == "cohesion"
     assert s["p"][-1] > 0.05
     assert s["rms_z"][-1] <= 0.5 * s["rms_z"][0]
 

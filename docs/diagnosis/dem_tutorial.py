@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from refdem.diagnosis import Measurements, ModelSpec, Predictor
+from refdem.diagnosis import Measurements, ModelSpec, Predictor, get_effect
 from refdem.diagnosis.investigate import investigate
 
 HERE = Path(__file__).resolve().parent
@@ -162,9 +162,21 @@ def main(out: Path) -> dict:
         say("up for the missing attraction.  There heaps are already held by rolling friction and")
         say("one step of cohesion changes little: its fingerprint at the calibrated point sank")
         say("into the seed noise.  Another effect that does move these heaps there led instead.")
+    kind = get_effect(added).kind if added else None
     if added == truth["hidden"]:
         say(f"The loop added {added}, the hidden effect: its refit from the start point is what")
         say("lowered the error, and the local leader's refit did not.")
+    elif added and kind == get_effect(truth["hidden"]).kind:
+        say(f"The loop added {kind} -- the hidden physical effect -- in another form ({added})")
+        say(f"than the laboratory's ({truth['hidden']}).  Both forms were refitted: "
+            + "; ".join(f"{t.effect} chi2 {t.comparison.lof.chi2:.1f} (dAIC {t.delta_aic:.1f})"
+                        for t in inv.trials if get_effect(t.effect).kind == kind) + ".")
+        look_names = {p.effect.name: p.names for p in look.probes} if look is not None else {}
+        if truth["hidden"] in look_names:
+            say(f"The {truth['hidden']} refit freed only {', '.join(look_names[truth['hidden']])}: the")
+            say("other parameter's fingerprint at the start point was below its own noise, so the")
+            say("refit could not use it (whether that form would fit better with both free was not run).")
+        say("The local leader's refit (the rolling law) made the fit worse and was not added.")
     elif added:
         say(f"The loop added {added}, not the hidden {truth['hidden']}: a wrong attribution.")
     else:
@@ -188,6 +200,7 @@ def main(out: Path) -> dict:
     say()
     say(f"DEM runs computed by this tutorial: {computed} (all replayed from the store).")
     res = {"top": top, "verdict_top": diag0.verdicts.get(top) if top else None, "added": added,
+           "added_kind": kind, "hidden_kind": get_effect(truth["hidden"]).kind,
            "nominated_from_start": list(look.indicated) if look is not None else [],
            "trials": [{"effect": t.effect, "source": t.source, "chi2": t.comparison.lof.chi2,
                        "delta_aic": t.delta_aic, "chosen": t.chosen} for t in inv.trials],

@@ -175,7 +175,6 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
 
     inv = Investigation()
     added_names: list[str] = []
-    J0 = None
     chosen = None                  # the refit the last step chose (already computed)
     for k in range(max_steps + 1):
         if progress:
@@ -185,8 +184,7 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
         else:
             cmp = compare(measurements, spec, predictor=predictor, method=method,
                           max_iterations=max_iterations, progress=progress,
-                          jacobian=jac_of(k), initial_jacobian=J0 if jacobian != "finite-difference" else None,
-                          final_jacobian=True, label="calibration", max_rejections=max_rejections)
+                          jacobian=jac_of(k), final_jacobian=True, label="calibration", max_rejections=max_rejections)
         if progress:
             progress(cmp.summary())
         if cmp.lof.p_value > alpha:

@@ -111,8 +111,9 @@ def diagnosis_markdown(diag) -> str:
         v0 = look.comparison.spec.values()
         where = ", ".join(f"{n} = {v0[n]:.4g}" for n in look.comparison.fit.names)
         lines += ["## Second look from the start point", "",
-                  f"The calibration moved the base parameters far from where it started ({where}); "
-                  "an effect it absorbed there can be invisible at the calibrated point.  The "
+                  f"The calibration started from {where} and moved the base parameters by more "
+                  "than their finite-difference steps; an effect it absorbed on the way can be "
+                  "invisible at the calibrated point.  The "
                   "effects left \"cannot tell\" were tested again at the start point: their "
                   "fingerprints there, against the start's residual, beyond what the base "
                   "parameters' Jacobian there can mimic.  This linearisation only nominates; "
@@ -173,8 +174,10 @@ def investigation_markdown(inv) -> str:
                   "point and, when the calibration moved far, the best one seen from the start "
                   "point; each is added and every free parameter refitted on the DEM.  "
                   "ΔAIC = χ²(the step's model) − χ²(refit) − 2k (k: the parameters it adds; "
-                  "Akaike 1974): the one with the largest positive ΔAIC is added, none if no "
-                  "refit lowers the criterion, none if two end within 2 of each other.", "",
+                  "Akaike 1974): the one with the largest positive ΔAIC is added; none if no "
+                  "refit lowers the criterion, none if two different effects end within 2 of "
+                  "each other (two forms of one effect that close: the better form, and a "
+                  "note that the form cannot be told).", "",
                   md_table(t.round(4), index=False), ""]
         lines += [f"* {n}" for n in inv.notes] + ([""] if inv.notes else [])
     lines += ["## Final model", "", _params(inv.final_spec), ""]
