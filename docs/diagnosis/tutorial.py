@@ -89,7 +89,10 @@ def main(out: Path, backend: str = "numpy", executor: str = "serial") -> dict:
         "the absorbed fraction says how much of it recalibration alone would have hidden.  "
         "Several effects can be 'likely missing' at once when the misfit is large — each alone "
         "would improve the fit — so only the best explanation (the lowest χ² + 2k after a "
-        "first-order refit within the bounds) is added, and the diagnosis is run again after it.")
+        "first-order refit within the bounds) is added, and the diagnosis is run again after it.  "
+        "(`refdem investigate` goes one step further: it refits on the model both this leader "
+        "and, when the calibration moved far, the best effect seen from the start point, and "
+        "keeps the one whose refit lowers the error most — dem_tutorial.py shows why.)")
 
     say(f"\n## 5. Add {top}, recalibrate, compare again")
     spec2 = add_effect(cmp.spec, get_effect(top), diag.estimates[top])
