@@ -14,7 +14,7 @@ the diagnosis, not before).  Three tests, seven conditions, ten measured points:
 * the lifted cylinder at d = 6 mm, Dc = 50 and 80 mm — the height angle and the heap's spread;
 * the rotating drum at d = 6 mm, 30 rpm and d = 8 mm, 10 and 30 rpm — the dynamic angle.
 
-The 1,000-odd DEM runs the loop needs (about an hour and a half on two cores) are shipped in
+The 1,250-odd DEM runs the loops need (about three hours on two cores) are shipped in
 ``dem_three_tests/runs.sqlite``, the campaign store, each under the content key of what
 determines it.  The tutorial replays them: ``store_only=True`` makes the Predictor refuse to
 compute anything, so it takes seconds — and a changed engine shows up as missing runs instead
