@@ -183,3 +183,19 @@ def test_reports_written(tmp_path):
         assert (out / f).stat().st_size > 0, f
     again = ModelSpec.from_toml(out / "MODEL.toml")
     assert again.values() == pytest.approx(inv.final_spec.values())
+
+
+def test_refit_iteration_bound_leaves_the_calibration_as_it_was(tmp_path):
+    """``refit_max_iterations`` bounds the refits alone: the step-0 calibration (which the
+    diagnosis and a shipped store's replay depend on) is the same with or without it."""
+    truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
+                                "soil_wall.cohesion_energy_density": 2.0e4})
+    meas = synthetic(FUNNEL + CYLINDER, truth)
+    pred = predictor_for(meas, tmp_path)
+    a = investigate(meas, base_spec(), predictor=pred, max_steps=1, max_iterations=2, progress=None)
+    b = investigate(meas, base_spec(), predictor=pred, max_steps=1, max_iterations=2,
+                    refit_max_iterations=1, progress=None)
+    assert a.steps[0][0].lof.chi2 == b.steps[0][0].lof.chi2
+    assert a.steps[0][0].fit.history == b.steps[0][0].fit.history
+    assert b.trials and all(len(t.comparison.fit.history) <= 2 for t in b.trials)
+    assert any(len(t.comparison.fit.history) == 3 for t in a.trials)

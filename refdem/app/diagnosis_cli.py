@@ -64,6 +64,8 @@ def add_subparser(sub) -> None:
                    help="the refits' Jacobian alone (broyden: one batch of runs per iteration, "
                         "seeded from the diagnosis; default: as --jacobian)")
     p.add_argument("--no-suggest", action="store_true", help="do not look for a separating test")
+    p.add_argument("--refit-max-iterations", type=int, default=None,
+                   help="the refits' iteration bound alone (default: --max-iterations)")
     p.add_argument("--max-contenders", type=int, default=2,
                    help="effects refitted on the DEM per step, the one lowering Akaike's "
                         "criterion most added (default 2: the calibrated point's leader and "
@@ -155,6 +157,7 @@ def _cmd_investigate(args) -> int:
                       method=args.method, effects=_effects(args), jacobian=args.jacobian,
                       max_rejections=args.patience, max_iterations=args.max_iterations,
                       refit_jacobian=args.refit_jacobian, max_contenders=args.max_contenders,
+                      refit_max_iterations=args.refit_max_iterations,
                       candidates=[] if args.no_suggest else None)
     out = inv.write(args.out)
     print(inv.history().to_string(index=False))

@@ -138,7 +138,7 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
                 effects=None, candidates=None, alpha: float = 0.05, progress=print,
                 max_iterations: int = 8, jacobian: str = "auto",
                 max_rejections: int | None = None, refit_jacobian: str | None = None,
-                max_contenders: int = 2) -> Investigation:
+                max_contenders: int = 2, refit_max_iterations: int | None = None) -> Investigation:
     """Run the loop from ``spec`` (default: the paper's model) on ``measurements``.
     ``jacobian``: how the calibrations update their Jacobian (:func:`refdem.diagnosis.fit.fit`):
     ``"auto"`` — finite differences at every accepted step, a refit's search seeded with the
@@ -155,7 +155,10 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
     refit lowers Akaike's criterion most is added, none if no refit lowers it, none if two
     different effects end within ΔAIC 2 of each other (the measurements cannot tell them
     apart; two forms of one effect that close: the better form is added and the report says
-    the form cannot be told)."""
+    the form cannot be told).
+    ``refit_max_iterations``: the refits' iteration bound alone (default ``max_iterations``):
+    a refit from far off may need more than the first calibration, and raising it leaves
+    the calibration — and so the diagnosis it feeds — as it was."""
     from refdem.diagnosis.compare import compare, refresh
     from refdem.diagnosis.diagnose import RIVAL_DELTA_AIC, diagnose
     from refdem.diagnosis.effects import get_effect
@@ -226,7 +229,8 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
             if progress:
                 progress(f"--- refit with {name} (nominated at the {source})")
             cmp_c = compare(measurements, spec_c, predictor=predictor, method=method,
-                            max_iterations=max_iterations, progress=progress, jacobian=jac_of(k + 1),
+                            max_iterations=max_iterations if refit_max_iterations is None else refit_max_iterations,
+                            progress=progress, jacobian=jac_of(k + 1),
                             initial_jacobian=J0_c if (jacobian != "finite-difference" or jac_of(k + 1) == "broyden") else None,
                             final_jacobian=jac_of(k + 1) != "broyden", label="refit",
                             max_rejections=max_rejections)
