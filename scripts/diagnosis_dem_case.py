@@ -87,7 +87,7 @@ def laboratory(case: str, store, executor: str, workers: int | None) -> Measurem
 
 
 def main(case: str, out: Path, executor: str, workers: int | None, store_path: Path | None,
-         max_steps: int) -> None:
+         max_steps: int, refit_max_iterations: int | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     store = RunStore(store_path or out / "runs.sqlite")
     base = ModelSpec.from_toml(ROOT / "docs" / "diagnosis" / "tutorial_model.toml")
@@ -104,7 +104,7 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
         # at Dc = 120 mm or a drum at 10 rpm and d = 6 mm, cost 1-2 min each)
         inv = investigate(meas, base, predictor=pred, max_steps=max_steps, max_rejections=PATIENCE,
                           candidates=[], max_iterations=MAX_ITERATIONS,
-                          refit_jacobian="broyden")
+                          refit_jacobian="broyden", refit_max_iterations=refit_max_iterations)
         runs = dict(pred.runs_used)
         keys = sorted(pred.keys_used)
         wall_by_label = dict(pred.wall_used)
@@ -160,6 +160,9 @@ if __name__ == "__main__":
     ap.add_argument("--executor", default="processes")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--max-steps", type=int, default=1)
+    ap.add_argument("--refit-max-iterations", type=int, default=None,
+                    help="the refits' iterations (default: the calibration's 3; the shipped "
+                         "store was made with 3)")
     ap.add_argument("--export", nargs="+", default=None, metavar="CASE_DIR",
                     help="instead of running: copy the runs these case folders used from "
                          "--store into the new store --out (the tutorial's shipped store)")
@@ -167,4 +170,5 @@ if __name__ == "__main__":
     if a.export:
         print(export(a.export, Path(a.store), Path(a.out)), "runs exported to", a.out)
         raise SystemExit(0)
-    main(a.case, Path(a.out), a.executor, a.workers, Path(a.store) if a.store else None, a.max_steps)
+    main(a.case, Path(a.out), a.executor, a.workers, Path(a.store) if a.store else None, a.max_steps,
+         a.refit_max_iterations)
