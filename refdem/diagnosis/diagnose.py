@@ -180,6 +180,35 @@ def screen_fingerprints(probes, S, S_err, m, comparison, predictor):
     return kept, S, S_err, screen, broken
 
 
+def _whitened_base(comparison):
+    """(r_w, J_w, lower, upper) of a comparison's linearised base fit: the residual and the
+    base parameters' Jacobian whitened by σ, and the steps each parameter may take within its
+    bounds from its current value."""
+    fit = comparison.fit
+    sig = comparison.sigma
+    rw = comparison.residual / sig
+    Jw = fit.jacobian / sig[:, None]
+    vals = comparison.spec.values()
+    bounds = np.asarray(comparison.spec.bounds(), float).reshape(-1, 2) if fit.names else np.zeros((0, 2))
+    th = np.array([vals[n] for n in fit.names])
+    return rw, Jw, bounds[:, 0] - th, bounds[:, 1] - th
+
+
+def score_probes(comparison, probes, S):
+    """:func:`refdem.diagnosis.statistics.score_tests` of ``probes`` (their fingerprints in
+    ``S``) against ``comparison``'s residual, each parameter with its physical sign (a
+    discrete switch: only towards the alternative), Holm-adjusted."""
+    signs = {pr.effect.name: [1] if pr.discrete else
+             [next(p.sign for p in pr.effect.parameters if p.name == nm) for nm in pr.names]
+             for pr in probes}
+    return statistics.score_tests(
+        comparison.residual, comparison.sigma, comparison.fit.jacobian,
+        {pr.effect.name: S[pr.effect.name] for pr in probes}, signs, adjust="holm",
+        parameters={pr.effect.name: pr.names for pr in probes},
+        nulls={pr.effect.name: [pr.nulls[n] for n in pr.names] for pr in probes},
+        chi2_total=comparison.lof.chi2, noise=comparison.fit.noise)
+
+
 def bounded_refit(comparison, probe, S_e) -> tuple[float, np.ndarray, float]:
     """The effect added and every free parameter refitted, to first order and *within the
     bounds*: min |r_w − J_w Δθ − S_w Δψ|² over Δθ inside the base parameters' bounds and Δψ
@@ -194,16 +223,10 @@ def bounded_refit(comparison, probe, S_e) -> tuple[float, np.ndarray, float]:
     both, so the diagnosis ranks the effects by what they achieve in it (no DEM run)."""
     from scipy.optimize import lsq_linear
 
-    fit = comparison.fit
     sig = comparison.sigma
-    rw = comparison.residual / sig
-    Jw = fit.jacobian / sig[:, None]
+    rw, Jw, lo, hi = _whitened_base(comparison)
+    lo, hi = list(lo), list(hi)
     Sw = np.asarray(S_e, float).reshape(len(sig), -1) / sig[:, None]
-    vals = comparison.spec.values()
-    bounds = np.asarray(comparison.spec.bounds(), float).reshape(-1, 2) if fit.names else np.zeros((0, 2))
-    th = np.array([vals[n] for n in fit.names])
-    lo = list(bounds[:, 0] - th) if len(th) else []
-    hi = list(bounds[:, 1] - th) if len(th) else []
     for nm in probe.names:
         if probe.discrete:
             lo.append(0.0)
@@ -223,7 +246,7 @@ def bounded_refit(comparison, probe, S_e) -> tuple[float, np.ndarray, float]:
     scale = np.maximum(np.linalg.norm(A, axis=0), 1e-300)   # columns of very different units
     res = lsq_linear(A / scale, rw, bounds=(lo * scale, hi * scale), method="bvls")
     x = res.x / scale
-    k = len(th)
+    k = Jw.shape[1]
     dpsi = x[k:]
     chi2_after = float(np.sum((rw - A @ x) ** 2))
     # how much of the fitted effect the base parameters alone could reproduce, within bounds
@@ -294,17 +317,17 @@ class Diagnosis:
 
         top = self.top_missing()
         out = [top] if top else []
-        kinds = [get_effect(top).kind] if top else []
-        if self.second_look is not None:
-            for e in self.second_look.ranked():
-                kind = get_effect(e).kind
-                if e in out:
-                    continue
-                if kind in kinds[1 if top else 0:]:
-                    out.append(e)                 # another form of a nominated effect
-                elif len(set(kinds)) < limit and kind not in kinds:
-                    kinds.append(kind)
-                    out.append(e)
+        top_kind = get_effect(top).kind if top else None
+        nominated = []                             # the physical effects the look adds
+        for e in (self.second_look.ranked() if self.second_look is not None else []):
+            kind = get_effect(e).kind
+            if e in out or kind == top_kind:
+                continue
+            if kind in nominated:
+                out.append(e)                      # another form of a nominated effect
+            elif len(nominated) + bool(top) < limit:
+                nominated.append(kind)
+                out.append(e)
         return out
 
     def table(self) -> pd.DataFrame:
@@ -401,17 +424,11 @@ def bounded_base_refit(comparison) -> float:
     with no effect): what recalibration from this point achieves to first order."""
     from scipy.optimize import lsq_linear
 
-    fit = comparison.fit
-    rw = comparison.residual / comparison.sigma
-    if not fit.names:
+    rw, Jw, lo, hi = _whitened_base(comparison)
+    if not comparison.fit.names:
         return float(rw @ rw)
-    Jw = fit.jacobian / comparison.sigma[:, None]
-    vals = comparison.spec.values()
-    bounds = np.asarray(comparison.spec.bounds(), float).reshape(-1, 2)
-    th = np.array([vals[n] for n in fit.names])
     scale = np.maximum(np.linalg.norm(Jw, axis=0), 1e-300)
-    res = lsq_linear(Jw / scale, rw, bounds=((bounds[:, 0] - th) * scale, (bounds[:, 1] - th) * scale),
-                     method="bvls")
+    res = lsq_linear(Jw / scale, rw, bounds=(lo * scale, hi * scale), method="bvls")
     return float(np.sum((rw - Jw @ (res.x / scale)) ** 2))
 
 
@@ -449,22 +466,13 @@ def second_look(comparison, diag, *, predictor, effects, alpha: float = 0.05,
     if progress:
         progress(f"second look from the start point ({', '.join(f'{n} = {v0[n]:.4g}' for n in comparison.fit.names)}): "
                  f"{', '.join(p.effect.name for p in probes)}")
-    predictor.label = "sensitivities"
     S, S_err = fingerprints(start_cmp, probes, predictor, seeds=sensitivity_seeds(seeds), with_errors=True)
     probes, S, S_err, screen, _ = screen_fingerprints(probes, S, S_err, len(seeds), start_cmp, predictor)
     seen = [pr for pr in probes if screen[pr.effect.name][0]]
     base_chi2 = bounded_base_refit(start_cmp)
     scores, refit_chi2, estimates = [], {}, {}
     if seen:
-        signs = {pr.effect.name: [1] if pr.discrete else
-                 [next(p.sign for p in pr.effect.parameters if p.name == nm) for nm in pr.names]
-                 for pr in seen}
-        scores = statistics.score_tests(
-            start_cmp.residual, start_cmp.sigma, start_cmp.fit.jacobian,
-            {pr.effect.name: S[pr.effect.name] for pr in seen}, signs, adjust="holm",
-            parameters={pr.effect.name: pr.names for pr in seen},
-            nulls={pr.effect.name: [pr.nulls[n] for n in pr.names] for pr in seen},
-            chi2_total=start_cmp.lof.chi2, noise=start_cmp.fit.noise)
+        scores = score_probes(start_cmp, seen, S)
         for pr in seen:
             chi2_after, dpsi, _ = bounded_refit(start_cmp, pr, S[pr.effect.name])
             refit_chi2[pr.effect.name] = chi2_after
@@ -507,14 +515,7 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
                             seeds=sensitivity_seeds(comparison.prediction.seeds), with_errors=True)
     m = len(comparison.prediction.seeds)
     probes, S, S_err, screen, broken = screen_fingerprints(probes, S, S_err, m, comparison, predictor)
-    signs = {pr.effect.name: [1] if pr.discrete else
-             [next(p.sign for p in pr.effect.parameters if p.name == nm) for nm in pr.names]
-             for pr in probes}
-    scores = statistics.score_tests(
-        comparison.residual, comparison.sigma, comparison.fit.jacobian, S, signs, adjust="holm",
-        parameters={pr.effect.name: pr.names for pr in probes},
-        nulls={pr.effect.name: [pr.nulls[n] for n in pr.names] for pr in probes},
-        chi2_total=comparison.lof.chi2, noise=comparison.fit.noise)
+    scores = score_probes(comparison, probes, S)
     # the bounded linearised refit: what each effect achieves with the base parameters held
     # inside their bounds, and how much of it they could mimic there (bounded_refit)
     by_name = {pr.effect.name: pr for pr in probes}

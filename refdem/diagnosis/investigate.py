@@ -291,6 +291,8 @@ def _contender(spec, cmp, diag, name):
 
 
 def _seed_from(spec, cmp, S, names):
+    """The Jacobian over ``spec.free_names()`` from ``cmp``'s base columns and the effect's
+    fingerprint ``S`` (columns ``names``); None when a free parameter is in neither."""
     cols = []
     for name in spec.free_names():
         if name in cmp.fit.names:
@@ -312,15 +314,7 @@ def seed_jacobian(spec, cmp, diag, effect: str):
     probe = next((p for p in diag.probes if p.effect.name == effect), None)
     if S is None or probe is None or probe.discrete:
         return None
-    cols = []
-    for name in spec.free_names():
-        if name in cmp.fit.names:
-            cols.append(cmp.fit.jacobian[:, cmp.fit.names.index(name)])
-        elif name in probe.names:
-            cols.append(S[:, probe.names.index(name)])
-        else:
-            return None
-    return np.column_stack(cols) if cols else None
+    return _seed_from(spec, cmp, S, probe.names)
 
 
 def _all_effects():
