@@ -134,3 +134,28 @@ def test_ctrl_c_in_the_serial_executor_returns_the_run_to_pending(tmp_path):
         assert counts["pending"] == 4 - rep.computed
         assert run_campaign(Spec.from_dict(d, "s"), store, "serial", progress=False).computed == counts["pending"]
         assert store.counts("s")["done"] == 4
+
+
+def test_a_script_without_a_main_guard_is_told_so_and_its_runs_stay_pending(tmp_path):
+    # with the spawn start method every worker imports the driver script again as its
+    # __main__; a script that starts the campaign at import kills each worker before it can
+    # take a run.  That is the script's fault, not the runs': they must stay pending (before,
+    # they were marked failed after three "crashes" and never computed again)
+    script = tmp_path / "driver.py"
+    tests_dir = Path(__file__).resolve().parent
+    script.write_text(f"""
+import sys
+sys.path.insert(0, {str(tests_dir)!r})
+import campaign_standin
+from refdem.campaign import RunStore, Spec, run_campaign
+d = {{"experiment": "Parabola", "backend": "numpy", "modules": ["campaign_standin"],
+     "factors": {{"x": [0.0, 1.0, 2.0]}}}}
+with RunStore({str(tmp_path / "runs.sqlite")!r}) as store:
+    run_campaign(Spec.from_dict(d, "noguard"), store, "processes", workers=2, progress=False)
+""")
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert out.returncode != 0
+    assert "WorkerStartError" in out.stderr and 'if __name__ == "__main__":' in out.stderr
+    with RunStore(tmp_path / "runs.sqlite") as store:
+        counts = store.counts("noguard")
+    assert counts["pending"] == 3 and counts["failed"] == 0 and counts["running"] == 0

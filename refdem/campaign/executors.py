@@ -81,10 +81,21 @@ def _environment(extra: dict):
                 os.environ[k] = v
 
 
+#: the first message of a worker that has started: a worker that dies before sending it died
+#: while its process was being set up, not under a run
+READY = "refdem-worker-ready"
+
+
+class WorkerStartError(SpecError):
+    """A worker process died before it could take a run (the runs are left pending)."""
+
+
 def _worker_main(conn) -> None:
-    """A worker process: receive a task, send its outcome, until told to stop (None)."""
+    """A worker process: say it is ready, then receive a task, send its outcome, until told to
+    stop (None)."""
     # Ctrl-C reaches the whole process group: the coordinator handles it and stops the workers
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    conn.send(READY)
     while True:
         try:
             task = conn.recv()
@@ -104,6 +115,7 @@ class _Worker:
             self.proc.start()
         child.close()
         self.task: Task | None = None
+        self.ready = False
 
 
 class ProcessExecutor(Executor):
@@ -134,17 +146,32 @@ class ProcessExecutor(Executor):
             if w.task is None or (w.conn not in ready and w.proc.sentinel not in ready):
                 continue
             try:
-                if w.conn.poll():
-                    out.append(w.conn.recv())
-                    w.task = None
+                while w.task is not None and w.conn.poll():
+                    msg = w.conn.recv()
+                    if msg == READY:
+                        w.ready = True
+                    else:
+                        out.append(msg)
+                        w.task = None
+                if w.task is None or w.proc.sentinel not in ready:
                     continue
             except (EOFError, OSError):
                 pass
-            # the worker died under its run (its pipe closed or its process ended)
+            # the worker died (its pipe closed or its process ended)
             w.proc.join(timeout=5)
             if w.proc.is_alive():  # pragma: no cover - pipe broken, process hung
                 w.proc.kill()
                 w.proc.join()
+            if not w.ready:
+                # it died while it was being set up: the run never started, and would die the
+                # same way on every worker (most often a driver script that starts runs at
+                # import, which a spawned worker re-imports as its __main__)
+                raise WorkerStartError(
+                    f"a worker process died while starting (exit code {w.proc.exitcode}), before it "
+                    "could take a run; the runs are left pending.  If you run refdem from a "
+                    "script with the processes executor, put the script's work under "
+                    "`if __name__ == \"__main__\":` (each worker process imports the script "
+                    "again); otherwise see the worker's error above, or use executor='serial'")
             out.append({"key": w.task.key, "crashed": True,
                         "error": f"worker process {w.proc.pid} died during the run "
                                  f"(exit code {w.proc.exitcode})"})
