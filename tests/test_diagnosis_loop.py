@@ -199,3 +199,41 @@ def test_refit_iteration_bound_leaves_the_calibration_as_it_was(tmp_path):
     assert a.steps[0][0].fit.history == b.steps[0][0].fit.history
     assert b.trials and all(len(t.comparison.fit.history) <= 2 for t in b.trials)
     assert any(len(t.comparison.fit.history) == 3 for t in a.trials)
+
+
+def test_the_refit_frees_a_parameter_the_diagnosis_left_fixed_where_it_acts_at_the_refit_start(tmp_path):
+    # On the DEM, soil-soil SJKR moved nothing above the noise at k_c = 0 but mattered once the
+    # soil-steel cohesion was on, so a refit that keeps it fixed cannot reach the truth.  The
+    # look at the refit's start screens each parameter left fixed there: on the stand-ins the
+    # soil-soil energy density acts (it is in their formulas) and the soil-steel one does not
+    # (the stand-ins ignore it), so the first must be freed and the second left at its null.
+    from refdem.diagnosis.investigate import add_effect, look_at_refit_start
+
+    meas = synthetic(FUNNEL + CYLINDER, base_spec())
+    pred = predictor_for(meas, tmp_path)
+    eff = get_effect("cohesion")
+    start = add_effect(base_spec(), eff, only=["soil_wall.cohesion_energy_density"])
+    assert "soil_soil.cohesion_energy_density" not in start.free_names()
+    J0 = np.arange(len(meas) * len(start.free_names()), dtype=float).reshape(len(meas), -1)
+    spec, J, freed = look_at_refit_start(meas, start, J0, eff, pred, progress=None)
+    assert freed == ["soil_soil.cohesion_energy_density"]
+    assert set(spec.free_names()) == set(start.free_names()) | set(freed)
+    names = spec.free_names()
+    # the old columns kept, each under its own parameter; the new one is the finite difference
+    for j, nm in enumerate(start.free_names()):
+        np.testing.assert_array_equal(J[:, names.index(nm)], J0[:, j])
+    col = J[:, names.index("soil_soil.cohesion_energy_density")]
+    # the stand-ins' formulas: +2.5°, and 3 (0.05/Dc)(0.01/d)° per 1e4 J/m³ (funnel, cylinder)
+    d = np.array([dict(p.conditions)["particle_diameter"] for p in meas])
+    dc = np.array([dict(p.conditions).get("cylinder_diameter", np.nan) for p in meas])
+    expect = np.where(np.isnan(dc), 2.5, 3 * (0.05 / dc) * (0.01 / d)) / 1e4
+    # within 4 standard errors of a 3-seed difference: the stand-ins' per-argument noise
+    # (noise/√2 per run, 0.8° at most) does not cancel, so one seed's difference has std 0.8°
+    np.testing.assert_allclose(col, expect, atol=4 * 0.8 / np.sqrt(3) / 1e4)
+    assert spec.values()["soil_soil.cohesion_energy_density"] == 0.0
+    # nothing left to free: nothing run, nothing changed
+    runs = sum(pred.runs_used.values())
+    both = spec.freed("soil_wall.cohesion_energy_density", (0.0, 5e4))
+    J2 = np.zeros((len(meas), len(both.free_names())))
+    again = look_at_refit_start(meas, both, J2, eff, pred, progress=None)
+    assert again[2] == [] and again[1] is J2 and sum(pred.runs_used.values()) == runs

@@ -64,6 +64,12 @@ class Trial:
     parameters_added: int        # k: its freed parameters (a discrete choice counts as one)
     delta_aic: float             # χ²(step's model) − χ²(refit) − 2k: > 0 is a lower AIC
     chosen: bool = False
+    freed_at_start: list = field(default_factory=list)   # parameters freed by the refit's own look
+    look_runs: int = 0           # DEM runs of that look (before the refit)
+
+    @property
+    def runs(self) -> int:
+        return self.comparison.fit.runs + self.look_runs
 
 
 @dataclass
@@ -82,7 +88,9 @@ class Investigation:
         for k, (cmp, diag, added) in enumerate(self.steps):
             total += cmp.fit.runs + (diag.runs if diag is not None else 0)
             # the contenders refitted at the step before and not chosen cost runs too
-            total += sum(t.comparison.fit.runs for t in self.trials if t.step == k - 1 and not t.chosen)
+            total += sum(t.runs for t in self.trials if t.step == k - 1 and not t.chosen)
+            # and the chosen one's look at its start (its refit is this step's comparison)
+            total += sum(t.look_runs for t in self.trials if t.step == k - 1 and t.chosen)
             rows.append({"step": k, "model": model_label(self.steps, k), "chi2": cmp.lof.chi2,
                          "dof": cmp.lof.dof, "p_value": cmp.lof.p_value, "rms_z": cmp.lof.rms_z,
                          "dem_runs": total})
@@ -104,7 +112,8 @@ class Investigation:
                               "chi2": t.comparison.lof.chi2, "dof": t.comparison.lof.dof,
                               "p_value": t.comparison.lof.p_value, "rms_z": t.comparison.lof.rms_z,
                               "parameters_added": t.parameters_added, "delta_aic": t.delta_aic,
-                              "dem_runs": t.comparison.fit.runs, "chosen": t.chosen}
+                              "freed_at_start": " ".join(t.freed_at_start),
+                              "dem_runs": t.runs, "chosen": t.chosen}
                              for t in self.trials])
 
     def write(self, out) -> Path:
@@ -228,6 +237,11 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
             spec_c, J0_c, k_added, source = _contender(spec, cmp, diag, name)
             if progress:
                 progress(f"--- refit with {name} (nominated at the {source})")
+            runs0 = sum(predictor.runs_used.values())
+            spec_c, J0_c, freed = look_at_refit_start(measurements, spec_c, J0_c, get_effect(name),
+                                                      predictor, progress=progress)
+            look_runs = sum(predictor.runs_used.values()) - runs0
+            k_added += len(freed)
             cmp_c = compare(measurements, spec_c, predictor=predictor, method=method,
                             max_iterations=max_iterations if refit_max_iterations is None else refit_max_iterations,
                             progress=progress, jacobian=jac_of(k + 1),
@@ -235,7 +249,8 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
                             final_jacobian=jac_of(k + 1) != "broyden", label="refit",
                             max_rejections=max_rejections)
             trials.append((Trial(k, name, source, cmp_c, k_added,
-                                 cmp.lof.chi2 - cmp_c.lof.chi2 - 2 * k_added), spec_c))
+                                 cmp.lof.chi2 - cmp_c.lof.chi2 - 2 * k_added,
+                                 freed_at_start=freed, look_runs=look_runs), spec_c))
         inv.trials += [t for t, _ in trials]
         best, spec_best = max(trials, key=lambda t: t[0].delta_aic)
         close = [t for t, _ in trials if t is not best and t.delta_aic > 0
@@ -302,6 +317,63 @@ def _seed_from(spec, cmp, S, names):
         else:
             return None
     return np.column_stack(cols) if cols else None
+
+
+def look_at_refit_start(measurements, spec, J0, effect, predictor, *, alpha: float = 0.01,
+                        progress=print):
+    """(spec, J0, freed): ``spec`` with the effect's parameters that the diagnosis left fixed
+    freed where their fingerprint *at the refit's start* rises above its noise.
+
+    The diagnosis screens each parameter's fingerprint at the effect's null value, and a
+    column that is only noise there stays fixed (:func:`add_effect`'s ``only``).  But an
+    effect's parameters can act together: on the three-test DEM case soil-soil SJKR cohesion
+    alone moved nothing above the noise at k_c = 0, yet with the soil-steel cohesion at its
+    estimate it mattered (χ² 57 in the refit with the soil-steel column alone, 16 at the true
+    values).  So each parameter left fixed gets one finite difference at the refit's starting
+    point (the effect's other parameters at their estimates; the model's seeds, so the base
+    runs are the refit's own first batch), screened like the diagnosis's
+    (:func:`~refdem.diagnosis.diagnose.measurable`); a real column is freed, at its null value,
+    and joins the seed Jacobian.  Cost: one batch of runs per parameter left fixed."""
+    from refdem.diagnosis.diagnose import measurable
+    from refdem.diagnosis.fit import pooled_tau
+
+    if effect.discrete:
+        return spec, J0, []
+    fixed = [p for p in effect.parameters if p.name not in spec.free_names()]
+    if not fixed:
+        return spec, J0, []
+    vals = spec.values()
+    steps = {}
+    for p in fixed:     # towards the physical side, inside the bounds (Effect.step_values)
+        h = -p.step if p.sign < 0 else p.step
+        if p.sign == 0 and vals[p.name] + h > p.bounds[1]:
+            h = -p.step
+        steps[p.name] = h
+    shifted = [spec.with_values({p.name: vals[p.name] + steps[p.name]}) for p in fixed]
+    predictor.label = "refit"
+    base, *preds = predictor.predict_many([spec] + shifted, failed="nan")
+    m = base.per_seed.shape[0]
+    cols = dict(zip(spec.free_names(), J0.T)) if J0 is not None else None
+    freed = []
+    for p, pr in zip(fixed, preds):
+        diff = pr.per_seed - base.per_seed
+        if not np.isfinite(diff).all():
+            continue
+        S = np.mean(diff, axis=0) / steps[p.name]
+        se = pooled_tau(predictor.points, diff) / np.sqrt(max(m, 1)) / abs(steps[p.name])
+        seen, p_noise = measurable(S[:, None], se[:, None], m, alpha)
+        if progress:
+            progress(f"  {p.name} at the refit's start: fingerprint "
+                     + ("seen" if seen else "only noise") + f" (p of only noise {p_noise:.2g})"
+                     + (": freed" if seen else ": left at its null value"))
+        if seen:
+            spec = spec.freed(p.name, p.bounds, value=vals[p.name])
+            freed.append(p.name)
+            if cols is not None:
+                cols[p.name] = S
+    if freed and cols is not None:
+        J0 = np.column_stack([cols[n] for n in spec.free_names()])
+    return spec, J0, freed
 
 
 def seed_jacobian(spec, cmp, diag, effect: str):
