@@ -34,7 +34,8 @@ def test_investigate_then_compare_the_final_model(tmp_path, capsys):
     assert main(_args("investigate", tmp_path / "inv2", store)) == 0
     assert _done(store) == n
     h2 = pd.read_csv(tmp_path / "inv2" / "history.csv")
-    assert h2.drop(columns="dem_runs").equals(h.drop(columns="dem_runs")) and (h2.dem_runs == 0).all()
+    # history.csv's dem_runs is what the loop needed, found in the store or computed: the same
+    assert h2.equals(h) and h.dem_runs.iloc[-1] > 0
     out = tmp_path / "again"
     assert main([a if a != MODEL else str(tmp_path / "inv" / "MODEL.toml")
                  for a in _args("compare", out, store, "--no-calibrate")]) == 0

@@ -70,6 +70,10 @@ def test_nothing_is_computed_twice(tmp_path):
     # another predictor on the same store file (a resumed session) finds them all
     with Predictor(pts, backend="numpy", seeds=SEEDS, store=RunStore(store), progress=False) as pr:
         assert pr.predict(spec).computed == 0 and pr.runs_used == {"predict": 0}
+        # ... and still counts them as needed: a loop's cost, the same when it replays a store
+        assert pr.runs_needed == {"predict": 6} and pr.runs_needed_total() == 6
+        pr.predict(spec)
+        assert pr.runs_needed == {"predict": 6}    # asked for again: not needed twice
     assert len(starts(log)) == 6
 
 
@@ -112,6 +116,7 @@ def test_runs_used_counts_per_label(tmp_path):
         pr.predict_many([StandinSpec(a=2.0), StandinSpec(a=2.0, b=0.1)])  # a=2.0: in the store
         pr.predict(StandinSpec(a=3.0), label="refit", seeds=(1, 2, 3))
         assert pr.runs_used == {"calibration": 8, "sensitivities": 2, "refit": 6}
+        assert pr.runs_needed == {"calibration": 8, "sensitivities": 2, "refit": 6}
         assert set(pr.wall_used) == {"calibration", "sensitivities", "refit"}
 
 

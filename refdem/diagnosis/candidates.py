@@ -77,13 +77,14 @@ def _registered():
 
 def sibling(predictor, points):
     """A predictor over other points that shares ``predictor``'s backend, seeds, store and
-    workers, and counts its runs in the same ``runs_used`` (under the label "suggestions")."""
+    workers, and counts its runs in the same ``runs_used`` and ``runs_needed`` (under the label "suggestions")."""
     from refdem.diagnosis.predict import Predictor
 
     sib = Predictor(points, backend=predictor.backend, seeds=predictor.seeds,
                     store=predictor.store, executor=predictor._get_executor(),
                     progress=predictor.progress, label="suggestions")
     sib.runs_used = predictor.runs_used
+    sib.runs_needed, sib.keys_used = predictor.runs_needed, predictor.keys_used
     sib.wall_used = predictor.wall_used
     return sib
 

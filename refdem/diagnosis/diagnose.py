@@ -453,7 +453,7 @@ def second_look(comparison, diag, *, predictor, effects, alpha: float = 0.05,
              and e.name not in diag.no_value and e.name not in diag.not_applicable]
     if not which:
         return None
-    runs0 = sum(predictor.runs_used.values())
+    runs0 = predictor.runs_needed_total()
     meas = comparison.measurements
     seeds = comparison.prediction.seeds
     predictor.label = "sensitivities"
@@ -481,7 +481,7 @@ def second_look(comparison, diag, *, predictor, effects, alpha: float = 0.05,
                       {pr.effect.name: S[pr.effect.name] for pr in probes}, [])
     ok = [sc.effect for sc in scores if sc.p_adjusted < alpha and look.delta_aic(sc.effect) > RIVAL_DELTA_AIC]
     look.indicated = sorted(ok, key=lambda e: -look.delta_aic(e))
-    look.runs = sum(predictor.runs_used.values()) - runs0
+    look.runs = predictor.runs_needed_total() - runs0
     if progress:
         for sc in scores:
             progress(f"  {sc.effect}: statistic {sc.statistic:.3g}, p (Holm) {sc.p_adjusted:.3g}, "
@@ -505,7 +505,7 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
     from refdem.diagnosis.effects import EFFECTS
 
     effects = list(EFFECTS.values()) if effects is None else list(effects)
-    runs0 = sum(predictor.runs_used.values())
+    runs0 = predictor.runs_needed_total()
     predictor.label = "sensitivities"
     probes = probes_for(comparison.spec, effects)
     if progress:
@@ -569,5 +569,5 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
         cands = default_candidates(comparison.measurements) if candidates is None else list(candidates)
         if cands:
             diag.suggestions = suggest_tests(diag, undecided, cands, predictor, progress=progress)
-    diag.runs = sum(predictor.runs_used.values()) - runs0
+    diag.runs = predictor.runs_needed_total() - runs0
     return diag

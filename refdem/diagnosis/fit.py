@@ -319,7 +319,7 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
                       rel_step, tol_chi2, progress, update="finite-difference", J0=None,
                       final_jacobian=True, max_rejections=None) -> FitResult:
     y = np.asarray(measurements.values, float)
-    runs0 = sum(predictor.runs_used.values())
+    runs0 = predictor.runs_needed_total()
     bounds = np.asarray(spec.bounds(), float) if names else np.zeros((0, 2))
     lam = 1e-3
     history = []
@@ -422,7 +422,7 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
     vals = cur.values()
     at_bound = [nm for j, nm in enumerate(names)
                 if np.isclose(vals[nm], bounds[j, 0]) or np.isclose(vals[nm], bounds[j, 1])]
-    runs = sum(predictor.runs_used.values()) - runs0
+    runs = predictor.runs_needed_total() - runs0
     return FitResult(spec=cur, names=names, values={nm: vals[nm] for nm in names},
                      prediction=base, sigma=sigma, tau=tau, jacobian=J, steps=steps,
                      chi2=_chi2(measurements, base.mean, sigma), history=history,
@@ -438,7 +438,7 @@ def refresh_jacobian(measurements, result: FitResult, predictor, *, rel_step: fl
 
     if result.jacobian_fresh or not result.names:
         return result
-    runs0 = sum(predictor.runs_used.values())
+    runs0 = predictor.runs_needed_total()
     base, J, steps, tau, _ = _linearise(measurements, result.spec, predictor, result.names,
                                      seeds=result.prediction.seeds,
                                      base_prediction=result.prediction, rel_step=rel_step)
@@ -447,7 +447,7 @@ def refresh_jacobian(measurements, result: FitResult, predictor, *, rel_step: fl
     return replace(result, jacobian=J, steps=steps, tau=tau, sigma=sigma,
                    chi2=_chi2(measurements, base.mean, sigma), notes=notes,
                    noise=noise_model(measurements, predictor.points, tau, m),
-                   runs=result.runs + sum(predictor.runs_used.values()) - runs0, jacobian_fresh=True)
+                   runs=result.runs + predictor.runs_needed_total() - runs0, jacobian_fresh=True)
 
 
 def _fit_bayes(measurements, spec, predictor, names, *, seeds, rel_step, progress,
@@ -456,7 +456,7 @@ def _fit_bayes(measurements, spec, predictor, names, *, seeds, rel_step, progres
     from refdem.calibration.adapters import targets_from_measurements
     from refdem.calibration.bayes import calibrate_bayes
 
-    runs0 = sum(predictor.runs_used.values())
+    runs0 = predictor.runs_needed_total()
     # one target per point, σ = std/√n, the tolerance from its unit (0.5° for angles)
     targets = targets_from_measurements(measurements, options.pop("tolerance", None))
     eval_seeds = options.pop("evaluation_seeds", None)
@@ -476,7 +476,7 @@ def _fit_bayes(measurements, spec, predictor, names, *, seeds, rel_step, progres
     vals = fitted.values()
     at_bound = [nm for j, nm in enumerate(names)
                 if np.isclose(vals[nm], bounds[j, 0]) or np.isclose(vals[nm], bounds[j, 1])]
-    runs = sum(predictor.runs_used.values()) - runs0
+    runs = predictor.runs_needed_total() - runs0
     hist = res.history.to_dict("records") if hasattr(res.history, "to_dict") else list(res.history)
     return FitResult(spec=fitted, names=names, values={nm: vals[nm] for nm in names},
                      prediction=base, sigma=sigma, tau=tau, jacobian=J, steps=steps,

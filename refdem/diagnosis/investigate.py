@@ -237,10 +237,10 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
             spec_c, J0_c, k_added, source = _contender(spec, cmp, diag, name)
             if progress:
                 progress(f"--- refit with {name} (nominated at the {source})")
-            runs0 = sum(predictor.runs_used.values())
+            runs0 = predictor.runs_needed_total()
             spec_c, J0_c, freed = look_at_refit_start(measurements, spec_c, J0_c, get_effect(name),
                                                       predictor, progress=progress)
-            look_runs = sum(predictor.runs_used.values()) - runs0
+            look_runs = predictor.runs_needed_total() - runs0
             k_added += len(freed)
             cmp_c = compare(measurements, spec_c, predictor=predictor, method=method,
                             max_iterations=max_iterations if refit_max_iterations is None else refit_max_iterations,

@@ -22,7 +22,11 @@ Runs go through the campaign layer (:func:`refdem.campaign.run_tasks`), so
 
 :attr:`Predictor.runs_used` counts the runs *computed* (not found in the store) under each label
 (``predictor.label = "sensitivities"`` before those calls, or ``predict(..., label=...)``), which
-is where issue 11 item 10 asks the runs of one ``investigate`` loop to be accounted for.
+is where issue 11 item 10 asks the runs of one ``investigate`` loop to be accounted for;
+:attr:`Predictor.runs_needed` counts the distinct runs asked for, computed now or found in the
+store — what a loop costs, the same whether it ran fresh, resumed, or replayed a store.  The
+loop's own accounting (``FitResult.runs``, ``Diagnosis.runs``, ``history.csv``'s ``dem_runs``)
+uses the second.
 """
 from __future__ import annotations
 
@@ -180,7 +184,8 @@ class Predictor:
         self.progress, self.stream, self.retry_failed = progress, stream, retry_failed
         self.store_only = bool(store_only)
         self.label, self.name = label, name
-        self.runs_used: dict[str, int] = {}
+        self.runs_used: dict[str, int] = {}     # label -> runs computed (not found in the store)
+        self.runs_needed: dict[str, int] = {}   # label -> distinct runs asked for the first time
         self.wall_used: dict[str, float] = {}   # label -> seconds spent in predict calls
         self.keys_used: set[str] = set()        # every run key asked for (to export a store's subset)
         self.failures: dict[str, tuple] = {}    # key -> (point indices, seed, error) of runs taken as nan
@@ -263,6 +268,11 @@ class Predictor:
         """The model ``spec`` at every point (its runs computed where the store lacks them)."""
         return self.predict_many([spec], seeds, label=label)[0]
 
+    def runs_needed_total(self) -> int:
+        """Distinct runs asked for so far (:attr:`runs_needed` summed): a cost counter whose
+        differences are a call's runs, the same on a replay of a store."""
+        return sum(self.runs_needed.values())
+
     def predict_many(self, specs, seeds=None, *, label: str | None = None,
                      failed: str = "raise") -> list[Prediction]:
         """Every model of ``specs`` at every point, their runs computed as one batch.  A run
@@ -279,6 +289,7 @@ class Predictor:
         t0 = time.perf_counter()
         per_spec = [self.tasks(s, seeds) for s in specs]
         keys_before = {t.key for ts in per_spec for t in ts.values()}
+        self.runs_needed[label] = self.runs_needed.get(label, 0) + len(keys_before - self.keys_used)
         self.keys_used |= keys_before
         states = self.store.states(keys_before)
         done_before = {k for k, s in states.items() if s == "done"}
