@@ -177,7 +177,12 @@ def investigation_markdown(inv) -> str:
                   "Akaike 1974): the one with the largest positive ΔAIC is added; none if no "
                   "refit lowers the criterion, none if two different effects end within 2 of "
                   "each other (two forms of one effect that close: the better form, and a "
-                  "note that the form cannot be told).", "",
+                  "note that the form cannot be told).  Before its refit, each effect parameter "
+                  "the diagnosis had left fixed (its fingerprint at the null value was noise) "
+                  "gets one finite difference at the refit's start, and is freed when that "
+                  "rises above its noise (`freed_at_start`; the parameters of an effect can "
+                  "act together).  `dem_runs`: the runs each refit needed, found in the store "
+                  "or computed.", "",
                   md_table(t.round(4), index=False), ""]
         lines += [f"* {n}" for n in inv.notes] + ([""] if inv.notes else [])
     lines += ["## Final model", "", _params(inv.final_spec), ""]
