@@ -162,7 +162,7 @@ if __name__ == "__main__":
     ap.add_argument("--max-steps", type=int, default=1)
     ap.add_argument("--refit-max-iterations", type=int, default=None,
                     help="the refits' iterations (default: the calibration's 3; the shipped "
-                         "store was made with 3)")
+                         "store, docs/diagnosis/dem_three_tests, was made with 6)")
     ap.add_argument("--export", nargs="+", default=None, metavar="CASE_DIR",
                     help="instead of running: copy the runs these case folders used from "
                          "--store into the new store --out (the tutorial's shipped store)")

@@ -90,35 +90,36 @@ def test_dem_loop_adds_the_hidden_effect_and_rejects_the_local_leader(dem_tutori
     """Issue 11 on the DEM: the local score test at the calibrated point names the rolling law
     (the calibration absorbed the cohesion into mu_r 0.81, where its step is below its noise);
     the second look from the start point nominates cohesion in both forms; the DEM refits
-    decide: the rolling law's makes the fit worse, cohesion's (JKR form) lowers chi2 127 -> 33
-    (measured, docs/diagnosis/dem_three_tests/README.md)."""
+    decide (measured, docs/diagnosis/dem_three_tests/README.md: chi2 127.2 -> rolling law
+    116.1, JKR 27.4, SJKR 4.6)."""
     s = dem_tutorial
     assert s["top"] == "rolling_law"                 # the local test alone is wrong here
     assert "cohesion" in s["nominated_from_start"] and "cohesion_jkr" in s["nominated_from_start"]
     trials = {t["effect"]: t for t in s["trials"]}
-    assert trials["rolling_law"]["delta_aic"] < 0 and not trials["rolling_law"]["chosen"]
     chosen = [t for t in s["trials"] if t["chosen"]]
     assert len(chosen) == 1 and chosen[0]["source"] == "start point"
-    assert s["added_kind"] == s["hidden_kind"] == "cohesion"
-    # the error falls by half, to within the measured 49 % (3.57 -> 1.82)
-    assert s["rms_z"][-1] < 0.55 * s["rms_z"][0]
-    assert s["p"][-1] > s["p"][0]
+    assert not trials["rolling_law"]["chosen"]
+    # the leader's refit is far behind the chosen one's (measured: dAIC 9.1 against 118.5)
+    assert chosen[0]["delta_aic"] - trials["rolling_law"]["delta_aic"] > 10 * 2
+    # the refit freed the soil-soil energy density at its start (noise at the null value)
+    assert chosen[0]["freed_at_start"] == ["soil_soil.cohesion_energy_density"]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "measured on the shipped DEM data (docs/diagnosis/dem_three_tests/README.md): cohesion is "
-    "added (JKR form; the laboratory's is SJKR) and chi2 falls 127 -> 33 on 7 dof, but p = "
-    "0.006 and the RMS z falls 49 %, not 50 %: the refit stopped at its 3-iteration cost bound "
-    "still descending (chi2 58 -> 48 in its search), the SJKR form was refitted with only its "
-    "soil-steel energy density free (the soil-soil fingerprint at the start point was below "
-    "its noise), and the funnel got worse (RMS z 1.1 -> 1.6)"))
 def test_dem_tutorial_names_the_hidden_cohesion_and_the_error_falls(dem_tutorial):
-    """The issue's criterion on the DEM: the hidden effect added; after adding it p > 0.05 and
-    the RMS z at least 50 % lower."""
+    """The issue's criterion on the DEM (item 7): the hidden effect added; after adding it
+    p > 0.05 and the RMS z at least 50 % lower.  Measured on the shipped data: SJKR added,
+    chi2 127.2 on 8 dof -> 4.6 on 6, p 5e-5 -> 0.67, RMS z 3.57 -> 0.68 (81 % lower)."""
     s = dem_tutorial
-    assert s["added_kind"] == s["hidden_kind"] == "cohesion"
+    assert s["added"] == s["hidden"] == "cohesion"
     assert s["p"][-1] > 0.05
     assert s["rms_z"][-1] <= 0.5 * s["rms_z"][0]
+    # and the fitted values lie near the laboratory's: a claim about what 10 points pin down,
+    # not a numerical tolerance (the replay is exact; a changed number is a missing run).
+    # Measured: the energy densities 25 % and 8 % off, the sliding friction 1 %, the rolling
+    # friction 10 % (mu_r trades against the cohesion, not checked)
+    for name, true in s["truth_values"].items():
+        assert abs(s["fitted"][name] / true - 1) < 0.3, (name, s["fitted"][name], true)
+    assert abs(s["fitted"]["soil_soil.friction"] / 1.045 - 1) < 0.1
 
 
 def test_the_shipped_dem_store_is_what_the_code_computes():

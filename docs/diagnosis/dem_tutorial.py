@@ -45,8 +45,10 @@ MODEL_SEEDS = (1001, 1002, 1003)
 #: the calibrations' patience, as the store was made (scripts/diagnosis_dem_case.py: a fit stops
 #: after 3 rejected trials in a row that promise less than the seed noise of a comparison)
 PATIENCE = 3
-#: and its iterations per calibration (a cost bound, as the store was made)
+#: and its iterations per calibration, and per refit (cost bounds, as the store was made:
+#: scripts/diagnosis_dem_case.py --refit-max-iterations 6)
 MAX_ITERATIONS = 3
+REFIT_MAX_ITERATIONS = 6
 
 
 def say(text=""):
@@ -60,7 +62,7 @@ def replay(meas, model, store):
                    progress=False) as pred:
         inv = investigate(meas, model, predictor=pred, max_steps=1, progress=None,
                           max_rejections=PATIENCE, candidates=[], max_iterations=MAX_ITERATIONS,
-                          refit_jacobian="broyden")
+                          refit_jacobian="broyden", refit_max_iterations=REFIT_MAX_ITERATIONS)
         return inv, sum(pred.runs_used.values())
 
 
@@ -163,20 +165,25 @@ def main(out: Path) -> dict:
         say("one step of cohesion changes little: its fingerprint at the calibrated point sank")
         say("into the seed noise.  Another effect that does move these heaps there led instead.")
     kind = get_effect(added).kind if added else None
+    trial = {t.effect: t for t in inv.trials}
+    others = "; ".join(f"{t.effect} chi2 {t.comparison.lof.chi2:.1f} (dAIC {t.delta_aic:.1f})"
+                       for t in inv.trials if not t.chosen)
     if added == truth["hidden"]:
-        say(f"The loop added {added}, the hidden effect: its refit from the start point is what")
-        say("lowered the error, and the local leader's refit did not.")
+        say(f"The loop added {added}, the hidden effect, in the laboratory's own form: its refit")
+        say(f"from the start point lowered the error most (dAIC {trial[added].delta_aic:.1f}); the other")
+        say(f"refits: {others}.")
+        freed = trial[added].freed_at_start
+        if freed:
+            say(f"Its refit freed {', '.join(freed)} too: that parameter's fingerprint was noise at")
+            say("the null value, but not at the refit's start (with the effect's other parameter at")
+            say("its estimate) -- the parameters of one effect can act together.")
+        # the truth: the hidden values, and the frictions at the model's start values
+        true = {**model.values(), **truth["values"]}
+        say("Fitted against the truth: " + ", ".join(
+            f"{k} {v:.3g} (truth {true[k]:.3g})" for k, v in fitted.items()))
     elif added and kind == get_effect(truth["hidden"]).kind:
         say(f"The loop added {kind} -- the hidden physical effect -- in another form ({added})")
-        say(f"than the laboratory's ({truth['hidden']}).  Both forms were refitted: "
-            + "; ".join(f"{t.effect} chi2 {t.comparison.lof.chi2:.1f} (dAIC {t.delta_aic:.1f})"
-                        for t in inv.trials if get_effect(t.effect).kind == kind) + ".")
-        look_names = {p.effect.name: p.names for p in look.probes} if look is not None else {}
-        if truth["hidden"] in look_names:
-            say(f"The {truth['hidden']} refit freed only {', '.join(look_names[truth['hidden']])}: the")
-            say("other parameter's fingerprint at the start point was below its own noise, so the")
-            say("refit could not use it (whether that form would fit better with both free was not run).")
-        say("The local leader's refit (the rolling law) made the fit worse and was not added.")
+        say(f"than the laboratory's ({truth['hidden']}).  The other refits: {others}.")
     elif added:
         say(f"The loop added {added}, not the hidden {truth['hidden']}: a wrong attribution.")
     else:
@@ -203,7 +210,9 @@ def main(out: Path) -> dict:
            "added_kind": kind, "hidden_kind": get_effect(truth["hidden"]).kind,
            "nominated_from_start": list(look.indicated) if look is not None else [],
            "trials": [{"effect": t.effect, "source": t.source, "chi2": t.comparison.lof.chi2,
-                       "delta_aic": t.delta_aic, "chosen": t.chosen} for t in inv.trials],
+                       "delta_aic": t.delta_aic, "chosen": t.chosen,
+                       "freed_at_start": list(t.freed_at_start)} for t in inv.trials],
+           "fitted": fitted, "truth_values": truth["values"],
             "hidden": truth["hidden"], "rms_z": list(h.rms_z), "p": list(h.p_value),
             "hidden_verdict": diag0.verdicts.get(truth["hidden"]),
             "hidden_unseen": truth["hidden"] in diag0.unseen,
