@@ -122,6 +122,17 @@ def test_dem_tutorial_names_the_hidden_cohesion_and_the_error_falls(dem_tutorial
     assert abs(s["fitted"]["soil_soil.friction"] / 1.045 - 1) < 0.1
 
 
+def test_dem_negative_control_adds_nothing(dem_tutorial):
+    """Issue 11 item 7's negative control on the DEM: laboratory runs of the model under test
+    itself (the same three tests, seeds 501-505, nothing hidden) must give "nothing missing"
+    and no effect added (docs/diagnosis/dem_three_tests/README.md)."""
+    s = dem_tutorial
+    assert s["negative_p"] > 0.05
+    assert s["negative_added"] == []
+    assert "nothing missing" in s["negative_stopped"]
+    assert s["negative_verdicts"] and "likely missing" not in s["negative_verdicts"].values()
+
+
 def test_the_shipped_dem_store_is_what_the_code_computes():
     """One stored run of the tutorial's store computed again, here, with the same inputs: the
     store is only worth replaying while the engine still gives its numbers.  If this fails,

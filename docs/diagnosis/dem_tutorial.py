@@ -14,15 +14,20 @@ the diagnosis, not before).  Three tests, seven conditions, ten measured points:
 * the lifted cylinder at d = 6 mm, Dc = 50 and 80 mm — the height angle and the heap's spread;
 * the rotating drum at d = 6 mm, 30 rpm and d = 8 mm, 10 and 30 rpm — the dynamic angle.
 
-The 1,250-odd DEM runs the loops need (about three hours on two cores) are shipped in
+Then the same laboratory's funnel points alone (the funnel cannot see this effect), and a
+negative control: the same three tests measured on the model under test itself.
+
+The DEM runs the three loops need (about five hours on two cores) are shipped in
 ``dem_three_tests/runs.sqlite``, the campaign store, each under the content key of what
 determines it.  The tutorial replays them: ``store_only=True`` makes the Predictor refuse to
 compute anything, so it takes seconds — and a changed engine shows up as missing runs instead
 of an hour of computing.  ``tests/test_diagnosis_docs.py`` runs this file, and recomputes one
 stored run to check that the store is still what the code gives.  To make the store again::
 
-    python scripts/diagnosis_dem_case.py --case three_tests_cohesion --out DIR
+    python scripts/diagnosis_dem_case.py --case three_tests_cohesion --out DIR --refit-max-iterations 6
     python scripts/diagnosis_dem_case.py --case funnel_only_cohesion --out DIR2 --store DIR/runs.sqlite
+    python scripts/diagnosis_dem_case.py --case three_tests_negative --out DIR3 --store DIR/runs.sqlite --refit-max-iterations 6
+    python scripts/diagnosis_dem_case.py --export DIR DIR2 DIR3 --store DIR/runs.sqlite --out docs/diagnosis/dem_three_tests/runs.sqlite
 
 Read the printed text from top to bottom; every number in it is computed here.
 """
@@ -204,6 +209,22 @@ def main(out: Path) -> dict:
     say("Reading: the funnel alone is blind to this effect; the report says so instead of")
     say("guessing.  The drum and the lifted cylinder are what showed above that the model")
     say("lacks something.")
+
+    say()
+    say("=== 8. The negative control: the same three tests, nothing hidden")
+    neg_meas = Measurements.from_csv(DATA / "negative" / "measurements.csv")
+    say("Laboratory runs of the model under test itself (the same seeds 501-505, no cohesion):")
+    say("a diagnosis that finds something here raises a false alarm.")
+    inv_n, more = replay(neg_meas, model, store)
+    computed += more
+    inv_n.write(out / "negative")
+    cmp_n, diag_n, _ = inv_n.steps[0]
+    say(cmp_n.summary())
+    if diag_n is not None:
+        say(diag_n.table()[["effect", "statistic", "p_adjusted", "absorbed_fraction", "verdict"]]
+            .round(4).to_string(index=False))
+    added_n = [a for _, _, a in inv_n.steps[1:] if a]
+    say(f"Stopped because {inv_n.stopped_because}; effects added: {', '.join(added_n) or 'none'}.")
     say()
     say(f"DEM runs computed by this tutorial: {computed} (all replayed from the store).")
     res = {"top": top, "verdict_top": diag0.verdicts.get(top) if top else None, "added": added,
@@ -218,7 +239,10 @@ def main(out: Path) -> dict:
             "hidden_unseen": truth["hidden"] in diag0.unseen,
             "calibrated": dict(cmp0.fit.values),
             "funnel_verdict": (diag_f.verdicts.get(truth["hidden"]) if diag_f is not None else None),
-            "funnel_stopped": inv_f.stopped_because, "computed": computed}
+            "funnel_stopped": inv_f.stopped_because, "computed": computed,
+           "negative_p": float(cmp_n.lof.p_value), "negative_added": added_n,
+           "negative_stopped": inv_n.stopped_because,
+           "negative_verdicts": dict(diag_n.verdicts) if diag_n is not None else {}}
     (out / "summary.json").write_text(json.dumps(res, indent=1))
     return res
 
