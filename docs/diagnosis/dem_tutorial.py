@@ -71,6 +71,19 @@ def replay(meas, model, store):
         return inv, sum(pred.runs_used.values())
 
 
+def replay_and_show(meas, model, store, out: Path):
+    """:func:`replay`, its outputs written to ``out``, and its first comparison and diagnosis
+    printed; returns (investigation, its first diagnosis or None, runs computed)."""
+    inv, computed = replay(meas, model, store)
+    inv.write(out)
+    cmp, diag, _ = inv.steps[0]
+    say(cmp.summary())
+    if diag is not None:
+        say(diag.table()[["effect", "statistic", "p_adjusted", "absorbed_fraction", "verdict"]]
+            .round(4).to_string(index=False))
+    return inv, diag, computed
+
+
 def main(out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     # a copy of the shipped store: replaying writes bookkeeping rows, the original stays as shipped
@@ -196,15 +209,8 @@ def main(out: Path) -> dict:
 
     say()
     say("=== 7. The same laboratory, funnel points only")
-    funnel = meas.subset("FunnelRepose")
-    inv_f, more = replay(funnel, model, store)
+    inv_f, diag_f, more = replay_and_show(meas.subset("FunnelRepose"), model, store, out / "funnel_only")
     computed += more
-    inv_f.write(out / "funnel_only")
-    cmp_f, diag_f, _ = inv_f.steps[0]
-    say(cmp_f.summary())
-    if diag_f is not None:
-        say(diag_f.table()[["effect", "statistic", "p_adjusted", "absorbed_fraction", "verdict"]]
-            .round(4).to_string(index=False))
     say(f"Stopped because {inv_f.stopped_because}.")
     say("Reading: the funnel alone is blind to this effect; the report says so instead of")
     say("guessing.  The drum and the lifted cylinder are what showed above that the model")
@@ -215,14 +221,9 @@ def main(out: Path) -> dict:
     neg_meas = Measurements.from_csv(DATA / "negative" / "measurements.csv")
     say("Laboratory runs of the model under test itself (the same seeds 501-505, no cohesion):")
     say("a diagnosis that finds something here raises a false alarm.")
-    inv_n, more = replay(neg_meas, model, store)
+    inv_n, diag_n, more = replay_and_show(neg_meas, model, store, out / "negative")
     computed += more
-    inv_n.write(out / "negative")
-    cmp_n, diag_n, _ = inv_n.steps[0]
-    say(cmp_n.summary())
-    if diag_n is not None:
-        say(diag_n.table()[["effect", "statistic", "p_adjusted", "absorbed_fraction", "verdict"]]
-            .round(4).to_string(index=False))
+    cmp_n = inv_n.steps[0][0]
     added_n = [a for _, _, a in inv_n.steps[1:] if a]
     say(f"Stopped because {inv_n.stopped_because}; effects added: {', '.join(added_n) or 'none'}.")
     say()
