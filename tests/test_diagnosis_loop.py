@@ -215,7 +215,7 @@ def test_the_refit_frees_a_parameter_the_diagnosis_left_fixed_where_it_acts_at_t
     start = add_effect(base_spec(), eff, only=["soil_wall.cohesion_energy_density"])
     assert "soil_soil.cohesion_energy_density" not in start.free_names()
     J0 = np.arange(len(meas) * len(start.free_names()), dtype=float).reshape(len(meas), -1)
-    spec, J, freed = look_at_refit_start(meas, start, J0, eff, pred, progress=None)
+    spec, J, freed = look_at_refit_start(start, J0, eff, pred, progress=None)
     assert freed == ["soil_soil.cohesion_energy_density"]
     assert set(spec.free_names()) == set(start.free_names()) | set(freed)
     names = spec.free_names()
@@ -235,5 +235,5 @@ def test_the_refit_frees_a_parameter_the_diagnosis_left_fixed_where_it_acts_at_t
     runs = sum(pred.runs_used.values())
     both = spec.freed("soil_wall.cohesion_energy_density", (0.0, 5e4))
     J2 = np.zeros((len(meas), len(both.free_names())))
-    again = look_at_refit_start(meas, both, J2, eff, pred, progress=None)
+    again = look_at_refit_start(both, J2, eff, pred, progress=None)
     assert again[2] == [] and again[1] is J2 and sum(pred.runs_used.values()) == runs

@@ -238,8 +238,8 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
             if progress:
                 progress(f"--- refit with {name} (nominated at the {source})")
             runs0 = predictor.runs_needed_total()
-            spec_c, J0_c, freed = look_at_refit_start(measurements, spec_c, J0_c, get_effect(name),
-                                                      predictor, progress=progress)
+            spec_c, J0_c, freed = look_at_refit_start(spec_c, J0_c, get_effect(name), predictor,
+                                                      progress=progress)
             look_runs = predictor.runs_needed_total() - runs0
             k_added += len(freed)
             cmp_c = compare(measurements, spec_c, predictor=predictor, method=method,
@@ -319,8 +319,7 @@ def _seed_from(spec, cmp, S, names):
     return np.column_stack(cols) if cols else None
 
 
-def look_at_refit_start(measurements, spec, J0, effect, predictor, *, alpha: float = 0.01,
-                        progress=print):
+def look_at_refit_start(spec, J0, effect, predictor, *, alpha: float = 0.01, progress=print):
     """(spec, J0, freed): ``spec`` with the effect's parameters that the diagnosis left fixed
     freed where their fingerprint *at the refit's start* rises above its noise.
 
