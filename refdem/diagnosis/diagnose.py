@@ -92,6 +92,19 @@ def sensitivity_seeds(seeds) -> tuple:
     return tuple(int(s) + 1_000_000 for s in seeds)
 
 
+def crn_sensitivity(base, shifted, step: float, points) -> tuple[np.ndarray, np.ndarray]:
+    """(S, se): the change of every point per unit of a parameter from a finite difference of
+    ``step`` at common seeds — the mean of the per-seed differences ``shifted − base`` over the
+    step — and its standard error, from the spread of those differences (pooled per experiment
+    and observable, as τ)."""
+    from refdem.diagnosis.fit import pooled_tau
+
+    diff = shifted.per_seed - base.per_seed                  # (m, n) per-seed differences
+    m = base.per_seed.shape[0]
+    spread = pooled_tau(points, diff)                        # std of one seed's difference
+    return np.mean(diff, axis=0) / step, spread / np.sqrt(max(m, 1)) / abs(step)
+
+
 def fingerprints(comparison, probes, predictor, seeds=None, base=None,
                  with_errors: bool = False):
     """Per effect, (n, k) change of every point per unit of each tested parameter: CRN
@@ -99,8 +112,6 @@ def fingerprints(comparison, probes, predictor, seeds=None, base=None,
     ``base``: the baseline's Prediction at ``seeds`` if already computed (else it is run).
     ``with_errors``: also return, per effect, (n, k) standard errors of those sensitivities,
     from the spread of the per-seed differences (pooled per experiment and observable, as τ)."""
-    from refdem.diagnosis.fit import pooled_tau
-
     specs = [s for pr in probes for s in pr.specs]
     if base is None:
         specs = [comparison.spec] + specs
@@ -109,15 +120,13 @@ def fingerprints(comparison, probes, predictor, seeds=None, base=None,
     preds = predictor.predict_many(specs, seeds=seeds, failed="nan") if specs else []
     if base is None:
         base, preds = preds[0], preds[1:]
-    m = base.per_seed.shape[0]
     out, err, i = {}, {}, 0
     for pr in probes:
         cols, ecols = [], []
         for nm in pr.names:
-            diff = preds[i].per_seed - base.per_seed            # (m, n) per-seed differences
-            cols.append(np.mean(diff, axis=0) / pr.steps[nm])
-            spread = pooled_tau(predictor.points, diff)          # std of one seed's difference
-            ecols.append(spread / np.sqrt(max(m, 1)) / abs(pr.steps[nm]))
+            col, ecol = crn_sensitivity(base, preds[i], pr.steps[nm], predictor.points)
+            cols.append(col)
+            ecols.append(ecol)
             i += 1
         out[pr.effect.name] = np.column_stack(cols)
         err[pr.effect.name] = np.column_stack(ecols)

@@ -88,9 +88,8 @@ class Investigation:
         for k, (cmp, diag, added) in enumerate(self.steps):
             total += cmp.fit.runs + (diag.runs if diag is not None else 0)
             # the contenders refitted at the step before and not chosen cost runs too
-            total += sum(t.runs for t in self.trials if t.step == k - 1 and not t.chosen)
             # and the chosen one's look at its start (its refit is this step's comparison)
-            total += sum(t.look_runs for t in self.trials if t.step == k - 1 and t.chosen)
+            total += sum(t.look_runs if t.chosen else t.runs for t in self.trials if t.step == k - 1)
             rows.append({"step": k, "model": model_label(self.steps, k), "chi2": cmp.lof.chi2,
                          "dof": cmp.lof.dof, "p_value": cmp.lof.p_value, "rms_z": cmp.lof.rms_z,
                          "dem_runs": total})
@@ -333,21 +332,16 @@ def look_at_refit_start(spec, J0, effect, predictor, *, alpha: float = 0.01, pro
     runs are the refit's own first batch), screened like the diagnosis's
     (:func:`~refdem.diagnosis.diagnose.measurable`); a real column is freed, at its null value,
     and joins the seed Jacobian.  Cost: one batch of runs per parameter left fixed."""
-    from refdem.diagnosis.diagnose import measurable
-    from refdem.diagnosis.fit import pooled_tau
+    from refdem.diagnosis.diagnose import crn_sensitivity, measurable
 
     if effect.discrete:
         return spec, J0, []
     fixed = [p for p in effect.parameters if p.name not in spec.free_names()]
     if not fixed:
         return spec, J0, []
+    # a parameter left fixed sits at its null value, so the diagnosis's signed step applies
+    steps = {p.name: effect.step_values(spec, p.name)[1] for p in fixed}
     vals = spec.values()
-    steps = {}
-    for p in fixed:     # towards the physical side, inside the bounds (Effect.step_values)
-        h = -p.step if p.sign < 0 else p.step
-        if p.sign == 0 and vals[p.name] + h > p.bounds[1]:
-            h = -p.step
-        steps[p.name] = h
     shifted = [spec.with_values({p.name: vals[p.name] + steps[p.name]}) for p in fixed]
     predictor.label = "refit"
     base, *preds = predictor.predict_many([spec] + shifted, failed="nan")
@@ -355,11 +349,9 @@ def look_at_refit_start(spec, J0, effect, predictor, *, alpha: float = 0.01, pro
     cols = dict(zip(spec.free_names(), J0.T)) if J0 is not None else None
     freed = []
     for p, pr in zip(fixed, preds):
-        diff = pr.per_seed - base.per_seed
-        if not np.isfinite(diff).all():
+        if not np.isfinite(pr.per_seed - base.per_seed).all():
             continue
-        S = np.mean(diff, axis=0) / steps[p.name]
-        se = pooled_tau(predictor.points, diff) / np.sqrt(max(m, 1)) / abs(steps[p.name])
+        S, se = crn_sensitivity(base, pr, steps[p.name], predictor.points)
         seen, p_noise = measurable(S[:, None], se[:, None], m, alpha)
         if progress:
             progress(f"  {p.name} at the refit's start: fingerprint "

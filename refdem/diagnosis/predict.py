@@ -269,9 +269,10 @@ class Predictor:
         return self.predict_many([spec], seeds, label=label)[0]
 
     def runs_needed_total(self) -> int:
-        """Distinct runs asked for so far (:attr:`runs_needed` summed): a cost counter whose
-        differences are a call's runs, the same on a replay of a store."""
-        return sum(self.runs_needed.values())
+        """Distinct runs asked for so far (:attr:`runs_needed` summed, i.e. the keys in
+        :attr:`keys_used`): a cost counter whose differences are a call's runs, the same on a
+        replay of a store."""
+        return len(self.keys_used)
 
     def predict_many(self, specs, seeds=None, *, label: str | None = None,
                      failed: str = "raise") -> list[Prediction]:
