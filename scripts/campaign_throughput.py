@@ -11,8 +11,10 @@ Two measurements, each with its own sub-command:
   with ``--workers`` workers: a fresh store per executor, one warm-up campaign of one cheap
   funnel run per worker (starts the workers, loads numba's compiled kernels), then ``--runs``
   funnel runs at the paper's optimum (distinct seeds); reports runs per hour, the mean wall time
-  of one run, the packing efficiency Σ run wall / (elapsed × workers) and the layer's
-  overhead per run.  Expensive: at 10 mm a run is ~20 s on one core, at 6 mm ~25–40 s.
+  of one run, the packing efficiency Σ run wall / (elapsed × workers) and the unused worker
+  time per run (elapsed × workers − Σ run wall, per run: with a few runs this is mostly the
+  batch's tail, one worker idle while the other finishes; the layer's own cost is what
+  ``overhead`` measures).  Expensive: at 10 mm a run is ~20 s on one core, at 6 mm ~25–40 s.
 
     PYTHONPATH=.:doe:tests:backends/refdem_numba python scripts/campaign_throughput.py overhead --runs 200
     PYTHONPATH=.:doe:tests:backends/refdem_numba python scripts/campaign_throughput.py funnel \\
@@ -107,7 +109,7 @@ def main(argv=None) -> None:
                 recs.append(m)
                 print(f"{ex:>9} ({m['workers']} workers), {d:g} mm: {m['runs_per_hour']:.0f} runs/h "
                       f"({m['runs']} runs in {m['elapsed_s']:.0f} s, one run {m['mean_run_s']:.1f} s, "
-                      f"packing {100 * m['efficiency']:.0f} %, overhead {m['overhead_per_run_ms']:.1f} ms/run; "
+                      f"packing {100 * m['efficiency']:.0f} %, unused worker time {m['overhead_per_run_ms']:.0f} ms/run; "
                       f"warm-up {m['warm_up_s']:.0f} s once)", flush=True)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

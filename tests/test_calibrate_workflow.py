@@ -312,6 +312,50 @@ def test_real_10mm_calibration(tmp_path):
     assert r["95% PI low"] <= r["confirmed mean"] <= r["95% PI high"], r.to_dict()
 
 
+@pytest.fixture(scope="module")
+def dem_calibration(tmp_path_factory):
+    """``examples/calibrate_dem.toml`` run end to end on the DEM (10 and 6 mm, 5 seeds: 310 funnel
+    runs, about an hour on 2 workers).  ``REFDEM_CALIBRATION_STORE=PATH`` reuses a store that
+    already holds the runs (then nothing is computed)."""
+    import os
+
+    root = Path(__file__).resolve().parents[1]
+    cfg = CalibrationConfig.load(root / "examples" / "calibrate_dem.toml")
+    path = os.environ.get("REFDEM_CALIBRATION_STORE") or tmp_path_factory.mktemp("dem") / "runs.sqlite"
+    with RunStore(path) as st:
+        return calibrate_paper(cfg, st, "processes", workers=2, progress=False)
+
+
+@pytest.mark.slow
+def test_real_calibration_at_levels_where_this_dem_forms_piles(dem_calibration):
+    """The paper's workflow on the DEM at 10 and 6 mm with ``examples/calibrate_dem.toml``'s
+    screening levels (B, C and F raised to where piles form; A, D, E as Table 2).  Every stage
+    must run, each size's confirmation (a new mean of 5 seeds at the optimum) must fall inside
+    its surface's 95 % prediction interval, and the 10 mm one near the measured angle.
+
+    Measured (docs/calibrate.md): 310 runs; confirmed 36.28 ± 1.41° at 10 mm (error −0.71°, the
+    mean's standard error 0.63°; PI 32.4–41.6°) and 31.80 ± 0.72° at 6 mm (PI 29.6–33.1°).  The
+    10 mm bound, 2°, is about three standard errors of a 5-seed mean there."""
+    o = dem_calibration
+    assert o.done == list(STAGES)
+    assert o.runs_used()["total"] <= 2 * (13 + 7 + 15) * 5 + 2 * 5
+    tab = o.confirmation.table
+    for size, r in tab.iterrows():
+        assert r["95% PI low"] <= r["confirmed mean"] <= r["95% PI high"], (size, r.to_dict())
+    assert abs(tab.loc["10 mm", "error (deg)"]) < 2.0, tab.loc["10 mm"].to_dict()
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "measured (docs/calibrate.md): at 6 mm this DEM's funnel angle stays at 27–31.4° over the "
+    "whole Box–Behnken cube (B 0.9–1.6, C 0.25–0.69, F 0.25–0.49) while 10 mm reaches 38.3°; "
+    "the confirmed 6 mm angle at the optimum is 31.80°, 5.2° below the measured 36.99° (the "
+    "paper's EDEM reached 37.4° at 6 mm at B 1.25, C 0.37, F 0.29)"))
+def test_real_calibration_reaches_the_measured_angle_at_6mm(dem_calibration):
+    r = dem_calibration.confirmation.table.loc["6 mm"]
+    assert abs(r["error (deg)"]) < 2.0, r.to_dict()
+
+
 def test_method_bayes_runs_the_sequential_calibration_or_says_it_is_missing(tmp_path, capsys):
     try:
         import refdem.calibration.from_config  # noqa: F401 - helper calibrate's module
