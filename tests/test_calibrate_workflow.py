@@ -27,6 +27,7 @@ from refdem.app.calibrate_cli import main as calibrate_main
 from refdem.calibration.paper_workflow import (CalibrationConfig, CalibrationError, STAGES,
                                                calibrate_paper, funnel_cost)
 from refdem.campaign import RunStore
+from refdem.campaign.executors import Executor
 
 NOISE = 0.5                        # deg per run (FunnelStandin.noise)
 SIGMA_MEAN = NOISE / math.sqrt(5)  # one design point's mean over 5 seeds
@@ -354,6 +355,46 @@ def test_real_calibration_at_levels_where_this_dem_forms_piles(dem_calibration):
 def test_real_calibration_reaches_the_measured_angle_at_6mm(dem_calibration):
     r = dem_calibration.confirmation.table.loc["6 mm"]
     assert abs(r["error (deg)"]) < 2.0, r.to_dict()
+
+
+class _ReplayOnly(Executor):
+    """An executor that computes nothing: a run missing from the store fails the test at once
+    (instead of starting a DEM run of minutes)."""
+
+    name = "replay-only"
+
+    def submit(self, task):
+        raise AssertionError(f"the shipped store lacks a run of this calibration: {task.key[:12]}… — "
+                             "rerun `refdem calibrate examples/calibrate_dem.toml` and re-ship the store")
+
+    def wait(self, timeout=None):
+        return []
+
+
+def test_the_shipped_dem_calibration_replays_from_its_store(tmp_path):
+    """docs/calibrate_dem/: the DEM calibration of examples/calibrate_dem.toml (310 runs) replayed
+    from its shipped store with nothing computed: every decision of the workflow (screening,
+    climb, Box–Behnken, surfaces, optimum) is made again from the stored runs and must arrive at
+    the optimum the shipped report states, and the slow test's checks hold on it."""
+    import shutil
+
+    root = Path(__file__).resolve().parents[1]
+    shipped = root / "docs" / "calibrate_dem"
+    shutil.copy(shipped / "runs.sqlite", tmp_path / "runs.sqlite")   # opening a store may write to it
+    report = json.loads((shipped / "paper" / "optimum.json").read_text())
+    cfg = CalibrationConfig.load(root / "examples" / "calibrate_dem.toml")
+    with RunStore(tmp_path / "runs.sqlite") as st:
+        o = calibrate_paper(cfg, st, _ReplayOnly(), progress=False)
+    assert o.done == list(STAGES) and o.computed_total == 0
+    assert o.screening.significant == report["significant"] == ["B", "C", "F"]
+    assert o.climb.best == report["climb_best_level"]
+    for s, v in o.optimum.actual.items():
+        assert v == pytest.approx(report["parameters"][s]["value"], rel=1e-9), s
+    tab = o.confirmation.table
+    for size, r in tab.iterrows():
+        assert r["confirmed mean"] == pytest.approx(report["confirmed"][size]["mean_deg"], rel=1e-12)
+        assert r["95% PI low"] <= r["confirmed mean"] <= r["95% PI high"], (size, r.to_dict())
+    assert abs(tab.loc["10 mm", "error (deg)"]) < 2.0
 
 
 def test_method_bayes_runs_the_sequential_calibration_or_says_it_is_missing(tmp_path, capsys):
