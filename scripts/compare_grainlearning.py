@@ -117,11 +117,31 @@ def run_grainlearning(case, seed, budget, samples):
                       "sampling": {"max_num_components": 1, "random_state": seed}},
         "save_fig": -1,
     })
+    if len(t) == 1:
+        _one_observation_errors(calib)
     np.random.seed(seed)
     with contextlib.redirect_stdout(io.StringIO()):
         calib.run()
     best = dict(zip(names, map(float, calib.get_most_prob_params())))
     return best, used[0], None
+
+
+def _one_observation_errors(calib) -> None:
+    """GrainLearning 2.0.5's ``compute_errors`` divides by the observations' range (max − min),
+    which is 0 with a single observation, so its first iteration raises (sklearn refuses the
+    infinite errors).  Those errors only feed GrainLearning's optional stop tolerances
+    (``error_tol``, ``gl_error_tol``, not set here), never its inference, so this instance
+    divides by the observation's magnitude instead (the percentage error its docstring names)."""
+    from sklearn.metrics import mean_absolute_error
+
+    def compute_errors():
+        sim, obs = calib.system.sim_data, calib.system.obs_data
+        scale = float(np.max(np.abs(obs))) or 1.0
+        calib.error_array = np.array([mean_absolute_error(obs.T / scale, sim[i, :, :].T / scale)
+                                      for i in range(calib.system.num_samples)])
+        calib.gl_errors.append(float(np.dot(calib.error_array, calib.inference.posterior)))
+
+    calib.compute_errors = compute_errors
 
 
 def _markdown(df) -> str:
