@@ -18,7 +18,7 @@ materials*, JOSS 9(97) 6338) pins NumPy < 2, so this script runs in its own envi
 ``--case standin``: the noisy two-parameter stand-in of the tests (tests/calibration_standin.py,
 0.3° seed noise, known answer), ``--case funnel10``: the paper's funnel at 10 mm (μ_s, μ_r
 soil–soil and μ_r soil–steel free over Table 5's climb range; DEM runs of ~20 s each on an idle
-core: 2 repeats are 100 runs, 17 min on 2 idle cores; docs/calibration_bayes.md has the result).  Every model run is one
+core: 2 repeats are about 100 runs, 17 min on 2 idle cores; docs/calibration_bayes.md has the result).  Every model run is one
 seed (one DEM run), both methods get ``--budget`` runs; the accuracy is the error of the
 *true* response at each method's answer (the stand-in's formulas) or, for the funnel, the mean
 of ``--confirm`` new seeds there.
