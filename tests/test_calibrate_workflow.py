@@ -327,6 +327,18 @@ def dem_calibration(tmp_path_factory):
         return calibrate_paper(cfg, st, "processes", workers=2, progress=False)
 
 
+def _check_dem_calibration(o) -> None:
+    """What a DEM calibration of ``examples/calibrate_dem.toml`` must show, computed or replayed:
+    every stage ran within the runs the designs allow, each size's confirmation lies inside its
+    95 % prediction interval, and the 10 mm one within 2° of the target."""
+    assert o.done == list(STAGES)
+    assert o.runs_used()["total"] <= 2 * (13 + 7 + 15) * 5 + 2 * 5
+    tab = o.confirmation.table
+    for size, r in tab.iterrows():
+        assert r["95% PI low"] <= r["confirmed mean"] <= r["95% PI high"], (size, r.to_dict())
+    assert abs(tab.loc["10 mm", "error (deg)"]) < 2.0, tab.loc["10 mm"].to_dict()
+
+
 @pytest.mark.slow
 def test_real_calibration_at_levels_where_this_dem_forms_piles(dem_calibration):
     """The paper's workflow on the DEM at 10 and 6 mm with ``examples/calibrate_dem.toml``'s
@@ -337,13 +349,7 @@ def test_real_calibration_at_levels_where_this_dem_forms_piles(dem_calibration):
     Measured (docs/calibrate.md): 310 runs; confirmed 36.28 ± 1.41° at 10 mm (error −0.71°, the
     mean's standard error 0.63°; PI 32.4–41.6°) and 31.80 ± 0.72° at 6 mm (PI 29.6–33.1°).  The
     10 mm bound, 2°, is about three standard errors of a 5-seed mean there."""
-    o = dem_calibration
-    assert o.done == list(STAGES)
-    assert o.runs_used()["total"] <= 2 * (13 + 7 + 15) * 5 + 2 * 5
-    tab = o.confirmation.table
-    for size, r in tab.iterrows():
-        assert r["95% PI low"] <= r["confirmed mean"] <= r["95% PI high"], (size, r.to_dict())
-    assert abs(tab.loc["10 mm", "error (deg)"]) < 2.0, tab.loc["10 mm"].to_dict()
+    _check_dem_calibration(dem_calibration)
 
 
 @pytest.mark.slow
@@ -385,16 +391,14 @@ def test_the_shipped_dem_calibration_replays_from_its_store(tmp_path):
     cfg = CalibrationConfig.load(root / "examples" / "calibrate_dem.toml")
     with RunStore(tmp_path / "runs.sqlite") as st:
         o = calibrate_paper(cfg, st, _ReplayOnly(), progress=False)
-    assert o.done == list(STAGES) and o.computed_total == 0
+    _check_dem_calibration(o)
+    assert o.computed_total == 0
     assert o.screening.significant == report["significant"] == ["B", "C", "F"]
     assert o.climb.best == report["climb_best_level"]
     for s, v in o.optimum.actual.items():
         assert v == pytest.approx(report["parameters"][s]["value"], rel=1e-9), s
-    tab = o.confirmation.table
-    for size, r in tab.iterrows():
+    for size, r in o.confirmation.table.iterrows():
         assert r["confirmed mean"] == pytest.approx(report["confirmed"][size]["mean_deg"], rel=1e-12)
-        assert r["95% PI low"] <= r["confirmed mean"] <= r["95% PI high"], (size, r.to_dict())
-    assert abs(tab.loc["10 mm", "error (deg)"]) < 2.0
 
 
 def test_method_bayes_runs_the_sequential_calibration_or_says_it_is_missing(tmp_path, capsys):
