@@ -15,6 +15,10 @@ stopped call resumes).  Cases:
   30 rpm -- 7 conditions, 10 points;
 * funnel_only_cohesion: the same laboratory, its funnel points only (the honest failure case:
   the funnel does not see cohesion);
+* liggghts_cohesion / liggghts_negative: the laboratory is LIGGGHTS (another DEM code, each
+  code in its own conventions), the model numba: cohesion as in three_tests_cohesion, or
+  nothing, hidden in the funnel and lifted-cylinder points of that set (no drum: too slow on
+  LIGGGHTS here);
 * wall_friction / cohesion: soil-steel mu_s 0.3, or SJKR 4e4, in the lifted cylinder at
   d = 10 mm, Dc = 50, 65, 80 mm (both angles) -- the first DEM cases, which these data cannot
   reveal (docs/diagnosis/dem_wall_friction, dem_cohesion).
@@ -24,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import fields
 from pathlib import Path
 
 import pandas as pd
@@ -52,7 +57,13 @@ CASES = {
     "wall_friction": ("wall_friction", {"soil_wall.friction": 0.3}, CYL10, CYL10),
     "cohesion": ("cohesion", {"soil_soil.cohesion_energy_density": 4.0e4,
                               "soil_wall.cohesion_energy_density": 4.0e4}, CYL10, CYL10),
+    # measurements from another DEM code (issue 11 item 8): LIGGGHTS is the laboratory, numba
+    # the model, each in its own conventions; no drum (a LIGGGHTS drum at 6-8 mm takes 5-15 min)
+    "liggghts_cohesion": ("cohesion", COH2, FUNNEL + CYL6, FUNNEL + CYL6),
+    "liggghts_negative": (None, {}, FUNNEL + CYL6, FUNNEL + CYL6),
 }
+#: the laboratory's DEM code per case (default numba)
+LAB_BACKEND = {"liggghts_cohesion": "liggghts", "liggghts_negative": "liggghts"}
 LAB_SEEDS = (501, 502, 503, 504, 505)
 #: the calibrations' patience (refdem.diagnosis.fit: 3 rejected trials in a row below the
 #: comparison's seed noise end a fit; each trial of the three-test set is 21 DEM runs)
@@ -69,6 +80,19 @@ def _units(exp: str) -> dict:
     return EXPERIMENTS[exp].UNITS
 
 
+class _InLiggghtsConventions(ModelSpec):
+    """The spec's model in LIGGGHTS-PUBLIC 3.8.0's own conventions
+    (:meth:`refdem.contact.ContactModel.liggghts`), as LIGGGHTS runs it: the laboratory of the
+    liggghts_* cases.  The model under test keeps the reference's conventions (a user with
+    another code's measurements does not get to choose)."""
+
+    def contact_model(self):
+        from refdem.contact.model import ContactModel
+
+        ch = super().contact_model().choices
+        return ContactModel.liggghts(rolling=ch["rolling"], cohesion=ch["cohesion"])
+
+
 def laboratory(case: str, store, executor: str, workers: int | None) -> Measurements:
     """The hidden-effect measurements of ``case``: mean, sample std and n = 5 per point."""
     name, values, lab_points, _ = CASES[case]
@@ -77,8 +101,10 @@ def laboratory(case: str, store, executor: str, workers: int | None) -> Measurem
     if name is not None:
         eff = get_effect(name)
         truth = eff.apply(base, {**eff.null_values(base), **values})
+    if LAB_BACKEND.get(case) == "liggghts":
+        truth = _InLiggghtsConventions(**{f.name: getattr(truth, f.name) for f in fields(truth)})
     pts = [Point(e, tuple(sorted(c.items())), o) for e, c, o in lab_points]
-    with Predictor(pts, backend="numba", seeds=LAB_SEEDS, store=store, executor=executor,
+    with Predictor(pts, backend=LAB_BACKEND.get(case, "numba"), seeds=LAB_SEEDS, store=store, executor=executor,
                    workers=workers, label="laboratory") as lab:
         p = lab.predict(truth)
     return Measurements.from_frame(pd.DataFrame(
@@ -112,7 +138,9 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
     wall = time.perf_counter() - t0
     (out / "keys.json").write_text(json.dumps(keys))
     (out / "truth.json").write_text(json.dumps({"hidden": name, "values": values,
-                                                 "laboratory_seeds": list(LAB_SEEDS)}, indent=1))
+                                                 "laboratory_seeds": list(LAB_SEEDS),
+                                                 "laboratory_backend": LAB_BACKEND.get(case, "numba")},
+                                                indent=1))
     summary = {"case": case, "hidden": name, "truth": values, "runs": runs, "wall_s": wall,
                "laboratory_s": t_lab, "wall_by_label_s": wall_by_label, "executor": executor,
                "workers": workers, "stopped": inv.stopped_because}
