@@ -113,18 +113,25 @@ def laboratory(case: str, store, executor: str, workers: int | None) -> Measurem
 
 
 def main(case: str, out: Path, executor: str, workers: int | None, store_path: Path | None,
-         max_steps: int, refit_max_iterations: int | None = None) -> None:
+         max_steps: int, refit_max_iterations: int | None = None, replay: Path | None = None):
+    """Run ``case`` into ``out``; returns the Investigation.  ``replay``: a case folder made
+    before (its measurements.csv is read, no laboratory run) whose runs are all in the store:
+    the model's Predictor then refuses to compute (``store_only``), so the loop takes seconds
+    and a changed engine or decision shows up as missing runs."""
     out.mkdir(parents=True, exist_ok=True)
     store = RunStore(store_path or out / "runs.sqlite")
     base = ModelSpec.from_toml(ROOT / "docs" / "diagnosis" / "tutorial_model.toml")
     name, values, _, given = CASES[case]
     t0 = time.perf_counter()
-    meas = laboratory(case, store, executor, workers)
+    if replay is not None:
+        meas = Measurements.from_csv(Path(replay) / "measurements.csv")
+    else:
+        meas = laboratory(case, store, executor, workers)
     keep = {(e, tuple(sorted(c.items())), o) for e, c, o in given}
     meas = Measurements(p for p in meas if (p.experiment, p.conditions, p.observable) in keep)
     meas.to_csv(out / "measurements.csv")
     t_lab = time.perf_counter() - t0
-    with Predictor(meas, backend="numba", seeds=MODEL_SEEDS, store=store,
+    with Predictor(meas, backend="numba", seeds=MODEL_SEEDS, store=store, store_only=replay is not None,
                    executor=executor, workers=workers) as pred:
         # candidates=[]: no search for a separating test (its candidate runs, a lifted cylinder
         # at Dc = 120 mm or a drum at 10 rpm and d = 6 mm, cost 1-2 min each)
@@ -145,13 +152,18 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
                "laboratory_s": t_lab, "wall_by_label_s": wall_by_label, "executor": executor,
                "workers": workers, "stopped": inv.stopped_because}
     old = out / "summary.json"
-    if old.exists():
+    if replay is not None and (Path(replay) / "summary.json").exists():
+        # a replay computes nothing: the cost is the first call's, as the case folder has it
+        first = json.loads((Path(replay) / "summary.json").read_text())
+        summary = {**summary, "first_call": first.get("first_call", first)}
+    elif old.exists():
         # a second call computes nothing: keep the first call's cost, which is the measurement
         first = json.loads(old.read_text())
         summary = {**summary, "first_call": first.get("first_call", first)}
     old.write_text(json.dumps(summary, indent=1))
     print(inv.history().to_string(index=False))
     print(runs, f"{wall:.0f} s")
+    return inv
 
 
 def export(dirs, store_path: Path, dst: Path) -> int:
@@ -191,6 +203,8 @@ if __name__ == "__main__":
     ap.add_argument("--refit-max-iterations", type=int, default=None,
                     help="the refits' iterations (default: the calibration's 3; the shipped "
                          "store, docs/diagnosis/dem_three_tests, was made with 6)")
+    ap.add_argument("--replay", default=None, metavar="CASE_DIR",
+                    help="replay a case folder made before from --store, computing nothing")
     ap.add_argument("--export", nargs="+", default=None, metavar="CASE_DIR",
                     help="instead of running: copy the runs these case folders used from "
                          "--store into the new store --out (the tutorial's shipped store)")
@@ -199,4 +213,4 @@ if __name__ == "__main__":
         print(export(a.export, Path(a.store), Path(a.out)), "runs exported to", a.out)
         raise SystemExit(0)
     main(a.case, Path(a.out), a.executor, a.workers, Path(a.store) if a.store else None, a.max_steps,
-         a.refit_max_iterations)
+         a.refit_max_iterations, Path(a.replay) if a.replay else None)
