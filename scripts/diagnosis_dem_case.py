@@ -19,6 +19,8 @@ stopped call resumes).  Cases:
   code in its own conventions), the model numba: cohesion as in three_tests_cohesion, or
   nothing, hidden in the funnel and lifted-cylinder points of that set (no drum: too slow on
   LIGGGHTS here);
+* two_tests_cohesion: the liggghts_cohesion points with a numba laboratory (the same as
+  three_tests_cohesion's at those points): the control that says what the other code changes;
 * wall_friction / cohesion: soil-steel mu_s 0.3, or SJKR 4e4, in the lifted cylinder at
   d = 10 mm, Dc = 50, 65, 80 mm (both angles) -- the first DEM cases, which these data cannot
   reveal (docs/diagnosis/dem_wall_friction, dem_cohesion).
@@ -61,6 +63,8 @@ CASES = {
     # the model, each in its own conventions; no drum (a LIGGGHTS drum at 6-8 mm takes 5-15 min)
     "liggghts_cohesion": ("cohesion", COH2, FUNNEL + CYL6, FUNNEL + CYL6),
     "liggghts_negative": (None, {}, FUNNEL + CYL6, FUNNEL + CYL6),
+    # the liggghts_cohesion points with the laboratory on numba: what the other code changes
+    "two_tests_cohesion": ("cohesion", COH2, FUNNEL + CYL6, FUNNEL + CYL6),
 }
 #: the laboratory's DEM code per case (default numba)
 LAB_BACKEND = {"liggghts_cohesion": "liggghts", "liggghts_negative": "liggghts"}

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -133,17 +134,22 @@ def test_dem_negative_control_adds_nothing(dem_tutorial):
     assert s["negative_verdicts"] and "likely missing" not in s["negative_verdicts"].values()
 
 
-def test_the_shipped_dem_store_is_what_the_code_computes():
-    """One stored run of the tutorial's store computed again, here, with the same inputs: the
+@pytest.mark.parametrize("case", ["dem_three_tests", "liggghts_blind"])
+def test_the_shipped_dem_store_is_what_the_code_computes(case):
+    """One stored run of a shipped store computed again, here, with the same inputs: the
     store is only worth replaying while the engine still gives its numbers.  If this fails,
-    the engine's numbers changed: make the store again (dem_tutorial.py's docstring)."""
+    the engine's numbers changed: make the store again (dem_tutorial.py's docstring, or
+    liggghts_blind/README.md)."""
     import sqlite3
 
     from refdem.campaign import api
     from refdem.campaign.task import backend_for
     from refdem.serialize import from_jsonable
 
-    con = sqlite3.connect(f"file:{DEM_CASE / 'runs.sqlite'}?mode=ro", uri=True)
+    # immutable: the stores are in WAL mode, and a plain read-only open would still write
+    # its -shm file beside the tracked store
+    con = sqlite3.connect(f"file:{ROOT / 'docs' / 'diagnosis' / case / 'runs.sqlite'}?mode=ro&immutable=1",
+                          uri=True)
     rows = con.execute("SELECT key, arguments, modules, backend, seed, observables, provenance "
                        "FROM runs WHERE state = 'done' AND experiment = 'LiftedCylinder'").fetchall()
     con.close()
@@ -158,3 +164,47 @@ def test_the_shipped_dem_store_is_what_the_code_computes():
     stored = from_jsonable(json.loads(obs)["values"])
     for name in ("angle_height_deg", "spread_radius", "heap_height", "particles_on_disc"):
         assert ran[name] == stored[name], (name, ran[name], stored[name])
+
+
+# ------------------------------------------- measurements from another DEM code (item 8)
+BLIND = ROOT / "docs" / "diagnosis" / "liggghts_blind"
+#: case of scripts/diagnosis_dem_case.py -> its folder in BLIND
+BLIND_CASES = {"liggghts_cohesion": "cohesion", "liggghts_negative": "negative"}
+
+
+@pytest.fixture(scope="module")
+def blind(tmp_path_factory):
+    """The three shipped loops replayed from their store (store_only: nothing computed, a
+    changed engine or decision is a missing run)."""
+    import importlib.util
+    import shutil
+
+    spec = importlib.util.spec_from_file_location("diagnosis_dem_case", ROOT / "scripts" / "diagnosis_dem_case.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    tmp = tmp_path_factory.mktemp("blind")
+    store = tmp / "runs.sqlite"
+    shutil.copy(BLIND / "runs.sqlite", store)
+    return {case: mod.main(case, tmp / folder, "serial", 1, store, 1, 6, replay=BLIND / folder)
+            for case, folder in BLIND_CASES.items()}
+
+
+@pytest.mark.parametrize("case", sorted(BLIND_CASES))
+def test_another_codes_measurements_get_no_wrong_effect(blind, case):
+    """Issue 11 item 8: LIGGGHTS is the laboratory, numba the model, each in its own
+    conventions (docs/diagnosis/liggghts_blind/README.md).  The codes differ by 1.6-2.2 deg on
+    the height angles at the same parameters, and the hidden cohesion (liggghts_cohesion)
+    shifts them by about the same amount everywhere; the calibration absorbs both.  Measured:
+    cohesion hidden chi2 13.37 on 5 dof (p 0.078), nothing hidden 9.61 on 5 (p 0.198), both
+    "nothing missing" with no effect named.  The answer for the cohesion data is a miss the
+    report states through the smallest shift each point could have revealed; what must never
+    come out of these points is a wrongly named effect."""
+    inv = blind[case]
+    cmp, diag, added = inv.steps[0]
+    assert len(inv.steps) == 1 and added is None
+    assert cmp.lof.p_value > 0.05 and "nothing missing" in inv.stopped_because
+    assert diag is not None and diag.verdicts
+    assert "likely missing" not in diag.verdicts.values(), diag.verdicts
+    # the smallest revealed shift is reported for every point (what the miss is measured by)
+    shifts = np.asarray(diag.detectable, dtype=float)
+    assert shifts.shape == (len(cmp.measurements),) and np.all(shifts > 0)
