@@ -155,16 +155,13 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
     summary = {"case": case, "hidden": name, "truth": values, "runs": runs, "wall_s": wall,
                "laboratory_s": t_lab, "wall_by_label_s": wall_by_label, "executor": executor,
                "workers": workers, "stopped": inv.stopped_because}
-    old = out / "summary.json"
-    if replay is not None and (Path(replay) / "summary.json").exists():
-        # a replay computes nothing: the cost is the first call's, as the case folder has it
-        first = json.loads((Path(replay) / "summary.json").read_text())
-        summary = {**summary, "first_call": first.get("first_call", first)}
-    elif old.exists():
-        # a second call computes nothing: keep the first call's cost, which is the measurement
+    # a second call, or a replay, computes nothing: keep the first call's cost (the
+    # measurement), from this folder or from the replayed one
+    old = (Path(replay) if replay is not None else out) / "summary.json"
+    if old.exists():
         first = json.loads(old.read_text())
         summary = {**summary, "first_call": first.get("first_call", first)}
-    old.write_text(json.dumps(summary, indent=1))
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
     print(inv.history().to_string(index=False))
     print(runs, f"{wall:.0f} s")
     return inv

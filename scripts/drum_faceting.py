@@ -22,15 +22,14 @@ import math
 import numpy as np
 
 from refdem.experiments import RotatingDrum
+from refdem.experiments.rotating_drum import DRUM_DIAMETER
 from refdem_liggghts.backend import LiggghtsBackend
-
-DRUM_RADIUS = 0.10      # m, RotatingDrum's inner radius (issue 14 item 2)
 
 
 def main(d_mm: float, rpm: float, sectors: int, seeds, out) -> None:
     r = d_mm / 2e3
     # facets_for's curved-wall rule: n = ceil(2π ρ / (width · r_min)); the shell's ρ is the drum's
-    width = 2 * math.pi * DRUM_RADIUS / (sectors * r) * (1 + 1e-9)
+    width = math.pi * DRUM_DIAMETER / (sectors * r) * (1 + 1e-9)
     be = LiggghtsBackend(mesh_sector_width=width)
     ex = RotatingDrum(d_mm / 1e3, rpm=rpm, model=LiggghtsBackend.native_model(rolling="cdt"))
     rows = []

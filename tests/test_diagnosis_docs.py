@@ -174,7 +174,7 @@ BLIND_CASES = {"liggghts_cohesion": "cohesion", "liggghts_negative": "negative"}
 
 @pytest.fixture(scope="module")
 def blind(tmp_path_factory):
-    """The three shipped loops replayed from their store (store_only: nothing computed, a
+    """The shipped loops replayed from their store (store_only: nothing computed, a
     changed engine or decision is a missing run)."""
     import importlib.util
     import shutil
