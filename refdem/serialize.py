@@ -22,7 +22,8 @@ JSON values; :func:`from_jsonable` rebuilds the objects.  Objects are written as
 :func:`canonical_json` writes a JSON-able value the one way that makes equal values give
 equal text: keys sorted, no spaces, floats by ``repr`` (the shortest text that reads back as
 the same double), and NaN/Infinity refused (use :func:`to_jsonable` first).
-:func:`content_key` is the hex SHA-256 of that text.
+:func:`content_key` is the hex SHA-256 of that text, after every float is rounded to
+:data:`KEY_DIGITS` significant digits (see :func:`content_key` for why).
 """
 from __future__ import annotations
 
@@ -226,6 +227,36 @@ def canonical_json(data) -> str:
     return json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
 
 
+#: significant digits a float keeps in a content key
+KEY_DIGITS = 10
+
+
+def key_rounded(data):
+    """``data`` (JSON-able) with every float rounded to :data:`KEY_DIGITS` significant digits;
+    ints, bools, strings and the structure are kept."""
+    if isinstance(data, float):
+        return float(f"{data:.{KEY_DIGITS}g}")
+    if isinstance(data, dict):
+        return {k: key_rounded(v) for k, v in data.items()}
+    if isinstance(data, list):
+        return [key_rounded(v) for v in data]
+    return data
+
+
 def content_key(data) -> str:
-    """Hex SHA-256 of :func:`canonical_json` of ``to_jsonable(data)``."""
-    return hashlib.sha256(canonical_json(to_jsonable(data)).encode("utf-8")).hexdigest()
+    """Hex SHA-256 of :func:`canonical_json` of ``to_jsonable(data)``, floats rounded to
+    :data:`KEY_DIGITS` (10) significant digits.
+
+    Why round: a key must name the same run on every machine that asks for it.  The values a
+    calibration proposes come out of linear algebra (a Levenberg–Marquardt step solved by
+    LAPACK), and LAPACK/BLAS builds pick different instruction paths on different CPUs, so one
+    step gives 1.068841802489231 on one machine and 1.0688418024892312 on another.  Hashed at
+    full precision those are two runs, and a store of finished runs made on the first machine
+    is useless for a replay on the second.  Ten digits is far finer than any physical input is
+    known (a friction coefficient to 1e-10) and far coarser than those last-bit differences
+    (~1e-16 relative); a value straddling a rounding boundary — the only way the two machines
+    still disagree — has a chance of about 1e-6 per value.  The price: two experiments whose
+    inputs agree to ten digits share one stored result, which for a DEM run (whose trajectory
+    is chaotic in its inputs) is one sample of the same statistical answer.
+    """
+    return hashlib.sha256(canonical_json(key_rounded(to_jsonable(data))).encode("utf-8")).hexdigest()

@@ -7,6 +7,7 @@ from hypothesis import given, settings
 
 import campaign_standin  # noqa: F401 - registers Parabola
 from refdem.campaign import Spec
+from refdem.serialize import key_rounded
 
 GLASS = {"type": "Material", "name": "glass", "density": 2500.0, "poisson_ratio": 0.25,
          "youngs_modulus": 1e7}
@@ -60,7 +61,22 @@ def test_key_changes_exactly_when_a_determining_argument_changes(a, b, changed):
     """b differs from a in the arguments ``changed`` (when the drawn values differ): the keys
     are equal exactly when the runs are."""
     b = {k: (b[k] if k in changed else a[k]) for k in a}
-    assert (key_of(a) == key_of(b)) == (a == b)
+    # equal runs: equal to the 10 significant digits a key keeps (refdem.serialize.content_key)
+    assert (key_of(a) == key_of(b)) == (key_rounded(a) == key_rounded(b))
+
+
+def test_key_keeps_ten_significant_digits():
+    """Two machines whose calibration steps differ in the last bits (1.068841802489231 on an
+    Intel, 1.0688418024892312 on an AMD CPU: measured, the same LM step) ask for one run; a
+    difference in the tenth digit is another run."""
+    intel, amd = 1.068841802489231, 1.0688418024892312
+    assert intel != amd
+    base = {"radius": 1e-3, "speed": 1.0, "angle_deg": 0.0, "target": "wall", "steps_per_contact": 100,
+            "properties.restitution": 0.5, "material.density": 2500.0, "seed": 3}
+    assert key_of({**base, "properties.friction": intel}) == key_of({**base, "properties.friction": amd})
+    assert key_of({**base, "properties.friction": 1.068841802}) != \
+        key_of({**base, "properties.friction": 1.068841803})
+    assert key_rounded({"a": [amd, 2, True, "x"]}) == {"a": [1.068841802, 2, True, "x"]}
 
 
 @settings(max_examples=15, deadline=None)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import campaign_standin  # noqa: F401 - registers the stand-in experiment Parabola
-from refdem.campaign import RunStore, Spec, StoreCorruptError, run_campaign
+from refdem.campaign import RunStore, Spec, StoreCorruptError, StoreKeyFormatError, run_campaign
 from refdem.campaign import arrays as arrays_io
 
 SPEC = {"experiment": "Parabola", "backend": "numpy", "modules": ["campaign_standin"],
@@ -163,3 +163,35 @@ def test_wal_mode(tmp_path):
         assert store.db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
         meta = dict(store.db.execute("SELECT name, value FROM meta"))
         assert json.loads(meta["schema_version"]) == 1
+
+
+def test_store_of_an_older_key_format_is_refused_and_rekeyed(tmp_path):
+    """A store written before keys were rounded (key format 1: no ``key_version`` in its meta,
+    keys that this refdem does not compute) is refused with the command that fixes it; the
+    script rewrites the keys from each row's own arguments, and the runs are found again."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    path = tmp_path / "runs.sqlite"
+    with RunStore(path) as store:
+        run_campaign(spec(), store, "serial", progress=False)
+        assert dict(store.db.execute("SELECT name, value FROM meta"))["key_version"] == "2"
+    con = sqlite3.connect(path)
+    con.execute("DELETE FROM meta WHERE name = 'key_version'")
+    con.execute("UPDATE runs SET key = 'old-' || key")          # foreign keys are off here
+    con.execute("UPDATE campaign_runs SET key = 'old-' || key")
+    con.commit()
+    con.close()
+    with pytest.raises(StoreKeyFormatError, match=r"format 1.*rekey_store\.py"):
+        RunStore(path)
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, str(root / "scripts" / "rekey_store.py"), str(path)],
+                         capture_output=True, text=True, cwd=tmp_path,
+                         env={**__import__("os").environ, "PYTHONPATH": str(root / "tests")})
+    assert out.returncode == 0, out.stderr
+    assert "6 of 6 keys rewritten" in out.stdout
+    with RunStore(path) as store:
+        again = run_campaign(spec(), store, "serial", progress=False)
+        assert (again.computed, again.skipped_done) == (0, 6)
+        assert sorted(store.campaign_keys("t")) == sorted(t.key for t in spec().tasks())

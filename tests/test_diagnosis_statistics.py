@@ -279,6 +279,44 @@ def test_detectable_shift_is_infinite_where_the_base_absorbs_the_point():
     assert np.all(np.isinf(S.detectable_shift([0.1, 0.1], np.eye(2))))   # dof 0
 
 
+# --------------------------------------------------------------------------- detectable effect
+@pytest.mark.parametrize("n_tests", [1, 6])
+def test_detectable_effect_of_one_parameter_is_the_closed_form(n_tests):
+    """One parameter: the test rejects when the projected score exceeds the normal quantile of
+    alpha/K (one-sided) or alpha/(2K) (two-sided; the far tail is ~1e-6), so power 0.8 needs
+    t |M s_w| = z_{1-alpha/K} + z_0.8 (Cohen 1988, ch. 12).  The function finds t by Monte
+    Carlo (4000 fixed draws): measured 0.8-1.2 % above the closed form here."""
+    a = np.linalg.norm(_projected(BUMP))
+    got = S.detectable_effect(SIGMA, J, {"up": BUMP, "down": -BUMP, "either": BUMP},
+                              {"up": [1], "down": [-1], "either": [0]}, n_tests=n_tests)
+    one = (stats.norm.isf(0.05 / n_tests) + stats.norm.ppf(0.8)) / a
+    two = (stats.norm.isf(0.05 / (2 * n_tests)) + stats.norm.ppf(0.8)) / a
+    np.testing.assert_allclose(got["up"], one, rtol=0.05)
+    np.testing.assert_allclose(got["down"], one, rtol=0.05)   # a departure: > 0 either way
+    np.testing.assert_allclose(got["either"], two, rtol=0.05)
+
+
+def test_detectable_effect_has_the_stated_power_for_a_two_parameter_cone():
+    """Two sign-constrained parameters (the χ̄² test): at the returned size of each
+    parameter alone, fresh data with that effect planted are flagged (p < alpha/K) 80 % of
+    the time — checked through score_statistics on 20,000 new draws (measured 0.80, 0.81)."""
+    sens = {"pair": np.column_stack([BUMP, STEP])}
+    got = S.detectable_effect(SIGMA, J, sens, {"pair": [1, 1]}, n_tests=3)["pair"]
+    rng = np.random.default_rng(99)
+    for j in range(2):
+        y = got[j] * sens["pair"][:, j] + rng.standard_normal((20000, N)) * SIGMA
+        r = np.array([_wls_residual(v) for v in y])
+        p = S.score_statistics(r, SIGMA, J, sens, {"pair": [1, 1]})["pair"][1]
+        assert np.mean(p < 0.05 / 3) == pytest.approx(0.8, abs=0.03)
+
+
+def test_detectable_effect_is_infinite_for_what_the_base_absorbs():
+    got = S.detectable_effect(SIGMA, J, {"mimic": 0.3 + 2.0 * X, "bump": BUMP})
+    assert np.isinf(got["mimic"][0]) and np.isfinite(got["bump"][0])
+    with pytest.raises(InvalidParameterError, match="power"):
+        S.detectable_effect(SIGMA, J, {"bump": BUMP}, power=0.01)
+
+
 # --------------------------------------------------------------------------- lack of fit, edges
 def test_lack_of_fit_closed_form_and_no_dof():
     r = np.array([0.1, -0.2, 0.3])

@@ -7,7 +7,7 @@ spec (:mod:`.spec`, TOML) that expands to runs; :func:`run_campaign` computes th
 different experiments too) on an executor (serial, processes, dask) and records each
 as it completes.  See docs/campaigns.md.
 """
-from refdem.campaign.errors import CampaignStopped, SpecError, StoreCorruptError
+from refdem.campaign.errors import CampaignStopped, SpecError, StoreCorruptError, StoreKeyFormatError
 from refdem.campaign.executors import (DaskExecutor, ProcessExecutor, SerialExecutor,
                                        dask_available, make_executor)
 from refdem.campaign.runner import CampaignReport, run_campaign, run_tasks
@@ -15,6 +15,6 @@ from refdem.campaign.spec import Spec
 from refdem.campaign.store import DEFAULT_STORE, RunStore
 from refdem.campaign.task import Task, execute
 
-__all__ = ["CampaignStopped", "SpecError", "StoreCorruptError", "DaskExecutor", "ProcessExecutor",
+__all__ = ["CampaignStopped", "SpecError", "StoreCorruptError", "StoreKeyFormatError", "DaskExecutor", "ProcessExecutor",
            "SerialExecutor", "dask_available", "make_executor", "CampaignReport", "run_campaign", "run_tasks",
            "Spec", "DEFAULT_STORE", "RunStore", "Task", "execute"]

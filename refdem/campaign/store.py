@@ -20,12 +20,15 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from refdem.campaign import arrays as arrays_io
-from refdem.campaign.errors import StoreCorruptError
+from refdem.campaign.errors import StoreCorruptError, StoreKeyFormatError
 from refdem.campaign.provenance import utc_now
 
 DEFAULT_STORE = "refdem-runs.sqlite"
 FORMAT = "refdem-run-store"
 SCHEMA_VERSION = 1
+#: the format of run keys (``Experiment.key``): 1 hashed floats at full precision, 2 rounds them
+#: to 10 significant digits first (:func:`refdem.serialize.content_key` says why)
+KEY_VERSION = 2
 STATES = ("pending", "running", "done", "failed")
 SQLITE_MAGIC = b"SQLite format 3\x00"
 
@@ -117,10 +120,15 @@ class RunStore:
                             self.db.execute(stmt)
                     self.db.executemany("INSERT INTO meta VALUES (?, ?)",
                                         [("format", FORMAT), ("schema_version", str(SCHEMA_VERSION)),
-                                         ("created", utc_now())])
+                                         ("key_version", str(KEY_VERSION)), ("created", utc_now())])
             elif check:
                 self._check_contents()
-        except sqlite3.DatabaseError as e:
+        except BaseException as e:
+            # a refused store is left closed: an open connection would keep it locked
+            if getattr(self, "db", None) is not None:
+                self.db.close()
+            if not isinstance(e, sqlite3.DatabaseError):
+                raise
             raise StoreCorruptError(f"{self.path} is damaged or is not a refdem run store: {e} "
                                     "(restore it from a copy, or pass another --store)") from e
 
@@ -146,6 +154,11 @@ class RunStore:
         if int(meta.get("schema_version", -1)) != SCHEMA_VERSION:
             raise StoreCorruptError(f"{self.path} has store schema {meta.get('schema_version')}; "
                                     f"this refdem reads schema {SCHEMA_VERSION}")
+        if meta.get("key_version", "1") != str(KEY_VERSION):
+            raise StoreKeyFormatError(
+                f"{self.path} holds run keys of format {meta.get('key_version', '1')}; this refdem "
+                f"computes format {KEY_VERSION}, so none of its runs would be found.  Rewrite the keys "
+                f"(nothing is recomputed): python scripts/rekey_store.py {self.path}")
 
     def close(self) -> None:
         self.db.close()

@@ -203,13 +203,19 @@ def _whitened_base(comparison):
     return rw, Jw, bounds[:, 0] - th, bounds[:, 1] - th
 
 
+def probe_signs(probes) -> dict:
+    """{effect: the physical sign of each tested parameter} (a discrete switch: +1, only
+    towards the alternative)."""
+    return {pr.effect.name: [1] if pr.discrete else
+            [next(p.sign for p in pr.effect.parameters if p.name == nm) for nm in pr.names]
+            for pr in probes}
+
+
 def score_probes(comparison, probes, S):
     """:func:`refdem.diagnosis.statistics.score_tests` of ``probes`` (their fingerprints in
     ``S``) against ``comparison``'s residual, each parameter with its physical sign (a
     discrete switch: only towards the alternative), Holm-adjusted."""
-    signs = {pr.effect.name: [1] if pr.discrete else
-             [next(p.sign for p in pr.effect.parameters if p.name == nm) for nm in pr.names]
-             for pr in probes}
+    signs = probe_signs(probes)
     return statistics.score_tests(
         comparison.residual, comparison.sigma, comparison.fit.jacobian,
         {pr.effect.name: S[pr.effect.name] for pr in probes}, signs, adjust="holm",
@@ -278,6 +284,9 @@ class Diagnosis:
     estimates: dict              # effect -> {parameter: value}
     suggestions: dict = field(default_factory=dict)   # effect -> sentence
     detectable: np.ndarray | None = None
+    #: effect -> {parameter: the smallest value, alone, its score test would have flagged}
+    #: (statistics.detectable_effect); only the effects and columns seen above their noise
+    detectable_effects: dict = field(default_factory=dict)
     runs: int = 0
     step: int = 0
     fingerprint_p: dict = field(default_factory=dict)   # effect -> p of "its fingerprint is noise"
@@ -350,12 +359,47 @@ class Diagnosis:
                          "verdict": self.verdicts[s.effect]})
         return pd.DataFrame(rows, columns=DIAGNOSIS_COLUMNS)
 
+    def detectable_table(self) -> pd.DataFrame:
+        """One row per tested parameter: how large it would have had to be, alone, for its
+        effect's score test to flag it (α after Holm, power 0.8; ``detectable_effects``), in
+        parameter units, beside its null, bounds and the fingerprint's finite-difference step
+        (the size is linear in the effect: read it with that step in mind).  ``departure``:
+        |smallest_revealed − null|; ``two_sided``: a parameter that may move either way, revealed
+        from null ± departure (``smallest_revealed`` is the upper side).  ``seen``: its
+        fingerprint rose above its own noise (else no size can be given)."""
+        rows = []
+        for pr in self.probes:
+            e = pr.effect.name
+            sizes = self.detectable_effects.get(e, {})
+            pars = {p.name: p for p in pr.effect.parameters}
+            for nm in pr.names:
+                null = pr.nulls[nm]
+                size = sizes.get(nm, float("nan"))
+                if pr.discrete:
+                    lo, hi = 0.0, 1.0
+                else:
+                    lo, hi = pars[nm].bounds
+                two_sided = not pr.discrete and pars[nm].sign == 0
+                sgn = 1.0 if pr.discrete else (pars[nm].sign or 1.0)
+                value = null + sgn * size if np.isfinite(size) else float("nan")
+                # a two-sided parameter is revealed from null ± size: within bounds on either side
+                inside = np.isfinite(value) and (lo <= value <= hi or (two_sided and lo <= null - size))
+                rows.append({"step": self.step, "effect": e, "parameter": nm, "null": null,
+                             "smallest_revealed": value, "departure": size, "two_sided": two_sided,
+                             "low": lo, "high": hi, "within_bounds": bool(inside),
+                             "fingerprint_step": pr.steps[nm],
+                             "seen": e not in self.unseen and nm in sizes})
+        return pd.DataFrame(rows, columns=["step", "effect", "parameter", "null", "smallest_revealed",
+                                           "departure", "two_sided", "low", "high", "within_bounds",
+                                           "fingerprint_step", "seen"])
+
     def write(self, out) -> Path:
         from refdem.diagnosis import plots, report
 
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         self.table().to_csv(out / "diagnosis.csv", index=False)
+        self.detectable_table().to_csv(out / "detectable_effects.csv", index=False)
         self.similarity.to_csv(out / "similarity.csv")
         plots.fingerprints(self, out / "fingerprints.png")
         (out / "report.md").write_text(report.diagnosis_markdown(self))
@@ -557,8 +601,19 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
     detectable = None
     if comparison.lof.p_value > alpha:
         detectable = statistics.detectable_shift(comparison.sigma, comparison.jacobian_free, alpha=alpha)
+    # how large each effect would have had to be to show (statistics.detectable_effect):
+    # for the effects seen above their noise, Holm over every effect scored
+    seen = {pr.effect.name: S[pr.effect.name] for pr in probes if pr.effect.name not in unseen}
+    detectable_effects = {}
+    if seen:
+        sizes = statistics.detectable_effect(
+            comparison.sigma, comparison.fit.jacobian, seen,
+            {e: sg for e, sg in probe_signs(probes).items() if e in seen},
+            alpha=alpha, n_tests=len(scores))
+        detectable_effects = {pr.effect.name: dict(zip(pr.names, map(float, sizes[pr.effect.name])))
+                              for pr in probes if pr.effect.name in sizes}
     diag = Diagnosis(comparison, probes, scores, similarity, verdicts, estimates,
-                     detectable=detectable, step=step,
+                     detectable=detectable, detectable_effects=detectable_effects, step=step,
                      fingerprint_p={name: p for name, (_, p) in screen.items()},
                      refit_aic=refit_aic, absorbed_in_bounds=absorbed_in_bounds,
                      no_value=broken, unseen=unseen,

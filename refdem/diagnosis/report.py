@@ -53,10 +53,19 @@ def diagnosis_markdown(diag) -> str:
     lines = ["# Which physical effect is missing?", "", f"Starting point: {cmp.summary()}", ""]
     if diag.nothing_missing:
         blind = [e for e, v in diag.verdicts.items() if v == CANNOT_TELL]
+        t = diag.detectable_table()
+        # effects none of whose parameters these points could reveal anywhere in its bounds
+        beyond = [e for e in dict.fromkeys(t.effect) if e not in blind
+                  and not t[(t.effect == e) & t.seen & t.within_bounds].shape[0]]
         lines += ["**Nothing missing**: the calibrated model fits within the noise."
                   + (f"  That says nothing about {', '.join(blind)}: these measurements could "
                      "not have shown them (absorbed by the base parameters, or below the noise; "
-                     "table below)." if blind else ""), ""]
+                     "table below)." if blind else "")
+                  + (f"  Nor about {', '.join(beyond)}: these points would reveal them only "
+                     "beyond their bounds (\"How large each effect would have had to be\")."
+                     if beyond else "")
+                  + "  Any effect smaller than the size given for it under \"How large each "
+                    "effect would have had to be to show\" could be present.", ""]
         if diag.detectable is not None:
             t = pd.DataFrame({"point": [p.label() for p in cmp.measurements],
                               "smallest revealed shift": diag.detectable})
@@ -81,6 +90,7 @@ def diagnosis_markdown(diag) -> str:
               "* absorbed: the fraction of the effect's fingerprint that recalibrating the base "
               "parameters reproduces (≥ 0.9: these measurements cannot see it).",
               "* estimate: the one-step (Gauss–Newton) value of its parameter.", ""]
+    lines += _detectable_effects_section(diag)
     bound = diag.comparison.fit.at_bound
     if bound:
         lines += [f"**On a bound after the calibration: {', '.join(bound)}.** The measurements "
@@ -144,6 +154,40 @@ def diagnosis_markdown(diag) -> str:
     for pr in diag.probes:
         lines.append(f"* {pr.effect.name}: {pr.effect.physics}")
     return "\n".join(lines) + "\n"
+
+
+def _detectable_effects_section(diag) -> list:
+    """How large each effect would have had to be for these measurements to flag it."""
+    t = diag.detectable_table()
+    if t.empty:
+        return []
+    n = len(diag.scores)
+    lines = ["## How large each effect would have had to be to show", "",
+             f"The smallest value of each effect parameter, moved alone from its null, at which "
+             f"its score test would have flagged it (p below 0.05/{n}, the least Holm's "
+             f"procedure over the {n} effects asks; power 0.8; σ taken as known, so a lower "
+             "bound; linear in the effect from the fingerprint measured over one step).  An "
+             "effect smaller than this can be present and still give the verdicts above.", "",
+             "| effect | parameter | null | revealed from | its bounds | fingerprint step | reading |",
+             "|---|---|---|---|---|---|---|"]
+    for _, r in t.iterrows():
+        if not r.seen:
+            shown, reading = "—", "its fingerprint is below its own noise: no size can be given"
+        elif not np.isfinite(r.departure):
+            shown, reading = "∞", "the base parameters absorb it entirely"
+        else:
+            shown = (f"≤ {r.null - r.departure:.3g} or ≥ {r.smallest_revealed:.3g}" if r.two_sided
+                     else f"{'≥' if r.smallest_revealed > r.null else '≤'} {r.smallest_revealed:.3g}")
+            far = abs(r.departure) / abs(r.fingerprint_step)
+            if not r.within_bounds:
+                reading = "beyond its bounds: these measurements cannot reveal it"
+            elif far > 3:
+                reading = f"{far:.0f} × the step: an extrapolation"
+            else:
+                reading = "within its bounds"
+        lines.append(f"| {r.effect} | {r.parameter} | {r.null:.4g} | {shown} | "
+                     f"[{r.low:.4g}, {r.high:.4g}] | {r.fingerprint_step:.3g} | {reading} |")
+    return lines + ["", "Also in `detectable_effects.csv`.", ""]
 
 
 def _physics(diag, name) -> str:

@@ -31,6 +31,7 @@ from refdem.distributions import SizeDistribution
 from refdem.experiments import EXPERIMENTS, Experiment, register_experiment
 from refdem.materials import PairProperties
 from refdem.observables import Observables
+from refdem.serialize import key_rounded, to_jsonable
 
 
 def _pair(p, default):
@@ -53,13 +54,15 @@ def _rng(exp, seed, common: bool):
     """The common part depends on the seed and the test's conditions only (so that it cancels
     in a difference between two models at the same seed, as common random numbers do, and is
     independent between conditions, as separate DEM runs are); the other part on every
-    argument (a DEM trajectory diverges when anything changes)."""
+    argument (a DEM trajectory diverges when anything changes).  Floats are hashed as run keys
+    hash them, to 10 significant digits, so that a calibration whose steps differ in the last
+    bits between CPUs (refdem/serialize.py, ``content_key``) draws the same noise on both."""
     d = exp.to_dict()
     if common:
         d = {k: v for k, v in d.items() if k not in ("soil_soil", "soil_wall", "model")}
         if not isinstance(exp.particle_diameter, (int, float)):
             d["particle_diameter"] = _size(exp.particle_diameter)[0]
-    h = hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).digest()
+    h = hashlib.sha256(json.dumps(key_rounded(to_jsonable(d)), sort_keys=True, default=str).encode()).digest()
     return np.random.default_rng([seed, int.from_bytes(h[:4], "little"), 7 if common else 11])
 
 

@@ -104,7 +104,10 @@ When nothing is missing
 -----------------------
 A passing lack-of-fit test is only as informative as its power: ``detectable_shift``
 gives, for each point, the smallest shift of its mean that the test would have revealed
-with a given power (a shift the base parameters can absorb can reveal nothing: inf).
+with a given power (a shift the base parameters can absorb can reveal nothing: inf), and
+``detectable_effect`` the same in each effect's own units: the smallest value of each of
+its parameters, alone, that its score test would have flagged (inf where its fingerprint
+is absorbed).  A fit that passes says "nothing missing" only down to those sizes.
 
 What the caller must get right: independent noise in S and r
 -------------------------------------------------------------
@@ -173,6 +176,7 @@ __all__ = [
     "similarity_matrix",
     "verdicts",
     "detectable_shift",
+    "detectable_effect",
     "separating_point",
     "diagnosis_table",
     "diagnose",
@@ -1073,6 +1077,72 @@ def detectable_shift(sigma, J_base, alpha: float = 0.05, power: float = 0.8,
     free = 1.0 - h
     with np.errstate(divide="ignore"):
         out = np.where(free > _RANK_RTOL, s * np.sqrt(lam / np.maximum(free, 1e-300)), np.inf)
+    return out
+
+
+def detectable_effect(sigma, J_base, sensitivities: Mapping[str, np.ndarray],
+                      signs: Mapping[str, Sequence[int]] | None = None, *, alpha: float = 0.05,
+                      power: float = 0.8, n_tests: int | None = None, n_draws: int = 4000,
+                      seed: int = 20061987) -> dict:
+    """The smallest size of each effect that its score test would have revealed.
+
+    :func:`detectable_shift` answers "how large a misfit of one point would these
+    measurements have seen"; this answers the question a user asks of a passing fit: *how
+    large could each effect be and still go unseen?*  For parameter j of an effect, moved
+    alone by t from its null value in its physical direction (either way when two-sided),
+    the measured means move by t s_j; the calibration absorbs the part in span(J_w), so the
+    projected whitened residual is t a_j + M e (a_j = M s_j/σ, M the projector off the base
+    parameters' columns, e the whitened noise).  The effect is flagged when its test's
+    p-value is below alpha / ``n_tests`` — the least Holm's procedure over the ``n_tests``
+    effects tested together asks of the strongest one (Holm 1979) — and the returned size
+    is the smallest t at which that happens with probability ``power``.
+
+    The power comes from ``n_draws`` draws of e ~ N(0, I) with a fixed ``seed`` (the same
+    draws at every t, so the bisection on t sees a monotone curve), through the very test
+    :func:`score_tests` applies (χ², or χ̄² for sign-constrained parameters).  For a
+    one-parameter one-sided effect it is the closed form
+    (z_{1−alpha/K} + z_power) / |a_j| (Cohen 1988, *Statistical Power Analysis*, ch. 12;
+    checked in tests/test_diagnosis_statistics.py).  sigma is taken as known, so the sizes
+    are the least a test could do: with sigma estimated from few replicates and seeds the
+    real test needs more.  They are linear in the effect: a fingerprint measured over one
+    finite-difference step says nothing certain far beyond it (the caller shows the step).
+
+    Returns {effect: (k,) sizes in parameter units, > 0; inf where a parameter's fingerprint
+    is absorbed by the base parameters (to rounding) or zero}."""
+    if not (0 < alpha < 1 and alpha < power < 1):
+        raise InvalidParameterError(f"need 0 < alpha < power < 1; got alpha={alpha}, power={power}")
+    n = np.asarray(sigma).size
+    _, q, _, _, geoms = _prepare(np.zeros(n), sigma, J_base, sensitivities, signs, None, seed, 20000)
+    level = alpha / (len(geoms) if n_tests is None else int(n_tests))
+    noise = _project_off(q, np.random.default_rng(seed).standard_normal((n, int(n_draws))))
+    z_need = stats.norm.isf(level) + stats.norm.ppf(power)
+    out = {}
+    for g in geoms:
+        k = g.sw.shape[1]
+        sizes = np.full(k, np.inf)
+        for j in range(k):
+            a = g.projected[:, j]
+            norm_a = float(np.linalg.norm(a))
+            if g.rank == 0 or not g.visible[j] or norm_a == 0:
+                continue
+            direction = g.signs[j] if g.signs[j] != 0 else 1
+
+            def hits(t, a=a, direction=direction):
+                _, p, _ = g.evaluate(noise + (direction * t) * a[:, None])
+                return float(np.mean(p < level))
+
+            lo, hi = 0.0, z_need / norm_a        # the one-parameter, one-sided closed form
+            while hits(hi) < power:
+                lo, hi = hi, 2.0 * hi
+                if hi > 1e6 * z_need / norm_a:   # cannot happen for a visible column
+                    hi = np.inf
+                    break
+            if np.isfinite(hi):
+                for _ in range(40):              # bisection to 1e-12 of the bracket
+                    mid = 0.5 * (lo + hi)
+                    lo, hi = (lo, mid) if hits(mid) >= power else (mid, hi)
+            sizes[j] = hi
+        out[g.name] = sizes
     return out
 
 

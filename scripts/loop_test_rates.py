@@ -1,0 +1,115 @@
+"""How often each claim of the stand-in loop tests holds, over independent seed sets.
+
+    python scripts/loop_test_rates.py hidden_cohesion [--sets 11] [--cohesion 2e4]
+    python scripts/loop_test_rates.py absorbed        [--sets 11] [--cohesion 3e4]
+
+tests/test_diagnosis_loop.py checks the diagnosis loop on one noise draw (laboratory seeds
+1–5, model seeds 1001–1003).  A claim that holds for that draw but only for half of the others
+is a coin flip, not a regression check; this script runs each test's scenario on set 0 (the
+test's own seeds) and on sets 1, 2, … (laboratory seeds 1 + 100k …, model seeds 1001 + 100k …)
+and prints, per claim, in how many sets it held.  The tests assert the claims that hold in
+(nearly) every set and quote these counts in their docstrings.  About 10 s a set.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+import test_diagnosis_loop as T  # noqa: E402 - the tests' own scenario helpers
+
+from refdem.diagnosis import get_effect  # noqa: E402
+from refdem.diagnosis.diagnose import CANNOT_TELL, LIKELY, NOT_INDICATED, second_look  # noqa: E402
+
+
+def _truth(c):
+    return T.hidden("cohesion", {"soil_soil.cohesion_energy_density": c,
+                                 "soil_wall.cohesion_energy_density": c})
+
+
+def _as_good_as_truth(inv, meas, pred, truth) -> bool:
+    final = inv.steps[-1][0]
+    z = (meas.values - pred.predict(truth).mean) / final.sigma
+    return bool(final.lof.chi2 <= z @ z + 1.0)
+
+
+def hidden_cohesion(tmp: Path, c: float) -> dict:
+    """test_hidden_cohesion_is_found_and_added: funnel ×3 and cylinder ×6."""
+    truth = _truth(c)
+    meas = T.synthetic(T.FUNNEL + T.CYLINDER, truth)
+    pred = T.predictor_for(meas, tmp)
+    inv = T.investigate(meas, T.base_spec(), predictor=pred, max_steps=2, progress=None)
+    cmp0, diag0, _ = inv.steps[0]
+    lead = diag0.ranked()[0]
+    h = inv.history()
+    return {"lack of fit p < 0.05": cmp0.lof.p_value < 0.05,
+            "cohesion ranks first, Holm p < 0.05": lead.effect == "cohesion" and lead.p_adjusted < 0.05,
+            "calibrated point: not 'not indicated'": diag0.verdicts["cohesion"] != NOT_INDICATED,
+            "calibrated point: 'likely missing'": diag0.verdicts["cohesion"] == LIKELY,
+            "the loop adds cohesion first": len(inv.steps) > 1 and inv.steps[1][2] == "cohesion",
+            "RMS z halves": bool(h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]),
+            "χ² within 1 of the truth's": _as_good_as_truth(inv, meas, pred, truth),
+            "estimate within 30 %": abs(inv.steps[-1][0].spec.values()["soil_soil.cohesion_energy_density"] / c - 1) < 0.3}
+
+
+def absorbed(tmp: Path, c: float) -> dict:
+    """test_effect_absorbed_by_the_calibration_...: funnel ×3 and drum ×4."""
+    truth = _truth(c)
+    drum = [("StandinDrum", {"particle_diameter": 0.008, "rpm": r}, "dynamic_angle_deg")
+            for r in (5.0, 10.0, 20.0, 30.0)]
+    meas = T.synthetic(T.FUNNEL + drum, truth)
+    pred = T.predictor_for(meas, tmp)
+    inv = T.investigate(meas, T.base_spec(), predictor=pred, max_steps=1, progress=None)
+    cmp0, diag0, _ = inv.steps[0]
+    chosen = [t for t in inv.trials if t.chosen]
+    undecided = dataclasses.replace(diag0, verdicts={**diag0.verdicts, "cohesion": CANNOT_TELL})
+    look = second_look(cmp0, undecided, predictor=pred, effects=[get_effect("cohesion")], progress=None)
+    h = inv.history()
+    return {"lack of fit p < 0.05": cmp0.lof.p_value < 0.05,
+            "calibrated point: 'cannot tell'": diag0.verdicts["cohesion"] == CANNOT_TELL,
+            "second look from the start nominates cohesion": look is not None and look.indicated[:1] == ["cohesion"],
+            "the loop adds cohesion": [t.effect for t in chosen] == ["cohesion"]
+            and len(inv.steps) > 1 and inv.steps[1][2] == "cohesion",
+            "added from the start point": bool(chosen) and chosen[0].source == "start point",
+            "final p > 0.05": bool(h.p_value.iloc[-1] > 0.05),
+            "RMS z halves": bool(h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]),
+            "χ² within 1 of the truth's": _as_good_as_truth(inv, meas, pred, truth)}
+
+
+SCENARIOS = {"hidden_cohesion": (hidden_cohesion, 2.0e4), "absorbed": (absorbed, 3.0e4)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", choices=sorted(SCENARIOS))
+    ap.add_argument("--sets", type=int, default=11, help="seed sets, the test's own first (default 11)")
+    ap.add_argument("--cohesion", type=float, default=None,
+                    help="SJKR energy density hidden, J/m³ (default: the test's)")
+    a = ap.parse_args(argv)
+    run, c = SCENARIOS[a.scenario]
+    c = a.cohesion if a.cohesion is not None else c
+    lab0, model0 = T.synthetic.__defaults__, T.SEEDS_MODEL
+    held: dict[str, list[bool]] = {}
+    for k in range(a.sets):
+        if k:
+            T.synthetic.__defaults__ = (tuple(1 + 100 * k + i for i in range(len(lab0[0]))),)
+            T.SEEDS_MODEL = tuple(1001 + 100 * k + i for i in range(len(model0)))
+        with tempfile.TemporaryDirectory() as d:
+            r = run(Path(d), c)
+        T.synthetic.__defaults__, T.SEEDS_MODEL = lab0, model0
+        print(f"set {k}: " + ", ".join(f"{n}: {'yes' if v else 'no'}" for n, v in r.items()), flush=True)
+        for n, v in r.items():
+            held.setdefault(n, []).append(bool(v))
+    print(f"\n{a.scenario}, cohesion {c:g} J/m³, {a.sets} seed sets (set 0: the test's seeds)")
+    for n, v in held.items():
+        print(f"  {n:48s} {sum(v):3d} of {len(v)}   (set 0: {'yes' if v[0] else 'no'})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
