@@ -2,6 +2,9 @@
 
     python scripts/loop_test_rates.py hidden_cohesion [--sets 11] [--cohesion 2e4]
     python scripts/loop_test_rates.py absorbed        [--sets 11] [--cohesion 3e4]
+    python scripts/loop_test_rates.py wall_friction   [--sets 11]
+    python scripts/loop_test_rates.py negative        [--sets 11]
+    python scripts/loop_test_rates.py jacobian        [--sets 11]   (tests/test_diagnosis_jacobian.py)
 
 tests/test_diagnosis_loop.py checks the diagnosis loop on one noise draw (laboratory seeds
 1–5, model seeds 1001–1003).  A claim that holds for that draw but only for half of the others
@@ -81,7 +84,62 @@ def absorbed(tmp: Path, c: float) -> dict:
             "χ² within 1 of the truth's": _as_good_as_truth(inv, meas, pred, truth)}
 
 
-SCENARIOS = {"hidden_cohesion": (hidden_cohesion, 2.0e4), "absorbed": (absorbed, 3.0e4)}
+def wall_friction(tmp: Path, _c: float) -> dict:
+    """test_hidden_wall_friction: cylinder ×6 and funnel ×3, soil–steel μ_s 0.2 (not 0.8)."""
+    truth = T.base_spec().with_values({"soil_wall.friction": 0.2})
+    meas = T.synthetic(T.CYLINDER + T.FUNNEL, truth)
+    pred = T.predictor_for(meas, tmp)
+    cmp = T.compare(meas, T.base_spec(), predictor=pred, progress=None)
+    diag = T.diagnose(cmp, predictor=pred, progress=None, suggest=False)
+    lead = diag.ranked()[0]
+    return {"lack of fit p < 0.05": cmp.lof.p_value < 0.05,
+            "wall friction ranks first, Holm p < 0.05": lead.effect == "wall_friction" and lead.p_adjusted < 0.05,
+            "calibrated point: 'likely missing'": diag.verdicts["wall_friction"] == LIKELY}
+
+
+def negative(tmp: Path, _c: float) -> dict:
+    """test_negative_control_nothing_missing: all three tests, nothing hidden (frictions off)."""
+    meas = T.synthetic(T.FUNNEL + T.CYLINDER + T.DRUM, T.base_spec().with_values(
+        {"soil_soil.friction": 0.95, "soil_soil.rolling_friction": 0.42}))
+    pred = T.predictor_for(meas, tmp)
+    cmp = T.compare(meas, T.base_spec(), predictor=pred, progress=None)
+    diag = T.diagnose(cmp, predictor=pred, progress=None, suggest=False)
+    return {"lack of fit p > 0.05": cmp.lof.p_value > 0.05,
+            "nothing missing": bool(diag.nothing_missing),
+            "no effect 'likely missing'": all(v != LIKELY for v in diag.verdicts.values())}
+
+
+def jacobian(tmp: Path, c: float) -> dict:
+    """tests/test_diagnosis_jacobian.py::test_refit_starts_from_the_diagnosis_jacobian_...:
+    the cohesion scenario investigated twice, refits seeded ("auto") and not."""
+    truth = _truth(c)
+    meas = T.synthetic(T.FUNNEL + T.CYLINDER, truth)
+    runs, final, added = {}, {}, {}
+    for jac in ("auto", "finite-difference"):
+        (tmp / jac).mkdir()
+        pred = T.predictor_for(meas, tmp / jac)
+        inv = T.investigate(meas, T.base_spec(), predictor=pred, max_steps=2, progress=None, jacobian=jac)
+        added[jac] = len(inv.steps) > 1 and inv.steps[1][2] == "cohesion"
+        runs[jac] = dict(pred.runs_used)
+        final[jac] = inv.steps[-1][0]
+    k = "soil_soil.cohesion_energy_density"
+    return {"both add cohesion": added["auto"] and added["finite-difference"],
+            "the same first calibration": runs["auto"]["calibration"] == runs["finite-difference"]["calibration"],
+            "auto's refits cost fewer runs": runs["auto"].get("refit", 0) < runs["finite-difference"].get("refit", 0),
+            "auto costs fewer runs in all": sum(runs["auto"].values()) < sum(runs["finite-difference"].values()),
+            "the estimates within 30 %": abs(final["auto"].spec.values()[k] / final["finite-difference"].spec.values()[k] - 1) < 0.3,
+            "auto's χ² within 2 of finite differences'": final["auto"].lof.chi2 <= final["finite-difference"].lof.chi2 + 2.0,
+            "refit runs, auto / finite differences": runs["auto"].get("refit", 0) / max(runs["finite-difference"].get("refit", 0), 1),
+            "all runs, auto / finite differences": sum(runs["auto"].values()) / sum(runs["finite-difference"].values()),
+            "χ², auto − finite differences": float(final["auto"].lof.chi2 - final["finite-difference"].lof.chi2)}
+
+
+SCENARIOS = {"jacobian": (jacobian, 2.0e4), "hidden_cohesion": (hidden_cohesion, 2.0e4), "absorbed": (absorbed, 3.0e4),
+             "wall_friction": (wall_friction, 0.0), "negative": (negative, 0.0)}
+
+
+def _show(v) -> str:
+    return ("yes" if v else "no") if isinstance(v, (bool, np.bool_)) else f"{v:.3g}"
 
 
 def main(argv=None) -> int:
@@ -102,12 +160,16 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory() as d:
             r = run(Path(d), c)
         T.synthetic.__defaults__, T.SEEDS_MODEL = lab0, model0
-        print(f"set {k}: " + ", ".join(f"{n}: {'yes' if v else 'no'}" for n, v in r.items()), flush=True)
+        print(f"set {k}: " + ", ".join(f"{n}: {_show(v)}" for n, v in r.items()), flush=True)
         for n, v in r.items():
-            held.setdefault(n, []).append(bool(v))
-    print(f"\n{a.scenario}, cohesion {c:g} J/m³, {a.sets} seed sets (set 0: the test's seeds)")
+            held.setdefault(n, []).append(v)
+    what = f", cohesion {c:g} J/m³" if c else ""
+    print(f"\n{a.scenario}{what}, {a.sets} seed sets (set 0: the test's seeds)")
     for n, v in held.items():
-        print(f"  {n:48s} {sum(v):3d} of {len(v)}   (set 0: {'yes' if v[0] else 'no'})")
+        if isinstance(v[0], (bool, np.bool_)):
+            print(f"  {n:48s} {sum(map(bool, v)):3d} of {len(v)}   (set 0: {_show(v[0])})")
+        else:   # a measured number: its median and range
+            print(f"  {n:48s} median {np.median(v):.3g}, {min(v):.3g} to {max(v):.3g}   (set 0: {_show(v[0])})")
     return 0
 
 

@@ -32,6 +32,7 @@ import numpy as np
 from refdem import paper
 from refdem.experiments import FunnelRepose, RotatingDrum
 from refdem.experiments.rotating_drum import DRUM_DIAMETER
+from refdem_liggghts import mesh
 from refdem_liggghts.backend import LiggghtsBackend
 
 
@@ -51,6 +52,8 @@ def main(test: str, d_mm: float, rpm: float, sectors: int, seeds, out) -> None:
     ex, names, rho = experiment(test, d_mm, rpm, LiggghtsBackend.native_model(rolling="cdt"))
     # facets_for's curved-wall rule: n = ceil(2π ρ / (width · r_min)), ρ at the narrow end
     width = 2.0 * math.pi * rho / (sectors * r) * (1 + 1e-9) if sectors else None
+    if sectors > mesh.MAX_SECTORS:   # finer than the default cap: lifted for this study
+        mesh.MAX_SECTORS = sectors
     be = LiggghtsBackend(mesh_sector_width=width)
     label = sectors or "default"
     rows = []

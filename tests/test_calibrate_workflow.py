@@ -346,9 +346,10 @@ def test_real_calibration_at_levels_where_this_dem_forms_piles(dem_calibration):
     must run, each size's confirmation (a new mean of 5 seeds at the optimum) must fall inside
     its surface's 95 % prediction interval, and the 10 mm one near the measured angle.
 
-    Measured (docs/calibrate.md): 310 runs; confirmed 36.28 ± 1.41° at 10 mm (error −0.71°, the
-    mean's standard error 0.63°; PI 32.4–41.6°) and 31.80 ± 0.72° at 6 mm (PI 29.6–33.1°).  The
-    10 mm bound, 2°, is about three standard errors of a 5-seed mean there."""
+    Measured (docs/calibrate.md): 310 runs; confirmed 36.09 ± 0.68° at 10 mm (error −0.90°, the
+    mean's standard error 0.30°; PI 32.4–41.6°) and 32.19 ± 1.37° at 6 mm (PI 29.6–33.1°).  The
+    10 mm bound, 2°, is 3 to 7 standard errors of a 5-seed mean there (its spread per run was
+    1.41° in the first confirmation, 0.68° in this one, 8e-6 away in B)."""
     _check_dem_calibration(dem_calibration)
 
 
@@ -356,7 +357,7 @@ def test_real_calibration_at_levels_where_this_dem_forms_piles(dem_calibration):
 @pytest.mark.xfail(strict=True, reason=(
     "measured (docs/calibrate.md): at 6 mm this DEM's funnel angle stays at 27–31.4° over the "
     "whole Box–Behnken cube (B 0.9–1.6, C 0.25–0.69, F 0.25–0.49) while 10 mm reaches 38.3°; "
-    "the confirmed 6 mm angle at the optimum is 31.80°, 5.2° below the measured 36.99° (the "
+    "the confirmed 6 mm angle at the optimum is 32.19°, 4.8° below the measured 36.99° (the "
     "paper's EDEM reached 37.4° at 6 mm at B 1.25, C 0.37, F 0.29)"))
 def test_real_calibration_reaches_the_measured_angle_at_6mm(dem_calibration):
     r = dem_calibration.confirmation.table.loc["6 mm"]

@@ -46,11 +46,22 @@ def test_broyden_calibration_hands_on_the_finite_difference_jacobian(tmp_path):
     assert b.fit.jacobian == pytest.approx(J, rel=1e-12, abs=1e-12)
 
 
-def test_refit_starts_from_the_diagnosis_jacobian_and_costs_fewer_runs(tmp_path):
+def test_refit_starts_from_the_diagnosis_jacobian_and_reaches_the_same_fit(tmp_path):
+    """``jacobian="auto"`` seeds each refit's search with the Jacobian already paid for
+    (the base parameters' columns and the effect's fingerprint) instead of new finite
+    differences; it must reach the same model.
+
+    What it saves, measured over 11 seed sets (``python scripts/loop_test_rates.py jacobian``,
+    23 Dec 2026): the refits' runs, auto over finite differences, median 0.82 (0.37 to 1.74;
+    fewer in 6 of 11), all runs median 0.88 (0.66 to 1.34; fewer in 7), χ² after the loop
+    median +0.46 (−4.0 to +6.6; within 2 in 8).  An earlier single draw had read "40–48 %
+    fewer runs at the same χ²"; over draws the saving is smaller and not sure, so it is not
+    asserted.  Asserted, holding in 11 of 11: both add cohesion, from one first calibration, to
+    estimates within 30 % of each other."""
     truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
                                 "soil_wall.cohesion_energy_density": 2.0e4})
     meas = synthetic(FUNNEL + CYLINDER, truth)
-    runs, final = {}, {}
+    runs, final, first_jacobian = {}, {}, {}
     for jac in ("auto", "finite-difference"):
         (tmp_path / jac).mkdir()
         pred = predictor_for(meas, tmp_path / jac)
@@ -58,14 +69,14 @@ def test_refit_starts_from_the_diagnosis_jacobian_and_costs_fewer_runs(tmp_path)
         assert inv.steps[1][2] == "cohesion", jac
         runs[jac] = dict(pred.runs_used)
         final[jac] = inv.steps[-1][0]
+        chosen = next(t for t in inv.trials if t.chosen)
+        first_jacobian[jac] = chosen.comparison.fit.history[0]["jacobian"]
     # the same first calibration: auto differs only from the refit on
     assert runs["auto"]["calibration"] == runs["finite-difference"]["calibration"], runs
-    assert runs["auto"]["refit"] < runs["finite-difference"]["refit"], runs
+    # the seeded refit began without finite differences; the other with them
+    assert first_jacobian == {"auto": "Broyden", "finite-difference": "finite differences"}
     k = "soil_soil.cohesion_energy_density"
     assert final["auto"].spec.values()[k] == pytest.approx(final["finite-difference"].spec.values()[k], rel=0.3)
-    # and it fits as well: within 2 units of χ² (measured on six stand-in draws: auto ended
-    # 0.4 lower to 1.4 higher than finite differences; each refit's RMS z fell by > 60 %)
-    assert final["auto"].lof.chi2 <= final["finite-difference"].lof.chi2 + 2.0
 
 
 def test_bad_jacobian_options_are_refused(tmp_path):

@@ -54,6 +54,8 @@ def predictor_for(meas, tmp_path):
 
 
 def test_negative_control_nothing_missing(tmp_path):
+    """Nothing hidden (the frictions a little off): the lack-of-fit test passes and nothing is
+    "likely missing" — in 11 of 11 seed sets (``python scripts/loop_test_rates.py negative``)."""
     meas = synthetic(FUNNEL + CYLINDER + DRUM, base_spec().with_values(
         {"soil_soil.friction": 0.95, "soil_soil.rolling_friction": 0.42}))
     pred = predictor_for(meas, tmp_path)
@@ -193,7 +195,30 @@ def test_cohesion_in_funnel_only_cannot_tell_and_cylinder_resolves(tmp_path):
     assert diag2.verdicts["cohesion"] != NOT_INDICATED
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 11 item 7 asks for 'likely missing' at the calibrated point; on this draw it is "
+    "'cannot tell' (the frictions at their bounds, wall friction within ΔAIC 2), and over 11 seed "
+    "sets it is 'likely missing' in 8 (scripts/loop_test_rates.py hidden_cohesion; 10 of 20 in "
+    "docs/diagnosis/study.md).  The loop's refits add cohesion in 11 of 11."))
+def test_hidden_cohesion_is_likely_missing_at_the_calibrated_point(tmp_path):
+    """Issue 11 item 7 as written: funnel and cylinder data with cohesion hidden, the
+    calibrated point's own verdict.  A known gap (strict: passing would mean the draw or the
+    verdict rule changed, and this record must be updated)."""
+    truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
+                                "soil_wall.cohesion_energy_density": 2.0e4})
+    meas = synthetic(FUNNEL + CYLINDER, truth)
+    pred = predictor_for(meas, tmp_path)
+    cmp = compare(meas, base_spec(), predictor=pred, progress=None)
+    diag = diagnose(cmp, predictor=pred, progress=None, suggest=False, look_from_start=False)
+    assert diag.ranked()[0].effect == "cohesion"
+    assert diag.verdicts["cohesion"] == LIKELY
+
+
 def test_hidden_wall_friction(tmp_path):
+    """Issue 11 item 7 for the wall's friction.  Over 11 seed sets (``python
+    scripts/loop_test_rates.py wall_friction``, 23 Dec 2026) it ranks first with Holm p < 0.05
+    in 8 and is "likely missing" in 9 (12 of 20 in docs/diagnosis/study.md, a wider model):
+    this draw is one where both hold, the claim is the issue's, and the rates are the record."""
     truth = base_spec().with_values({"soil_wall.friction": 0.2})
     meas = synthetic(CYLINDER + FUNNEL, truth)
     pred = predictor_for(meas, tmp_path)

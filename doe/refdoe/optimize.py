@@ -66,9 +66,17 @@ def optimise_responses(models: Mapping[str, ResponseSurface],
                        objective: Callable[[dict[str, float]], float],
                        bounds: Sequence[tuple[float, float]] | None = None,
                        n_starts: int = 20, seed: int | None = 0,
-                       alpha: float = 0.05) -> Optimum:
+                       alpha: float = 0.05, grid: float | None = None) -> Optimum:
     """Minimise ``objective(predictions)`` over coded factors in ``bounds``
-    (default the cube [-1, 1]^k).  All models must share the same factors."""
+    (default the cube [-1, 1]^k).  All models must share the same factors.
+
+    ``grid``: round the optimum's coded coordinates to multiples of ``grid`` (its responses
+    and objective are then those at the rounded point).  Nelder–Mead stops within its
+    tolerance of the optimum, and where inside it stops depends on the last bits of the
+    objective's values, which differ between CPUs (measured: 2e-8 apart in one factor on an
+    Intel and an AMD machine, the same surfaces); a point that is handed on as the input of
+    new runs (a confirmation) must be the same everywhere, and a grid far coarser than those
+    differences and far finer than the surfaces' own uncertainty makes it so."""
     first = next(iter(models.values()))
     names = first.names
     if any(m.names != names for m in models.values()):
@@ -90,18 +98,27 @@ def optimise_responses(models: Mapping[str, ResponseSurface],
 
     r = multistart_minimise(fun, bounds, n_starts=n_starts, seed=seed)
     x = np.asarray(r.x, dtype=float)
+    value = float(r.fun)
+    if grid is not None:
+        if not grid > 0:
+            raise ValueError(f"grid must be > 0, got {grid!r}")
+        lo, hi = np.asarray(bounds, dtype=float).T
+        # + 0.0: a coordinate rounded to -0.0 is written as 0
+        x = np.clip(np.round(x / grid) * grid, lo, hi) + 0.0
+        value = fun(x)
     coded = pd.Series(x, index=names)
     actual = (pd.Series([f.to_actual(v) for f, v in zip(first.factors, x)], index=names)
               if first.factors is not None else None)
     return Optimum(coded=coded, actual=actual, responses=_responses_at(models, x, alpha),
-                   objective=float(r.fun), desirability=None, n_starts=n_starts)
+                   objective=value, desirability=None, n_starts=n_starts)
 
 
 def optimise_desirability(models: Mapping[str, ResponseSurface], goals: Mapping[str, Goal],
                           bounds: Sequence[tuple[float, float]] | None = None,
                           n_starts: int = 30, seed: int | None = 0,
-                          alpha: float = 0.05) -> Optimum:
-    """Maximise the Derringer–Suich overall desirability of the predicted responses."""
+                          alpha: float = 0.05, grid: float | None = None) -> Optimum:
+    """Maximise the Derringer–Suich overall desirability of the predicted responses
+    (``grid``: as :func:`optimise_responses`)."""
     keys = list(goals)
     imp = [goals[k].importance for k in keys]
 
@@ -109,7 +126,7 @@ def optimise_desirability(models: Mapping[str, ResponseSurface], goals: Mapping[
         d = [goals[k](pred[k]) for k in keys]
         return -float(overall_desirability(np.array(d), imp))
 
-    opt = optimise_responses({k: models[k] for k in keys}, objective, bounds, n_starts, seed, alpha)
+    opt = optimise_responses({k: models[k] for k in keys}, objective, bounds, n_starts, seed, alpha, grid)
     opt.responses["d"] = [float(goals[k](opt.responses.loc[k, "predicted"])) for k in keys]
     opt.desirability = -opt.objective
     return opt

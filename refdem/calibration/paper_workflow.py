@@ -58,6 +58,8 @@ from refdem.campaign.task import Task
 from refdem.errors import InvalidParameterError
 
 #: the stages, in order; ``until`` names one of them
+#: the optimum's coded coordinates are multiples of this (1e-4 of each half-range)
+OPTIMUM_GRID = 1e-4
 STAGES = ("screening", "climb", "bbd", "surfaces", "od", "optimum", "confirm")
 
 #: at or below this particle size (mm) a run is refused without ``force`` (minutes to hours each)
@@ -902,9 +904,11 @@ class PaperWorkflow:
         T = cfg.target_deg
         models = su.models
         goals = {s: target(min(float(m.y.min()), T), T, max(float(m.y.max()), T)) for s, m in models.items()}
-        ds = optimise_desirability(models, goals, n_starts=cfg.optimum_starts, seed=0)
+        # the optimum to 1e-4 of each factor's half-range: the confirmation runs at it, and
+        # their keys must be the same on every CPU (refdoe.optimize.optimise_responses, grid)
+        ds = optimise_desirability(models, goals, n_starts=cfg.optimum_starts, seed=0, grid=OPTIMUM_GRID)
         ls = optimise_responses(models, lambda p: sum((v - T) ** 2 for v in p.values()),
-                                n_starts=cfg.optimum_starts, seed=0)
+                                n_starts=cfg.optimum_starts, seed=0, grid=OPTIMUM_GRID)
         chosen, other = (ds, ls) if cfg.optimum_method == "desirability" else (ls, ds)
         actual = self._held({k: float(v) for k, v in chosen.actual.items()})
         preds = chosen.responses.copy()

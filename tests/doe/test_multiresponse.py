@@ -87,3 +87,24 @@ def test_desirability_optimum_hits_a_reachable_target():
     assert opt.responses.loc["y2", "predicted"] == pytest.approx(6.0, abs=1e-6)
     assert set(opt.responses.columns) >= {"predicted", "pi_low", "pi_high", "d"}
     assert np.all(np.abs(opt.coded.to_numpy()) <= 1 + 1e-12)
+
+
+def test_optimum_on_a_grid():
+    """``grid``: the optimum's coded coordinates are multiples of it, within half a step of
+    the optimum found, and its predictions and objective are those at the rounded point (a
+    point handed on to new runs must not depend on where inside its tolerance Nelder–Mead
+    stopped: on two CPUs one DEM calibration's optimum differed by 2e-8)."""
+    m = _models()
+    on = optimise_responses({"y1": m["y1"]}, lambda p: -p["y1"], n_starts=10, seed=1, grid=1e-4)
+    free = optimise_responses({"y1": m["y1"]}, lambda p: -p["y1"], n_starts=10, seed=1)
+    x = on.coded.to_numpy()
+    np.testing.assert_allclose(x / 1e-4, np.round(x / 1e-4), rtol=0, atol=1e-6)
+    assert np.max(np.abs(x - free.coded.to_numpy())) <= 0.5e-4 + 1e-12
+    assert not np.array_equal(x, free.coded.to_numpy())
+    assert on.responses.loc["y1", "predicted"] == pytest.approx(float(m["y1"].predict(x[None, :])[0]), rel=1e-12)
+    assert on.objective == pytest.approx(-on.responses.loc["y1", "predicted"], rel=1e-12)
+    # a corner optimum stays on the bounds
+    up = optimise_responses({"y2": m["y2"]}, lambda p: -p["y2"], n_starts=5, seed=1, grid=1e-4)
+    np.testing.assert_array_equal(up.coded.to_numpy()[:2], [1.0, 1.0])
+    with pytest.raises(ValueError, match="grid"):
+        optimise_responses({"y1": m["y1"]}, lambda p: -p["y1"], n_starts=2, grid=0.0)

@@ -24,15 +24,18 @@ from refdem.walls import RevolvedSegment
 
 #: default sector width at a curved wall's narrow end, as a fraction of the smallest radius
 SECTOR_WIDTH = 0.04
+#: most sectors a wall is cut into (:func:`facets_for`'s default cap; a study of the faceting
+#: may raise it, scripts/mesh_faceting.py)
+MAX_SECTORS = 720
 
 
 def facets_for(wall: RevolvedSegment, r_min: float, sector_width: float = SECTOR_WIDTH,
-               n_min: int = 24, n_max: int = 720) -> int:
+               n_min: int = 24, n_max: int | None = None) -> int:
     """Sectors for a wall met by spheres of radius ≥ ``r_min`` (m).
 
     * Every wall: the sagitta ρ_max (1 − cos(π/n)) at most 1 % of ``r_min``.
     * A curved wall (a cone or cylinder, not a flat disc): sectors at most ``sector_width`` ×
-      ``r_min`` wide at the narrow end (at most ``n_max`` sectors).  Measured on the funnel's
+      ``r_min`` wide at the narrow end (at most ``n_max`` sectors; default :data:`MAX_SECTORS`).  Measured on the funnel's
       cone, 10 mm spheres thrown at it at nine heights (one of them is
       ``tests/test_cross_backend.py::test_revolved_wall_bounce_matches_reference``), the worst rebound error against the smooth cone as a
       fraction of the impact speed: 0.24 % with 158 sectors (0.2 R wide at the 50 mm
@@ -51,7 +54,7 @@ def facets_for(wall: RevolvedSegment, r_min: float, sector_width: float = SECTOR
     if wall.z1 != wall.z0:  # curved
         rho_small = min(r for r in (wall.rho0, wall.rho1) if r > 0)
         n = max(n, math.ceil(2.0 * math.pi * rho_small / (sector_width * r_min)))
-    return int(min(max(n, n_min), n_max))
+    return int(min(max(n, n_min), MAX_SECTORS if n_max is None else n_max))
 
 
 def _dihedral_deg(wall: RevolvedSegment, n: int) -> float:
