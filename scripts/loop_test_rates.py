@@ -4,6 +4,7 @@
     python scripts/loop_test_rates.py absorbed        [--sets 11] [--cohesion 3e4]
     python scripts/loop_test_rates.py wall_friction   [--sets 11]
     python scripts/loop_test_rates.py negative        [--sets 11]
+    python scripts/loop_test_rates.py rival_resolved  [--sets 11] [--cohesion 2e4]
     python scripts/loop_test_rates.py jacobian        [--sets 11]   (tests/test_diagnosis_jacobian.py)
 
 tests/test_diagnosis_loop.py checks the diagnosis loop on one noise draw (laboratory seeds
@@ -84,6 +85,36 @@ def absorbed(tmp: Path, c: float) -> dict:
             "χ² within 1 of the truth's": _as_good_as_truth(inv, meas, pred, truth)}
 
 
+def rival_resolved(tmp: Path, c: float) -> dict:
+    """test_rival_explanations_name_the_measurement_that_separates_them: the hidden-cohesion
+    data (funnel ×3, cylinder ×6) at the calibrated point; where cohesion and a rival fit about
+    equally well ("cannot tell"), the suggested point is measured (the same laboratory seeds)
+    and the diagnosis run again."""
+    truth = _truth(c)
+    points = T.FUNNEL + T.CYLINDER
+    meas = T.synthetic(points, truth)
+    pred = T.predictor_for(meas, tmp)
+    cmp = T.compare(meas, T.base_spec(), predictor=pred, progress=None)
+    diag = T.diagnose(cmp, predictor=pred, progress=None, look_from_start=False)
+    out = {"calibrated point: 'likely missing'": diag.verdicts["cohesion"] == LIKELY,
+           "cohesion among rivals": "cohesion" in diag.rivals}
+    if "cohesion" in diag.rivals and "cohesion" in diag.suggested_points:
+        pt = diag.suggested_points["cohesion"]
+        meas2 = T.synthetic(points + [(pt.experiment, dict(pt.conditions), pt.observable)], truth)
+        (tmp / "2").mkdir()
+        pred2 = T.predictor_for(meas2, tmp / "2")
+        cmp2 = T.compare(meas2, T.base_spec(), predictor=pred2, progress=None)
+        diag2 = T.diagnose(cmp2, predictor=pred2, progress=None, look_from_start=False, suggest=False)
+        out["rivals: suggested point measured, then 'likely missing'"] = diag2.verdicts["cohesion"] == LIKELY
+        out["rivals: ... and ranked first"] = diag2.ranked()[0].effect == "cohesion"
+        others = [a for e, a in diag2.refit_aic.items() if e != "cohesion"]
+        out["rivals: ... cohesion's χ² + 2k > 2 below every other"] = \
+            diag2.refit_aic["cohesion"] < min(others) - 2.0
+        out["rivals: the suggestion separates cohesion from its rival"] = \
+            any(f"and {r} can mimic" in diag.suggestions["cohesion"] for r in diag.rivals if r != "cohesion")
+    return out
+
+
 def wall_friction(tmp: Path, _c: float) -> dict:
     """test_hidden_wall_friction: cylinder ×6 and funnel ×3, soil–steel μ_s 0.2 (not 0.8)."""
     truth = T.base_spec().with_values({"soil_wall.friction": 0.2})
@@ -135,6 +166,7 @@ def jacobian(tmp: Path, c: float) -> dict:
 
 
 SCENARIOS = {"jacobian": (jacobian, 2.0e4), "hidden_cohesion": (hidden_cohesion, 2.0e4), "absorbed": (absorbed, 3.0e4),
+             "rival_resolved": (rival_resolved, 2.0e4),
              "wall_friction": (wall_friction, 0.0), "negative": (negative, 0.0)}
 
 

@@ -42,6 +42,14 @@ def test_round_trip(tmp_path):
     assert df.attrs["units"]["y"] == "m"
 
 
+def test_a_new_store_makes_its_folder(tmp_path):
+    """``--store results/a/runs.sqlite`` in a folder not made yet: made, not "damaged"."""
+    path = tmp_path / "results" / "a" / "runs.sqlite"
+    with RunStore(path) as store:
+        assert run_campaign(spec(), store, "serial", progress=False).computed == 6
+    assert path.is_file()
+
+
 def test_same_spec_twice_computes_nothing_new(tmp_path):
     with RunStore(tmp_path / "runs.sqlite") as store:
         first = run_campaign(spec(), store, "serial", progress=False)

@@ -198,8 +198,10 @@ def test_cohesion_in_funnel_only_cannot_tell_and_cylinder_resolves(tmp_path):
 @pytest.mark.xfail(strict=True, reason=(
     "issue 11 item 7 asks for 'likely missing' at the calibrated point; on this draw it is "
     "'cannot tell' (the frictions at their bounds, wall friction within ΔAIC 2), and over 11 seed "
-    "sets it is 'likely missing' in 8 (scripts/loop_test_rates.py hidden_cohesion; 10 of 20 in "
-    "docs/diagnosis/study.md).  The loop's refits add cohesion in 11 of 11."))
+    "sets it is 'likely missing' in 8, over 40 in 25 (scripts/loop_test_rates.py hidden_cohesion, "
+    "rival_resolved; 10 of 20 in docs/diagnosis/study.md).  The loop's refits add cohesion in 11 "
+    "of 11; the measurement the diagnosis suggests makes it the clear best fit "
+    "(test_rival_explanations_name_the_measurement_that_separates_them)."))
 def test_hidden_cohesion_is_likely_missing_at_the_calibrated_point(tmp_path):
     """Issue 11 item 7 as written: funnel and cylinder data with cohesion hidden, the
     calibrated point's own verdict.  A known gap (strict: passing would mean the draw or the
@@ -212,6 +214,45 @@ def test_hidden_cohesion_is_likely_missing_at_the_calibrated_point(tmp_path):
     diag = diagnose(cmp, predictor=pred, progress=None, suggest=False, look_from_start=False)
     assert diag.ranked()[0].effect == "cohesion"
     assert diag.verdicts["cohesion"] == LIKELY
+
+
+def test_rival_explanations_name_the_measurement_that_separates_them(tmp_path):
+    """The draw above, where the calibrated point cannot tell: cohesion and wall friction fit
+    these nine points about equally well (ΔAIC < 2).  The diagnosis says so (both "cannot
+    tell", named as rivals in the report) and names the measurement that separates cohesion
+    from wall friction, not merely from the base parameters; measured, it makes cohesion the
+    clear best fit and the first-ranked effect.
+
+    Over 40 seed sets (``python scripts/loop_test_rates.py rival_resolved --sets 40``, 23 Dec
+    2026) the rivalry arises in 7; in all 7 the suggestion is against the rival, and after the
+    suggested point is measured cohesion ranks first and ends its bounded refit more than 2
+    below every other in χ² + 2k.  Its verdict becomes "likely missing" in only 3 of the 7:
+    with the rolling friction on its bound the free projection still absorbs ≥ 0.9 of it
+    (cohesion, or a wider μ_r range), which the verdict rule will not decide."""
+    truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
+                                "soil_wall.cohesion_energy_density": 2.0e4})
+    meas = synthetic(FUNNEL + CYLINDER, truth)
+    pred = predictor_for(meas, tmp_path)
+    cmp = compare(meas, base_spec(), predictor=pred, progress=None)
+    diag = diagnose(cmp, predictor=pred, progress=None, look_from_start=False)
+    assert {"cohesion", "wall_friction"} <= set(diag.rivals)
+    assert all(diag.verdicts[e] == CANNOT_TELL for e in diag.rivals)
+    assert diag.top_missing() is None
+    aic = [diag.refit_aic[e] for e in diag.rivals]
+    assert aic == sorted(aic)
+    assert "and wall_friction can mimic" in diag.suggestions["cohesion"]
+    pt = diag.suggested_points["cohesion"]
+    assert pt.label() in diag.suggestions["cohesion"]
+    assert pt not in list(meas)
+    report = (diag.write(tmp_path / "diag") / "report.md").read_text()
+    assert "Rival explanations: " + ", ".join(diag.rivals) in report
+    # measure it (the same laboratory seeds) and look again
+    meas2 = synthetic(FUNNEL + CYLINDER + [(pt.experiment, dict(pt.conditions), pt.observable)], truth)
+    pred2 = predictor_for(meas2, tmp_path / "2")
+    cmp2 = compare(meas2, base_spec(), predictor=pred2, progress=None)
+    diag2 = diagnose(cmp2, predictor=pred2, progress=None, look_from_start=False, suggest=False)
+    assert diag2.ranked()[0].effect == "cohesion"
+    assert diag2.refit_aic["cohesion"] < min(a for e, a in diag2.refit_aic.items() if e != "cohesion") - 2.0
 
 
 def test_hidden_wall_friction(tmp_path):

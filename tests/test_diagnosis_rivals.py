@@ -31,6 +31,15 @@ def test_the_best_likely_effect_is_the_one_compared():
     assert rival_explanations(s, v, {"a": 6.0, "b": 5.0}) == ["b", "a"]
 
 
+def test_an_unjudged_effect_that_fits_better_leaves_the_likely_one_unproven():
+    """Cohesion absorbed ≥ 0.9 ("cannot tell" on its own) but fitting far better than the
+    "likely missing" wall friction: both are rivals, the better fit first (the stand-ins'
+    hidden-cohesion case, seed set 4 of scripts/loop_test_rates.py rival_resolved)."""
+    s = _scores(wall=1e-4, cohesion=1e-6)
+    v = {"cohesion": CANNOT_TELL, "wall": LIKELY}
+    assert rival_explanations(s, v, {"cohesion": 22.9, "wall": 142.0}) == ["cohesion", "wall"]
+
+
 def test_nothing_likely_nothing_to_compare():
     s = _scores(a=1e-4, b=1e-5)
     assert rival_explanations(s, {"a": CANNOT_TELL, "b": NOT_INDICATED}, {"a": 1.0, "b": 1.0}) == []

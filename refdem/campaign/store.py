@@ -103,6 +103,8 @@ class RunStore:
         existed = self.path.exists()
         if existed:
             self._check_header()
+        else:   # a new store in a folder not made yet (``--store results/runs.sqlite``)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
         try:
             self.db = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
             self.db.row_factory = sqlite3.Row

@@ -89,10 +89,11 @@ def sibling(predictor, points):
     return sib
 
 
-def suggest_tests(diag, undecided, candidates, predictor, progress=print) -> dict:
+def suggest_tests(diag, undecided, candidates, predictor, progress=print) -> tuple[dict, dict]:
     """For each undecided effect: the candidate point where a new measurement would see it
-    best, beyond the base parameters (and, if it is indistinguishable from another effect,
-    beyond that effect too), as a sentence (see the module docstring)."""
+    best, beyond the base parameters (and, if it is indistinguishable from another effect —
+    a twin fingerprint, or a rival that fits these data about as well — beyond that effect
+    too): ({effect: sentence}, {effect: the candidate Point}) (see the module docstring)."""
     from refdem.diagnosis import statistics
     from refdem.diagnosis.diagnose import fingerprints as _fp
     from refdem.diagnosis.fit import linearise, pooled_tau
@@ -111,6 +112,12 @@ def suggest_tests(diag, undecided, candidates, predictor, progress=print) -> dic
             if len(sims) and float(sims.max()) >= 0.95:
                 partners[e] = str(sims.idxmax())
                 wanted.add(partners[e])
+        rivals = [r for r in diag.rivals if r != e]
+        if e not in partners and e in diag.rivals and rivals:
+            # told apart from the base parameters but not from a rival explanation that fits
+            # these data about as well (rival_explanations): separate it from the closest one
+            partners[e] = min(rivals, key=lambda r: diag.refit_aic.get(r, np.inf))
+            wanted.add(partners[e])
     probes = [p for p in diag.probes if p.effect.name in wanted]
 
     S_c = _fp(diag.comparison, probes, pc, seeds=seeds, base=base_c)
@@ -128,7 +135,7 @@ def suggest_tests(diag, undecided, candidates, predictor, progress=print) -> dic
                                      * cmp.sigma[:, None],
                                      S_c[e].reshape(len(candidates), -1)]) for e in S_c},
         measured=np.r_[np.ones(n, bool), np.zeros(len(candidates), bool)])
-    out = {}
+    out, points = {}, {}
     for e in undecided:
         pr = next(p for p in diag.probes if p.effect.name == e)
         est = diag.estimates[e]
@@ -136,9 +143,10 @@ def suggest_tests(diag, undecided, candidates, predictor, progress=print) -> dic
         sep = statistics.separating_point(e, partners.get(e), cand, amplitude=amp)
         row = sep.table.iloc[0]
         against = "the base parameters" + (f" and {partners[e]}" if e in partners else "")
+        points[e] = candidates[sep.best_index - n]
         out[e] = (f"measure {sep.best} (a new measurement there, {NEW_REPLICATES} replicates, "
                   f"would differ by {row['separation']:.1f} standard errors between {e} and "
                   f"what {against} can mimic)")
         if progress:
             progress(f"suggestion for {e}: {out[e]}")
-    return out
+    return out, points

@@ -283,6 +283,7 @@ class Diagnosis:
     verdicts: dict               # effect -> verdict
     estimates: dict              # effect -> {parameter: value}
     suggestions: dict = field(default_factory=dict)   # effect -> sentence
+    suggested_points: dict = field(default_factory=dict)   # effect -> the Point to measure next
     detectable: np.ndarray | None = None
     #: effect -> {parameter: the smallest value, alone, its score test would have flagged}
     #: (statistics.detectable_effect); only the effects and columns seen above their noise
@@ -297,6 +298,9 @@ class Diagnosis:
     sensitivities: dict = field(default_factory=dict)   # effect -> (n, k) ∂μ/∂ψ at the null (probe's names)
     not_applicable: dict = field(default_factory=dict)  # effect -> why it was not tested on this spec
     second_look: object = None                          # SecondLook from the user's start, or None
+    #: effects called "cannot tell" because their bounded refits fit these data about equally
+    #: well (rival_explanations), the best first; empty when one effect fits clearly best
+    rivals: list = field(default_factory=list)
 
     @property
     def nothing_missing(self) -> bool:
@@ -423,8 +427,11 @@ def rival_explanations(scores, verdicts: dict, refit_aic: dict, *, alpha: float 
     data sometimes preferred the wrong one (4 of 20 draws, docs/diagnosis/study.md).  What
     decides is whether the best ``likely missing`` effect fits clearly better than every other
     plausible one (its own p < alpha): if another ends its bounded refit within ``delta`` of
-    it in χ² + 2k, both are "cannot tell", and the suggestion step looks for the test that
-    separates them."""
+    it in χ² + 2k — or below it: an effect the verdict rule could not judge on its own (its
+    fingerprint absorbed by the base parameters) that fits better leaves the best ``likely
+    missing`` one unproven — all of them are "cannot tell", and the suggestion step looks for
+    the test that separates each from its closest rival (refdem.diagnosis.candidates).
+    Returned best-fitting first (lowest χ² + 2k); empty when one effect fits clearly best."""
     best = [s for s in scores if verdicts.get(s.effect) == LIKELY]
     if not best:
         return []
@@ -433,7 +440,7 @@ def rival_explanations(scores, verdicts: dict, refit_aic: dict, *, alpha: float 
     close = [s.effect for s in scores
              if s.effect != top.effect and s.p_value < alpha
              and refit_aic.get(s.effect, np.inf) - a_top < delta]
-    return [top.effect, *close] if close else []
+    return sorted([top.effect, *close], key=lambda e: refit_aic.get(e, np.inf)) if close else []
 
 
 @dataclass
@@ -619,7 +626,8 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
                      no_value=broken, unseen=unseen,
                      sensitivities={pr.effect.name: S[pr.effect.name] for pr in probes},
                      not_applicable={e.name: why for e in effects
-                                     if (why := e.not_applicable(comparison.spec))})
+                                     if (why := e.not_applicable(comparison.spec))},
+                     rivals=list(rivals))
     # the suggestions are computed for the effects the data see but cannot single out; for
     # an unseen one, the fingerprint table (`refdem fingerprints`) says which test sees it
     undecided = [s.effect for s in scores if verdicts[s.effect] == CANNOT_TELL and s.effect not in unseen]
@@ -632,6 +640,7 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
 
         cands = default_candidates(comparison.measurements) if candidates is None else list(candidates)
         if cands:
-            diag.suggestions = suggest_tests(diag, undecided, cands, predictor, progress=progress)
+            diag.suggestions, diag.suggested_points = suggest_tests(diag, undecided, cands, predictor,
+                                                                    progress=progress)
     diag.runs = predictor.runs_needed_total() - runs0
     return diag

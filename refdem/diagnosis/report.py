@@ -76,6 +76,17 @@ def diagnosis_markdown(diag) -> str:
     if top:
         lines += [f"**Most likely missing: {top}** — "
                   f"{_physics(diag, top)}", ""]
+    if diag.rivals:
+        from refdem.diagnosis.diagnose import RIVAL_DELTA_AIC
+
+        fits = ", ".join(f"{e} {diag.refit_aic[e]:.3g}" for e in diag.rivals)
+        lines += [f"**Rival explanations: {', '.join(diag.rivals)}** — each would explain part "
+                  f"of the lack of fit, and none of them clearly better than the best \"likely "
+                  f"missing\" one (every other ends its bounded linear refit within ΔAIC "
+                  f"{RIVAL_DELTA_AIC:g} of it, or below it; χ² + 2k: {fits}), so these measurements "
+                  "cannot tell which is missing; all are \"cannot tell\""
+                  + (" (\"Which test would tell\" below names the measurement that would separate them)."
+                     if diag.suggestions else "."), ""]
     lines += ["| effect | statistic | p | p (Holm) | share of χ² | absorbed | estimate | verdict | meaning |",
               "|---|---|---|---|---|---|---|---|---|"]
     for _, r in diag.table().iterrows():
