@@ -13,7 +13,10 @@ facets on its curved walls (``--sectors``: the sector count at the wall's narrow
 drum's shell, the funnel's cone at its outlet — set through
 ``LiggghtsBackend(mesh_sector_width=...)``; flat discs keep their count): if the faceting
 moves the angle, fewer sectors move it more, and the trend says how much of the residual the
-default can hold.  ``--sectors 0`` runs the default mesh (to pair seeds measured elsewhere).
+default can hold.  ``--sectors 0`` runs the default mesh (to pair seeds measured elsewhere); a
+count above the default cap (``refdem_liggghts.mesh.MAX_SECTORS``, 720) lifts the cap for the
+run.  Results (180, 360, 720, 1440 sectors on the 6 mm funnel; 180 on the drum):
+docs/funnel_compare/gap.md.
 
 Same experiments, models (LIGGGHTS's conventions) and seeds as the comparisons they pair with:
 the drum as ``compare_drum`` (so the fill is the particle set of

@@ -138,12 +138,13 @@ def test_funnel_10mm_agrees_within_replicate_spread(other, level):
 
 #: issue 14 item 7 at 6 mm: the residual after the CDT conventions were matched (gap.md)
 FUNNEL_6MM_RESIDUAL = (
-    "measured 2026-12-15 with LIGGGHTS's CDT conventions on both: numba 17.69 ± 0.19° (seeds 11-13) "
-    "against LIGGGHTS 18.2 ± 0.2° (seeds 11-13, issue 14): numba now 0.5° (3 standard errors) LOWER, "
-    "after being 1.7° higher; the CDT torsion convention's share was -2.2°. The residual's cause is "
-    "not isolated (candidates: the meshed cone and disc, LIGGGHTS's own insertion stream; or three "
-    "seeds understating the spread, as at 8 mm where LIGGGHTS's seed 15 gave 21.8° after 18.6 ± 0.15°); "
-    "docs/funnel_compare/gap.md")
+    "measured with LIGGGHTS's CDT conventions on both, seeds 11-15: numba 17.64 ± 0.15° against "
+    "LIGGGHTS (default mesh, 720 cone sectors) 18.10 ± 0.21°: numba 0.46° LOWER (after being 1.7° "
+    "higher; the CDT torsion convention's share was -2.2°), more than the larger spread. LIGGGHTS "
+    "with other cone meshes gives 17.60 (180 sectors), 18.28 (360) and 17.79° (1440) over the same "
+    "seeds: the residual is of the size of the variation between LIGGGHTS's own meshes, so no "
+    "engine difference is shown at this precision, and the test's rule (the larger five-seed spread) "
+    "is tighter than that variation; docs/funnel_compare/gap.md")
 
 
 @pytest.mark.slow
@@ -157,8 +158,8 @@ def test_funnel_6_and_8_mm_numba_agrees_with_liggghts(d_mm):
     Before LIGGGHTS's two CDT conventions were followed (docs/funnel_compare/gap.md) numba was
     2.6° (8 mm) and 1.7° (6 mm) higher, five standard errors and more.  Measured after, numba
     with ``ContactModel.liggghts(rolling="cdt")``, seeds 11–15: 8 mm numba 19.54 ± 1.37°,
-    LIGGGHTS 19.36 ± 1.39° (difference 0.18°); at 6 mm a residual remains over seeds 11–13
-    (strict xfail, :data:`FUNNEL_6MM_RESIDUAL`; seeds 14–15 not run there).  Cost: about 2 min CPU per
+    LIGGGHTS 19.36 ± 1.39° (difference 0.18°); at 6 mm a residual of −0.46° remains over seeds
+    11–15 (strict xfail, :data:`FUNNEL_6MM_RESIDUAL`).  Cost: about 2 min CPU per
     run at 8 mm on numba, 4 min at 6 mm, LIGGGHTS 2–3× that (run alone:
     ``pytest -m slow -k funnel_6_and_8 tests/test_cross_backend.py``)."""
     from refdem.app.studies import compare_funnel
