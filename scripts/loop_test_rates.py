@@ -5,6 +5,7 @@
     python scripts/loop_test_rates.py wall_friction   [--sets 11]
     python scripts/loop_test_rates.py negative        [--sets 11]
     python scripts/loop_test_rates.py rival_resolved  [--sets 11] [--cohesion 2e4]
+    python scripts/loop_test_rates.py polydispersity  [--sets 11] [--cohesion 0.4]   (the spread)
     python scripts/loop_test_rates.py jacobian        [--sets 11]   (tests/test_diagnosis_jacobian.py)
 
 tests/test_diagnosis_loop.py checks the diagnosis loop on one noise draw (laboratory seeds
@@ -115,6 +116,32 @@ def rival_resolved(tmp: Path, c: float) -> dict:
     return out
 
 
+#: the drum at four speeds (the polydispersity scenario; ``--drum-speeds`` changes them)
+DRUM_SPEEDS = [("StandinDrum", {"particle_diameter": 0.008, "rpm": r}, "dynamic_angle_deg")
+               for r in (5.0, 10.0, 20.0, 30.0)]
+
+
+def polydispersity(tmp: Path, spread: float) -> dict:
+    """test_hidden_polydispersity_is_found_and_added: cylinder ×6 and the drum at four speeds
+    (``--drum-speeds``), a uniform radius spread hidden (``--cohesion`` is read as the spread)."""
+    truth = T.hidden("polydispersity", {"size.relative_spread": spread})
+    meas = T.synthetic(T.CYLINDER + DRUM_SPEEDS, truth)
+    pred = T.predictor_for(meas, tmp)
+    inv = T.investigate(meas, T.base_spec(), predictor=pred, max_steps=2, progress=None)
+    cmp0, diag0, _ = inv.steps[0]
+    lead = diag0.ranked()[0]
+    h = inv.history()
+    got = inv.steps[-1][0].spec.values()["size.relative_spread"]
+    return {"lack of fit p < 0.05": cmp0.lof.p_value < 0.05,
+            "polydispersity ranks first, Holm p < 0.05": lead.effect == "polydispersity" and lead.p_adjusted < 0.05,
+            "calibrated point: 'likely missing'": diag0.verdicts["polydispersity"] == LIKELY,
+            "calibrated point: not 'not indicated'": diag0.verdicts["polydispersity"] != NOT_INDICATED,
+            "the loop adds polydispersity first": len(inv.steps) > 1 and inv.steps[1][2] == "polydispersity",
+            "RMS z halves": bool(h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]),
+            "χ² within 1 of the truth's": _as_good_as_truth(inv, meas, pred, truth),
+            "estimate within 30 %": abs(got / spread - 1) < 0.3}
+
+
 def wall_friction(tmp: Path, _c: float) -> dict:
     """test_hidden_wall_friction: cylinder ×6 and funnel ×3, soil–steel μ_s 0.2 (not 0.8)."""
     truth = T.base_spec().with_values({"soil_wall.friction": 0.2})
@@ -166,7 +193,7 @@ def jacobian(tmp: Path, c: float) -> dict:
 
 
 SCENARIOS = {"jacobian": (jacobian, 2.0e4), "hidden_cohesion": (hidden_cohesion, 2.0e4), "absorbed": (absorbed, 3.0e4),
-             "rival_resolved": (rival_resolved, 2.0e4),
+             "rival_resolved": (rival_resolved, 2.0e4), "polydispersity": (polydispersity, 0.4),
              "wall_friction": (wall_friction, 0.0), "negative": (negative, 0.0)}
 
 
@@ -179,8 +206,15 @@ def main(argv=None) -> int:
     ap.add_argument("scenario", choices=sorted(SCENARIOS))
     ap.add_argument("--sets", type=int, default=11, help="seed sets, the test's own first (default 11)")
     ap.add_argument("--cohesion", type=float, default=None,
-                    help="SJKR energy density hidden, J/m³ (default: the test's)")
+                    help="SJKR energy density hidden, J/m³ (polydispersity: the relative radius "
+                         "spread; default: the test's)")
+    ap.add_argument("--drum-speeds", default=None,
+                    help="polydispersity: the drum's rpm, comma-separated (default 5,10,20,30)")
     a = ap.parse_args(argv)
+    if a.drum_speeds:
+        global DRUM_SPEEDS
+        DRUM_SPEEDS = [("StandinDrum", {"particle_diameter": 0.008, "rpm": float(r)}, "dynamic_angle_deg")
+                       for r in a.drum_speeds.split(",")]
     run, c = SCENARIOS[a.scenario]
     c = a.cohesion if a.cohesion is not None else c
     lab0, model0 = T.synthetic.__defaults__, T.SEEDS_MODEL
@@ -195,7 +229,8 @@ def main(argv=None) -> int:
         print(f"set {k}: " + ", ".join(f"{n}: {_show(v)}" for n, v in r.items()), flush=True)
         for n, v in r.items():
             held.setdefault(n, []).append(v)
-    what = f", cohesion {c:g} J/m³" if c else ""
+    what = (f", radius spread {c:g}" if a.scenario == "polydispersity" else
+            f", cohesion {c:g} J/m³" if c else "")
     print(f"\n{a.scenario}{what}, {a.sets} seed sets (set 0: the test's seeds)")
     for n, v in held.items():
         if isinstance(v[0], (bool, np.bool_)):

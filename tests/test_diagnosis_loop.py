@@ -216,6 +216,40 @@ def test_hidden_cohesion_is_likely_missing_at_the_calibrated_point(tmp_path):
     assert diag.verdicts["cohesion"] == LIKELY
 
 
+def test_hidden_polydispersity_is_found_and_added(tmp_path):
+    """Issue 11 item 7 for polydispersity: a uniform radius spread of ±40 % hidden in the lifted
+    cylinder (six conditions) and the drum at four speeds — the test whose response to a spread
+    grows with the speed, which no friction does.  It ranks first, the loop adds it, the fit
+    ends as good as the truth's and the spread is recovered.
+
+    Measured over 11 seed sets (``python scripts/loop_test_rates.py polydispersity --sets 11``,
+    23 Dec 2026): lack of fit p < 0.05 in 11, ranks first with Holm p < 0.05 in 10, the loop adds
+    it first in 11, χ² within one of the truth's in 10, the estimate within 30 % in 11, the RMS z
+    halves in 9 (not in this draw: 1.88 → 0.94, a hair short of half, and the truth's own RMS z
+    on these data is 0.94 — no fit could halve it), the calibrated point's own verdict "likely missing" in 5 (else
+    "cannot tell": the spread lifts every static angle alike, which the rolling friction
+    mimics).  With the drum at 10 and 30 rpm only (the study's two speeds) the loop adds it first
+    in 9 of 11 and the RMS z halves in 8: the speeds are what separate it."""
+    truth = hidden("polydispersity", {"size.relative_spread": 0.4})
+    drum = [("StandinDrum", {"particle_diameter": 0.008, "rpm": r}, "dynamic_angle_deg")
+            for r in (5.0, 10.0, 20.0, 30.0)]
+    meas = synthetic(CYLINDER + drum, truth)
+    pred = predictor_for(meas, tmp_path)
+    inv = investigate(meas, base_spec(), predictor=pred, max_steps=2, progress=None)
+    cmp0, diag0, _ = inv.steps[0]
+    assert cmp0.lof.p_value < 0.05
+    lead = diag0.ranked()[0]
+    assert lead.effect == "polydispersity" and lead.p_adjusted < 0.05
+    assert diag0.verdicts["polydispersity"] != NOT_INDICATED
+    assert inv.steps[1][2] == "polydispersity"
+    final = inv.steps[-1][0]
+    z_truth = (meas.values - pred.predict(truth).mean) / final.sigma
+    assert final.lof.chi2 <= z_truth @ z_truth + 1.0
+    assert final.spec.values()["size.relative_spread"] == pytest.approx(0.4, rel=0.3)
+    h = inv.history()
+    assert h.rms_z.iloc[-1] < h.rms_z.iloc[0]
+
+
 def test_rival_explanations_name_the_measurement_that_separates_them(tmp_path):
     """The draw above, where the calibrated point cannot tell: cohesion and wall friction fit
     these nine points about equally well (ΔAIC < 2).  The diagnosis says so (both "cannot
