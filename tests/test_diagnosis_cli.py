@@ -52,3 +52,17 @@ def test_diagnose_and_add_by_hand(tmp_path, capsys):
     assert 'cohesion = "sjkr"' in (tmp_path / "a" / "MODEL.toml").read_text()
     assert main(["effects"]) == 0
     assert "polydispersity" in capsys.readouterr().out
+
+
+def test_study_case_names_may_hold_a_comma():
+    """``--cases "cohesion, funnel only,negative control"``: the study's own case name holds a
+    comma, and a plain split made it unselectable."""
+    from refdem.app.diagnosis_cli import _case_names
+    from refdem.diagnosis import study
+
+    valid = [c.name for c in study.standin_cases()]
+    assert "cohesion, funnel only" in valid
+    assert _case_names("cohesion, funnel only,negative control", valid) == ["cohesion, funnel only",
+                                                                            "negative control"]
+    assert _case_names("cohesion,polydispersity", valid) == ["cohesion", "polydispersity"]
+    assert _case_names("cohesion, nonsense", valid) == ["cohesion", "nonsense"]

@@ -94,7 +94,7 @@ def test_hidden_cohesion_is_found_and_added(tmp_path):
     ``python scripts/loop_test_rates.py hidden_cohesion --sets 11``): cohesion ranks first with Holm
     p < 0.05 in 11, the loop adds it first in 11, RMS z halves in 11, χ² within one of the
     truth's in 10, the estimate within 30 % in 11.  Not asserted: the calibrated point's own
-    verdict, "likely missing" in only 8 of those 11 (10 of 20 in the study): the calibration
+    verdict, "likely missing" in only 8 of those 11 (41 of 60 in the study, a wider model): the calibration
     takes part of the effect up into the frictions (all three at a bound here) and wall
     friction then comes within ΔAIC 2 of it.  The refits decide (``investigate``), and an
     outcome that holds for every other draw is no regression check."""
@@ -199,7 +199,7 @@ def test_cohesion_in_funnel_only_cannot_tell_and_cylinder_resolves(tmp_path):
     "issue 11 item 7 asks for 'likely missing' at the calibrated point; on this draw it is "
     "'cannot tell' (the frictions at their bounds, wall friction within ΔAIC 2), and over 11 seed "
     "sets it is 'likely missing' in 8, over 40 in 25 (scripts/loop_test_rates.py hidden_cohesion, "
-    "rival_resolved; 10 of 20 in docs/diagnosis/study.md).  The loop's refits add cohesion in 11 "
+    "rival_resolved; 41 of 60 in docs/diagnosis/study.md).  The loop's refits add cohesion in 11 "
     "of 11; the measurement the diagnosis suggests makes it the clear best fit "
     "(test_rival_explanations_name_the_measurement_that_separates_them)."))
 def test_hidden_cohesion_is_likely_missing_at_the_calibrated_point(tmp_path):
@@ -292,7 +292,7 @@ def test_rival_explanations_name_the_measurement_that_separates_them(tmp_path):
 def test_hidden_wall_friction(tmp_path):
     """Issue 11 item 7 for the wall's friction.  Over 11 seed sets (``python
     scripts/loop_test_rates.py wall_friction``, 23 Dec 2026) it ranks first with Holm p < 0.05
-    in 8 and is "likely missing" in 9 (12 of 20 in docs/diagnosis/study.md, a wider model):
+    in 8 and is "likely missing" in 9 (31 of 60 in docs/diagnosis/study.md, a wider model):
     this draw is one where both hold, the claim is the issue's, and the rates are the record."""
     truth = base_spec().with_values({"soil_wall.friction": 0.2})
     meas = synthetic(CYLINDER + FUNNEL, truth)

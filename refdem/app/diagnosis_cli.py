@@ -82,7 +82,8 @@ def add_subparser(sub) -> None:
     p.add_argument("--world", default="standin", choices=["standin", "dem"],
                    help="standin: the closed-form stand-ins (minutes); dem: the DEM tests (hours)")
     p.add_argument("--draws", type=int, default=20)
-    p.add_argument("--cases", default="", help="comma-separated case names (default: all)")
+    p.add_argument("--cases", default="", help="comma-separated case names (default: all; "
+                   "a name with a comma in it, e.g. 'cohesion, funnel only', is recognised whole)")
     p.add_argument("--out", required=True)
     p.add_argument("--backend", default=None)
     p.add_argument("--executor", default="serial", choices=["serial", "processes", "dask"])
@@ -182,13 +183,30 @@ def _cmd_add(args) -> int:
     return 0
 
 
+def _case_names(text: str, valid: list) -> list:
+    """The case names in ``text``, comma-separated — a name may hold a comma itself
+    ("cohesion, funnel only"): adjacent pieces are joined while they spell a valid name."""
+    pieces, out, i = [p.strip() for p in text.split(",")], [], 0
+    while i < len(pieces):
+        for j in range(len(pieces), i, -1):      # the longest run of pieces that is a name
+            name = ", ".join(pieces[i:j])
+            if name in valid:
+                out.append(name)
+                i = j
+                break
+        else:
+            out.append(pieces[i])                # unknown: reported by the caller
+            i += 1
+    return out
+
+
 def _cmd_study(args) -> int:
     from refdem.diagnosis import study
 
     cases = None
     if args.cases:
         allc = study.standin_cases() if args.world == "standin" else study.dem_cases()
-        want = [c.strip() for c in args.cases.split(",")]
+        want = _case_names(args.cases, [c.name for c in allc])
         cases = [c for c in allc if c.name in want]
         missing = set(want) - {c.name for c in cases}
         if missing:

@@ -494,8 +494,9 @@ def bounded_base_refit(comparison) -> float:
 
 def second_look(comparison, diag, *, predictor, effects, alpha: float = 0.05,
                 progress=print) -> SecondLook | None:
-    """:class:`SecondLook` of the effects ``diag`` left "cannot tell" (those whose runs failed,
-    or that do not apply, excepted), from ``comparison.start``; None when there is no start
+    """:class:`SecondLook` of the effects ``diag`` left "cannot tell" — and, when it has no
+    ``likely missing`` effect, those "not indicated" too — (those whose runs failed, or that
+    do not apply, excepted), from ``comparison.start``; None when there is no start
     point, nothing to look at, or the calibration did not move any free parameter by more
     than its finite-difference step (the start point would then see what the calibrated
     point saw).  Cost: the baseline and each tested parameter at θ0 with the sensitivity
@@ -509,7 +510,13 @@ def second_look(comparison, diag, *, predictor, effects, alpha: float = 0.05,
     v0, v1 = start.values(), comparison.spec.values()
     if not any(abs(v1[n] - v0[n]) > abs(comparison.fit.steps[n]) for n in comparison.fit.names):
         return None
-    which = [e for e in effects if diag.verdicts.get(e.name) == CANNOT_TELL
+    # the effects to look at again: those the calibrated point could not judge; and, when it
+    # names nothing although the model does not fit, those it called "not indicated" too — a
+    # calibration that took up most of an effect (absorbed < 0.9, yet enough to sink its
+    # score below Holm's bar) leaves the same misfit unexplained (docs/diagnosis/study.md:
+    # most misses of the hidden spread and wall friction were "not indicated" there)
+    judged_again = {CANNOT_TELL} if diag.top_missing() is not None else {CANNOT_TELL, NOT_INDICATED}
+    which = [e for e in effects if diag.verdicts.get(e.name) in judged_again
              and e.name not in diag.no_value and e.name not in diag.not_applicable]
     if not which:
         return None
