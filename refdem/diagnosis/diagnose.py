@@ -424,7 +424,8 @@ def rival_explanations(scores, verdicts: dict, refit_aic: dict, *, alpha: float 
     two projected fingerprints (|cos| ≥ 0.95).  Two effects with distinct directions can still
     fit these particular data equally well — the cohesion and the wall friction of the
     stand-ins' lifted cylinder differ only through the grain size, and with two sizes the
-    data sometimes preferred the wrong one (4 of 20 draws, docs/diagnosis/study.md).  What
+    data sometimes preferred the wrong one (4 of 20 draws in an earlier study; the loop adds
+    wall friction first in 1 of 60 draws now, docs/diagnosis/study.md).  What
     decides is whether the best ``likely missing`` effect fits clearly better than every other
     plausible one (its own p < alpha): if another ends its bounded refit within ``delta`` of
     it in χ² + 2k — or below it: an effect the verdict rule could not judge on its own (its
