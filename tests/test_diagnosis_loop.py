@@ -277,9 +277,16 @@ def test_rival_explanations_name_the_measurement_that_separates_them(tmp_path):
     assert "and wall_friction can mimic" in diag.suggestions["cohesion"]
     pt = diag.suggested_points["cohesion"]
     assert pt.label() in diag.suggestions["cohesion"]
-    assert pt not in list(meas)
-    report = (diag.write(tmp_path / "diag") / "report.md").read_text()
+    assert pt.label() not in {p.label() for p in meas}
+    written = diag.write(tmp_path / "diag")
+    report = (written / "report.md").read_text()
     assert "Rival explanations: " + ", ".join(diag.rivals) in report
+    # the suggested points as a table to fill in, which appends to the measurements as it is
+    todo = pd.read_csv(written / "next_measurements.csv")
+    assert len(todo) == len(set(diag.suggested_points.values())) and todo.value.isna().all()
+    filled = todo.assign(value=30.0, std=1.0, n=5)
+    both = Measurements.from_frame(pd.concat([meas.to_frame(), filled], ignore_index=True))
+    assert pt.label() in {p.label() for p in both} and len(both) == len(meas) + len(todo)
     # measure it (the same laboratory seeds) and look again
     meas2 = synthetic(FUNNEL + CYLINDER + [(pt.experiment, dict(pt.conditions), pt.observable)], truth)
     pred2 = predictor_for(meas2, tmp_path / "2")

@@ -397,11 +397,27 @@ class Diagnosis:
                                            "departure", "two_sided", "low", "high", "within_bounds",
                                            "fingerprint_step", "seen"])
 
+    def next_measurements(self) -> pd.DataFrame:
+        """The suggested points (:attr:`suggested_points`, each once) as a measurements table to
+        fill in: experiment, condition columns, observable, value, std, n (empty) and unit —
+        the tidy format of :class:`~refdem.diagnosis.measurements.Measurements`, so the rows,
+        once measured, append to the user's MEAS.csv as they are."""
+        from refdem.experiments import EXPERIMENTS
+
+        points = list(dict.fromkeys(self.suggested_points.values()))
+        conds = sorted({name for p in points for name, _ in p.conditions})
+        rows = [{"experiment": p.experiment, **{k: p.conditions_dict().get(k, np.nan) for k in conds},
+                 "observable": p.observable, "value": np.nan, "std": np.nan, "n": np.nan,
+                 "unit": EXPERIMENTS[p.experiment].UNITS[p.observable]} for p in points]
+        return pd.DataFrame(rows, columns=["experiment", *conds, "observable", "value", "std", "n", "unit"])
+
     def write(self, out) -> Path:
         from refdem.diagnosis import plots, report
 
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
+        if self.suggested_points:
+            self.next_measurements().to_csv(out / "next_measurements.csv", index=False)
         self.table().to_csv(out / "diagnosis.csv", index=False)
         self.detectable_table().to_csv(out / "detectable_effects.csv", index=False)
         self.similarity.to_csv(out / "similarity.csv")

@@ -157,6 +157,10 @@ def diagnosis_markdown(diag) -> str:
         lines += ["", f"DEM runs of the second look: {look.runs}.", ""]
     if diag.suggestions:
         lines += ["## Which test would tell", ""] + [f"* **{e}**: {s}" for e, s in diag.suggestions.items()] + [""]
+        if diag.suggested_points:
+            lines += ["`next_measurements.csv` lists these points as rows of a measurements table "
+                      "with value, std and n left empty: measured and filled in, they append to "
+                      "the measurements file as they are.", ""]
     lines += ["## Similarity of the effects' projected fingerprints (|cos|)", "",
               md_table(diag.similarity.round(3)), "",
               "Close to 1: the two effects push the measured points the same way (beyond the "
