@@ -37,10 +37,7 @@ def _truth(c):
                                  "soil_wall.cohesion_energy_density": c})
 
 
-def _as_good_as_truth(inv, meas, pred, truth) -> bool:
-    final = inv.steps[-1][0]
-    z = (meas.values - pred.predict(truth).mean) / final.sigma
-    return bool(final.lof.chi2 <= z @ z + 1.0)
+_as_good_as_truth = T.fits_as_well_as_truth
 
 
 def hidden_cohesion(tmp: Path, c: float) -> dict:

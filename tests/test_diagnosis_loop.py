@@ -53,6 +53,33 @@ def predictor_for(meas, tmp_path):
                      executor="serial", progress=False)
 
 
+def investigate_hidden(points, truth, tmp_path, max_steps=2):
+    """(measurements, predictor, investigation): ``truth``'s laboratory data at ``points``,
+    investigated from the baseline."""
+    meas = synthetic(points, truth)
+    pred = predictor_for(meas, tmp_path)
+    return meas, pred, investigate(meas, base_spec(), predictor=pred, max_steps=max_steps, progress=None)
+
+
+def assert_flagged_first(inv, effect):
+    """Step 0: the model does not fit, ``effect`` leads the score test with Holm p < 0.05, and
+    the calibrated point does not call it "not indicated"."""
+    cmp0, diag0, _ = inv.steps[0]
+    assert cmp0.lof.p_value < 0.05
+    lead = diag0.ranked()[0]
+    assert lead.effect == effect and lead.p_adjusted < 0.05
+    assert diag0.verdicts[effect] != NOT_INDICATED
+
+
+def fits_as_well_as_truth(inv, meas, pred, truth) -> bool:
+    """The final model's χ² within one of the truth's own on these data (at the final σ): the
+    issue's "p > 0.05 after adding" holds for a draw only as often as for the truth (a 5 %
+    test); its rate over many draws is the study's (docs/diagnosis/study.md)."""
+    final = inv.steps[-1][0]
+    z_truth = (meas.values - pred.predict(truth).mean) / final.sigma
+    return bool(final.lof.chi2 <= z_truth @ z_truth + 1.0)
+
+
 def test_negative_control_nothing_missing(tmp_path):
     """Nothing hidden (the frictions a little off): the lack-of-fit test passes and nothing is
     "likely missing" — in 11 of 11 seed sets (``python scripts/loop_test_rates.py negative``)."""
@@ -100,24 +127,13 @@ def test_hidden_cohesion_is_found_and_added(tmp_path):
     outcome that holds for every other draw is no regression check."""
     truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
                                 "soil_wall.cohesion_energy_density": 2.0e4})
-    meas = synthetic(FUNNEL + CYLINDER, truth)
-    pred = predictor_for(meas, tmp_path)
-    inv = investigate(meas, base_spec(), predictor=pred, max_steps=2, progress=None)
-    cmp0, diag0, _ = inv.steps[0]
-    assert cmp0.lof.p_value < 0.05
-    lead = diag0.ranked()[0]
-    assert lead.effect == "cohesion" and lead.p_adjusted < 0.05
-    assert diag0.verdicts["cohesion"] != NOT_INDICATED
+    meas, pred, inv = investigate_hidden(FUNNEL + CYLINDER, truth, tmp_path)
+    assert_flagged_first(inv, "cohesion")
     h = inv.history()
     assert inv.steps[1][2] == "cohesion"
     assert h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]
-    # fits as well as the truth itself does on these data: the issue's "p > 0.05 after adding"
-    # holds for a draw only as often as for the truth (a 5 % test); its rate over many draws is
-    # the study's (refdem.diagnosis.study, docs/diagnosis/study.md)
-    final = inv.steps[-1][0]
-    z_truth = (meas.values - pred.predict(truth).mean) / final.sigma
-    assert final.lof.chi2 <= z_truth @ z_truth + 1.0
-    assert final.spec.values()["soil_soil.cohesion_energy_density"] == pytest.approx(2.0e4, rel=0.3)
+    assert fits_as_well_as_truth(inv, meas, pred, truth)
+    assert inv.steps[-1][0].spec.values()["soil_soil.cohesion_energy_density"] == pytest.approx(2.0e4, rel=0.3)
 
 
 def test_effect_absorbed_by_the_calibration_is_nominated_from_the_start_and_refitted(tmp_path):
@@ -160,9 +176,7 @@ def test_effect_absorbed_by_the_calibration_is_nominated_from_the_start_and_refi
     assert inv.steps[1][2] == "cohesion"
     h = inv.history()
     assert h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]
-    final = inv.steps[-1][0]
-    z_truth = (meas.values - pred.predict(truth).mean) / final.sigma
-    assert final.lof.chi2 <= z_truth @ z_truth + 1.0
+    assert fits_as_well_as_truth(inv, meas, pred, truth)
     out = inv.write(tmp_path / "inv")
     report = (out / "step0" / "diagnose" / "report.md").read_text()
     assert ("Second look from the start point" in report) == (diag0.second_look is not None)
@@ -233,19 +247,11 @@ def test_hidden_polydispersity_is_found_and_added(tmp_path):
     truth = hidden("polydispersity", {"size.relative_spread": 0.4})
     drum = [("StandinDrum", {"particle_diameter": 0.008, "rpm": r}, "dynamic_angle_deg")
             for r in (5.0, 10.0, 20.0, 30.0)]
-    meas = synthetic(CYLINDER + drum, truth)
-    pred = predictor_for(meas, tmp_path)
-    inv = investigate(meas, base_spec(), predictor=pred, max_steps=2, progress=None)
-    cmp0, diag0, _ = inv.steps[0]
-    assert cmp0.lof.p_value < 0.05
-    lead = diag0.ranked()[0]
-    assert lead.effect == "polydispersity" and lead.p_adjusted < 0.05
-    assert diag0.verdicts["polydispersity"] != NOT_INDICATED
+    meas, pred, inv = investigate_hidden(CYLINDER + drum, truth, tmp_path)
+    assert_flagged_first(inv, "polydispersity")
     assert inv.steps[1][2] == "polydispersity"
-    final = inv.steps[-1][0]
-    z_truth = (meas.values - pred.predict(truth).mean) / final.sigma
-    assert final.lof.chi2 <= z_truth @ z_truth + 1.0
-    assert final.spec.values()["size.relative_spread"] == pytest.approx(0.4, rel=0.3)
+    assert fits_as_well_as_truth(inv, meas, pred, truth)
+    assert inv.steps[-1][0].spec.values()["size.relative_spread"] == pytest.approx(0.4, rel=0.3)
     h = inv.history()
     assert h.rms_z.iloc[-1] < h.rms_z.iloc[0]
 
