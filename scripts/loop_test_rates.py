@@ -32,17 +32,9 @@ from refdem.diagnosis import get_effect  # noqa: E402
 from refdem.diagnosis.diagnose import CANNOT_TELL, LIKELY, NOT_INDICATED, second_look  # noqa: E402
 
 
-def _truth(c):
-    return T.hidden("cohesion", {"soil_soil.cohesion_energy_density": c,
-                                 "soil_wall.cohesion_energy_density": c})
-
-
-_as_good_as_truth = T.fits_as_well_as_truth
-
-
 def hidden_cohesion(tmp: Path, c: float) -> dict:
     """test_hidden_cohesion_is_found_and_added: funnel ×3 and cylinder ×6."""
-    truth = _truth(c)
+    truth = T.cohesion_truth(c)
     meas = T.synthetic(T.FUNNEL + T.CYLINDER, truth)
     pred = T.predictor_for(meas, tmp)
     inv = T.investigate(meas, T.base_spec(), predictor=pred, max_steps=2, progress=None)
@@ -55,16 +47,14 @@ def hidden_cohesion(tmp: Path, c: float) -> dict:
             "calibrated point: 'likely missing'": diag0.verdicts["cohesion"] == LIKELY,
             "the loop adds cohesion first": len(inv.steps) > 1 and inv.steps[1][2] == "cohesion",
             "RMS z halves": bool(h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]),
-            "χ² within 1 of the truth's": _as_good_as_truth(inv, meas, pred, truth),
+            "χ² within 1 of the truth's": T.fits_as_well_as_truth(inv, meas, pred, truth),
             "estimate within 30 %": abs(inv.steps[-1][0].spec.values()["soil_soil.cohesion_energy_density"] / c - 1) < 0.3}
 
 
 def absorbed(tmp: Path, c: float) -> dict:
     """test_effect_absorbed_by_the_calibration_...: funnel ×3 and drum ×4."""
-    truth = _truth(c)
-    drum = [("StandinDrum", {"particle_diameter": 0.008, "rpm": r}, "dynamic_angle_deg")
-            for r in (5.0, 10.0, 20.0, 30.0)]
-    meas = T.synthetic(T.FUNNEL + drum, truth)
+    truth = T.cohesion_truth(c)
+    meas = T.synthetic(T.FUNNEL + T.DRUM_SPEEDS, truth)
     pred = T.predictor_for(meas, tmp)
     inv = T.investigate(meas, T.base_spec(), predictor=pred, max_steps=1, progress=None)
     cmp0, diag0, _ = inv.steps[0]
@@ -80,7 +70,7 @@ def absorbed(tmp: Path, c: float) -> dict:
             "added from the start point": bool(chosen) and chosen[0].source == "start point",
             "final p > 0.05": bool(h.p_value.iloc[-1] > 0.05),
             "RMS z halves": bool(h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]),
-            "χ² within 1 of the truth's": _as_good_as_truth(inv, meas, pred, truth)}
+            "χ² within 1 of the truth's": T.fits_as_well_as_truth(inv, meas, pred, truth)}
 
 
 def rival_resolved(tmp: Path, c: float) -> dict:
@@ -88,7 +78,7 @@ def rival_resolved(tmp: Path, c: float) -> dict:
     data (funnel ×3, cylinder ×6) at the calibrated point; where cohesion and a rival fit about
     equally well ("cannot tell"), the suggested point is measured (the same laboratory seeds)
     and the diagnosis run again."""
-    truth = _truth(c)
+    truth = T.cohesion_truth(c)
     points = T.FUNNEL + T.CYLINDER
     meas = T.synthetic(points, truth)
     pred = T.predictor_for(meas, tmp)
@@ -114,8 +104,7 @@ def rival_resolved(tmp: Path, c: float) -> dict:
 
 
 #: the drum at four speeds (the polydispersity scenario; ``--drum-speeds`` changes them)
-DRUM_SPEEDS = [("StandinDrum", {"particle_diameter": 0.008, "rpm": r}, "dynamic_angle_deg")
-               for r in (5.0, 10.0, 20.0, 30.0)]
+DRUM_SPEEDS = T.DRUM_SPEEDS
 
 
 def polydispersity(tmp: Path, spread: float) -> dict:
@@ -135,7 +124,7 @@ def polydispersity(tmp: Path, spread: float) -> dict:
             "calibrated point: not 'not indicated'": diag0.verdicts["polydispersity"] != NOT_INDICATED,
             "the loop adds polydispersity first": len(inv.steps) > 1 and inv.steps[1][2] == "polydispersity",
             "RMS z halves": bool(h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]),
-            "χ² within 1 of the truth's": _as_good_as_truth(inv, meas, pred, truth),
+            "χ² within 1 of the truth's": T.fits_as_well_as_truth(inv, meas, pred, truth),
             "estimate within 30 %": abs(got / spread - 1) < 0.3}
 
 
@@ -167,7 +156,7 @@ def negative(tmp: Path, _c: float) -> dict:
 def jacobian(tmp: Path, c: float) -> dict:
     """tests/test_diagnosis_jacobian.py::test_refit_starts_from_the_diagnosis_jacobian_...:
     the cohesion scenario investigated twice, refits seeded ("auto") and not."""
-    truth = _truth(c)
+    truth = T.cohesion_truth(c)
     meas = T.synthetic(T.FUNNEL + T.CYLINDER, truth)
     runs, final, added = {}, {}, {}
     for jac in ("auto", "finite-difference"):
@@ -210,8 +199,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.drum_speeds:
         global DRUM_SPEEDS
-        DRUM_SPEEDS = [("StandinDrum", {"particle_diameter": 0.008, "rpm": float(r)}, "dynamic_angle_deg")
-                       for r in a.drum_speeds.split(",")]
+        DRUM_SPEEDS = T.drum_at(a.drum_speeds.split(","))
     run, c = SCENARIOS[a.scenario]
     c = a.cohesion if a.cohesion is not None else c
     lab0, model0 = T.synthetic.__defaults__, T.SEEDS_MODEL

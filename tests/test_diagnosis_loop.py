@@ -24,7 +24,12 @@ SEEDS_MODEL = (1001, 1002, 1003)
 FUNNEL = [("StandinFunnel", {"particle_diameter": d}, "angle_height_deg") for d in (0.006, 0.008, 0.010)]
 CYLINDER = [("StandinCylinder", {"particle_diameter": d, "cylinder_diameter": dc}, "angle_height_deg")
             for d in (0.006, 0.010) for dc in (0.05, 0.08, 0.12)]
-DRUM = [("StandinDrum", {"particle_diameter": 0.008, "rpm": r}, "dynamic_angle_deg") for r in (10.0, 30.0)]
+def drum_at(rpms, d=0.008):
+    return [("StandinDrum", {"particle_diameter": d, "rpm": float(r)}, "dynamic_angle_deg") for r in rpms]
+
+
+DRUM = drum_at((10.0, 30.0))
+DRUM_SPEEDS = drum_at((5.0, 10.0, 20.0, 30.0))   # the drum at four speeds
 
 
 def base_spec():
@@ -51,6 +56,12 @@ def predictor_for(meas, tmp_path):
     return Predictor(meas, backend="numpy", seeds=SEEDS_MODEL,
                      store=RunStore(tmp_path / "runs.sqlite", durable=False),
                      executor="serial", progress=False)
+
+
+def cohesion_truth(k=2.0e4):
+    """The baseline with SJKR cohesion ``k`` (J/m³) soil–soil and soil–steel."""
+    return hidden("cohesion", {"soil_soil.cohesion_energy_density": k,
+                               "soil_wall.cohesion_energy_density": k})
 
 
 def investigate_hidden(points, truth, tmp_path, max_steps=2):
@@ -125,8 +136,7 @@ def test_hidden_cohesion_is_found_and_added(tmp_path):
     takes part of the effect up into the frictions (all three at a bound here) and wall
     friction then comes within ΔAIC 2 of it.  The refits decide (``investigate``), and an
     outcome that holds for every other draw is no regression check."""
-    truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
-                                "soil_wall.cohesion_energy_density": 2.0e4})
+    truth = cohesion_truth()
     meas, pred, inv = investigate_hidden(FUNNEL + CYLINDER, truth, tmp_path)
     assert_flagged_first(inv, "cohesion")
     h = inv.history()
@@ -151,11 +161,8 @@ def test_effect_absorbed_by_the_calibration_is_nominated_from_the_start_and_refi
     itself can still judge it is up to the draw (it can in this test's own), so the second look is
     asserted as asked for explicitly, with cohesion left undecided, and the refit's source
     only where the calibrated point could not judge."""
-    truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 3.0e4,
-                                "soil_wall.cohesion_energy_density": 3.0e4})
-    drum = [("StandinDrum", {"particle_diameter": 0.008, "rpm": r}, "dynamic_angle_deg")
-            for r in (5.0, 10.0, 20.0, 30.0)]
-    meas = synthetic(FUNNEL + drum, truth)
+    truth = cohesion_truth(3.0e4)
+    meas = synthetic(FUNNEL + DRUM_SPEEDS, truth)
     pred = predictor_for(meas, tmp_path)
     inv = investigate(meas, base_spec(), predictor=pred, max_steps=1, progress=None)
     cmp0, diag0, _ = inv.steps[0]
@@ -185,8 +192,7 @@ def test_effect_absorbed_by_the_calibration_is_nominated_from_the_start_and_refi
 
 
 def test_cohesion_in_funnel_only_cannot_tell_and_cylinder_resolves(tmp_path):
-    truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
-                                "soil_wall.cohesion_energy_density": 2.0e4})
+    truth = cohesion_truth()
     meas = synthetic(FUNNEL, truth)
     pred = predictor_for(meas, tmp_path)
     cmp = compare(meas, base_spec(), predictor=pred, progress=None)
@@ -220,8 +226,7 @@ def test_hidden_cohesion_is_likely_missing_at_the_calibrated_point(tmp_path):
     """Issue 11 item 7 as written: funnel and cylinder data with cohesion hidden, the
     calibrated point's own verdict.  A known gap (strict: passing would mean the draw or the
     verdict rule changed, and this record must be updated)."""
-    truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
-                                "soil_wall.cohesion_energy_density": 2.0e4})
+    truth = cohesion_truth()
     meas = synthetic(FUNNEL + CYLINDER, truth)
     pred = predictor_for(meas, tmp_path)
     cmp = compare(meas, base_spec(), predictor=pred, progress=None)
@@ -245,9 +250,7 @@ def test_hidden_polydispersity_is_found_and_added(tmp_path):
     mimics).  With the drum at 10 and 30 rpm only (the study's two speeds) the loop adds it first
     in 9 of 11 and the RMS z halves in 8: the speeds are what separate it."""
     truth = hidden("polydispersity", {"size.relative_spread": 0.4})
-    drum = [("StandinDrum", {"particle_diameter": 0.008, "rpm": r}, "dynamic_angle_deg")
-            for r in (5.0, 10.0, 20.0, 30.0)]
-    meas, pred, inv = investigate_hidden(CYLINDER + drum, truth, tmp_path)
+    meas, pred, inv = investigate_hidden(CYLINDER + DRUM_SPEEDS, truth, tmp_path)
     assert_flagged_first(inv, "polydispersity")
     assert inv.steps[1][2] == "polydispersity"
     assert fits_as_well_as_truth(inv, meas, pred, truth)
@@ -269,8 +272,7 @@ def test_rival_explanations_name_the_measurement_that_separates_them(tmp_path):
     below every other in χ² + 2k.  Its verdict becomes "likely missing" in only 3 of the 7:
     with the rolling friction on its bound the free projection still absorbs ≥ 0.9 of it
     (cohesion, or a wider μ_r range), which the verdict rule will not decide."""
-    truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
-                                "soil_wall.cohesion_energy_density": 2.0e4})
+    truth = cohesion_truth()
     meas = synthetic(FUNNEL + CYLINDER, truth)
     pred = predictor_for(meas, tmp_path)
     cmp = compare(meas, base_spec(), predictor=pred, progress=None)
@@ -283,7 +285,7 @@ def test_rival_explanations_name_the_measurement_that_separates_them(tmp_path):
     assert "and wall_friction can mimic" in diag.suggestions["cohesion"]
     pt = diag.suggested_points["cohesion"]
     assert pt.label() in diag.suggestions["cohesion"]
-    assert pt.label() not in {p.label() for p in meas}
+    assert pt not in [p.as_point() for p in meas]
     written = diag.write(tmp_path / "diag")
     report = (written / "report.md").read_text()
     assert "Rival explanations: " + ", ".join(diag.rivals) in report
@@ -292,7 +294,7 @@ def test_rival_explanations_name_the_measurement_that_separates_them(tmp_path):
     assert len(todo) == len(set(diag.suggested_points.values())) and todo.value.isna().all()
     filled = todo.assign(value=30.0, std=1.0, n=5)
     both = Measurements.from_frame(pd.concat([meas.to_frame(), filled], ignore_index=True))
-    assert pt.label() in {p.label() for p in both} and len(both) == len(meas) + len(todo)
+    assert pt in [p.as_point() for p in both] and len(both) == len(meas) + len(todo)
     # measure it (the same laboratory seeds) and look again
     meas2 = synthetic(FUNNEL + CYLINDER + [(pt.experiment, dict(pt.conditions), pt.observable)], truth)
     pred2 = predictor_for(meas2, tmp_path / "2")
@@ -348,8 +350,7 @@ def test_reports_written(tmp_path):
 def test_refit_iteration_bound_leaves_the_calibration_as_it_was(tmp_path):
     """``refit_max_iterations`` bounds the refits alone: the step-0 calibration (which the
     diagnosis and a shipped store's replay depend on) is the same with or without it."""
-    truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
-                                "soil_wall.cohesion_energy_density": 2.0e4})
+    truth = cohesion_truth()
     meas = synthetic(FUNNEL + CYLINDER, truth)
     pred = predictor_for(meas, tmp_path)
     a = investigate(meas, base_spec(), predictor=pred, max_steps=1, max_iterations=2, progress=None)

@@ -399,17 +399,11 @@ class Diagnosis:
 
     def next_measurements(self) -> pd.DataFrame:
         """The suggested points (:attr:`suggested_points`, each once) as a measurements table to
-        fill in: experiment, condition columns, observable, value, std, n (empty) and unit —
-        the tidy format of :class:`~refdem.diagnosis.measurements.Measurements`, so the rows,
-        once measured, append to the user's MEAS.csv as they are."""
-        from refdem.experiments import EXPERIMENTS
+        fill in (:func:`~refdem.diagnosis.measurements.tidy_table`: value, std and n empty), so
+        the rows, once measured, append to the user's MEAS.csv as they are."""
+        from refdem.diagnosis.measurements import tidy_table
 
-        points = list(dict.fromkeys(self.suggested_points.values()))
-        conds = sorted({name for p in points for name, _ in p.conditions})
-        rows = [{"experiment": p.experiment, **{k: p.conditions_dict().get(k, np.nan) for k in conds},
-                 "observable": p.observable, "value": np.nan, "std": np.nan, "n": np.nan,
-                 "unit": EXPERIMENTS[p.experiment].UNITS[p.observable]} for p in points]
-        return pd.DataFrame(rows, columns=["experiment", *conds, "observable", "value", "std", "n", "unit"])
+        return tidy_table(dict.fromkeys(self.suggested_points.values()))
 
     def write(self, out) -> Path:
         from refdem.diagnosis import plots, report
@@ -651,7 +645,7 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
                      sensitivities={pr.effect.name: S[pr.effect.name] for pr in probes},
                      not_applicable={e.name: why for e in effects
                                      if (why := e.not_applicable(comparison.spec))},
-                     rivals=list(rivals))
+                     rivals=rivals)
     # the suggestions are computed for the effects the data see but cannot single out; for
     # an unseen one, the fingerprint table (`refdem fingerprints`) says which test sees it
     undecided = [s.effect for s in scores if verdicts[s.effect] == CANNOT_TELL and s.effect not in unseen]

@@ -182,7 +182,27 @@ class MeasuredPoint(Point):
         return 0.0 if math.isnan(self.std) else self.std ** 2 / self.n
 
 
-# --------------------------------------------------------------------------- the table
+def tidy_table(points: Iterable[Point]) -> pd.DataFrame:
+    """The tidy table of ``points``: experiment, the condition columns (sorted; empty where a
+    point's experiment does not set it), observable, value, std, n, unit.  A bare
+    :class:`Point` (a measurement still to be taken) gets value, std and n empty and its
+    experiment's unit for the observable: filled in, the row reads back as a measurement."""
+    from refdem.experiments import EXPERIMENTS
+
+    points = list(points)
+    conds = sorted({name for p in points for name, _ in p.conditions})
+    rows = []
+    for p in points:
+        c = p.conditions_dict()
+        measured = isinstance(p, MeasuredPoint)
+        rows.append({"experiment": p.experiment, **{k: c.get(k, np.nan) for k in conds},
+                     "observable": p.observable,
+                     "value": p.value if measured else np.nan, "std": p.std if measured else np.nan,
+                     "n": p.n if measured else np.nan,
+                     "unit": p.unit if measured else EXPERIMENTS[p.experiment].UNITS[p.observable]})
+    return pd.DataFrame(rows, columns=["experiment", *conds, "observable", "value", "std", "n", "unit"])
+
+
 class Measurements(Sequence):
     """An immutable, validated sequence of :class:`MeasuredPoint`.
 
@@ -282,17 +302,8 @@ class Measurements(Sequence):
 
     # ------------------------------------------------------------------ tidy tables
     def to_frame(self) -> pd.DataFrame:
-        """The tidy table: experiment, the condition columns (sorted; empty where a point's
-        experiment does not set it), observable, value, std, n, unit."""
-        conds = sorted({name for p in self._points for name, _ in p.conditions})
-        rows = []
-        for p in self._points:
-            c = p.conditions_dict()
-            rows.append({"experiment": p.experiment, **{k: c.get(k, np.nan) for k in conds},
-                         "observable": p.observable, "value": p.value, "std": p.std, "n": p.n,
-                         "unit": p.unit})
-        cols = ["experiment", *conds, "observable", "value", "std", "n", "unit"]
-        return pd.DataFrame(rows, columns=cols)
+        """The tidy table (:func:`tidy_table`)."""
+        return tidy_table(self._points)
 
     def to_csv(self, path) -> Path:
         path = Path(path)
@@ -542,7 +553,7 @@ def _exact_float(x) -> str:  # pandas passes floats one by one with float_format
     return repr(float(x))
 
 
-__all__ = ["Point", "MeasuredPoint", "Measurements", "MeasurementError", "MissingColumnError",
+__all__ = ["Point", "MeasuredPoint", "Measurements", "tidy_table", "MeasurementError", "MissingColumnError",
            "UnknownExperimentError", "UnknownArgumentError", "InvalidConditionError",
            "UnknownObservableError", "UnitMismatchError", "InvalidValueError", "ReplicateCountError",
            "InvalidStdError", "DuplicateMeasurementError", "RESERVED_COLUMNS", "MODEL_ARGUMENTS",
