@@ -35,9 +35,7 @@ from refdem.diagnosis.diagnose import CANNOT_TELL, LIKELY, NOT_INDICATED, second
 def hidden_cohesion(tmp: Path, c: float) -> dict:
     """test_hidden_cohesion_is_found_and_added: funnel ×3 and cylinder ×6."""
     truth = T.cohesion_truth(c)
-    meas = T.synthetic(T.FUNNEL + T.CYLINDER, truth)
-    pred = T.predictor_for(meas, tmp)
-    inv = T.investigate(meas, T.base_spec(), predictor=pred, max_steps=2, progress=None)
+    meas, pred, inv = T.investigate_hidden(T.FUNNEL + T.CYLINDER, truth, tmp, max_steps=2)
     cmp0, diag0, _ = inv.steps[0]
     lead = diag0.ranked()[0]
     h = inv.history()
@@ -54,9 +52,7 @@ def hidden_cohesion(tmp: Path, c: float) -> dict:
 def absorbed(tmp: Path, c: float) -> dict:
     """test_effect_absorbed_by_the_calibration_...: funnel ×3 and drum ×4."""
     truth = T.cohesion_truth(c)
-    meas = T.synthetic(T.FUNNEL + T.DRUM_SPEEDS, truth)
-    pred = T.predictor_for(meas, tmp)
-    inv = T.investigate(meas, T.base_spec(), predictor=pred, max_steps=1, progress=None)
+    meas, pred, inv = T.investigate_hidden(T.FUNNEL + T.DRUM_SPEEDS, truth, tmp, max_steps=1)
     cmp0, diag0, _ = inv.steps[0]
     chosen = [t for t in inv.trials if t.chosen]
     undecided = dataclasses.replace(diag0, verdicts={**diag0.verdicts, "cohesion": CANNOT_TELL})
@@ -111,9 +107,7 @@ def polydispersity(tmp: Path, spread: float) -> dict:
     """test_hidden_polydispersity_is_found_and_added: cylinder ×6 and the drum at four speeds
     (``--drum-speeds``), a uniform radius spread hidden (``--cohesion`` is read as the spread)."""
     truth = T.hidden("polydispersity", {"size.relative_spread": spread})
-    meas = T.synthetic(T.CYLINDER + DRUM_SPEEDS, truth)
-    pred = T.predictor_for(meas, tmp)
-    inv = T.investigate(meas, T.base_spec(), predictor=pred, max_steps=2, progress=None)
+    meas, pred, inv = T.investigate_hidden(T.CYLINDER + DRUM_SPEEDS, truth, tmp, max_steps=2)
     cmp0, diag0, _ = inv.steps[0]
     lead = diag0.ranked()[0]
     h = inv.history()
