@@ -3,6 +3,7 @@ synthetic beds of known slope, the fill, the drum's wall motions, a short run on
 backend, numba against the reference, and bad input."""
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 
@@ -184,6 +185,68 @@ def test_the_end_discs_turn_with_the_drum():
     assert sim.record.every * sim.dt == pytest.approx(0.05, rel=1e-12)
 
 
+def test_end_discs_at_rest_or_of_their_own_material():
+    """Beside issue 14's drum: end discs that stay still while the shell turns, and end discs
+    whose pair with the soil is their own (a glass window, or frictionless discs)."""
+    still = RotatingDrum(0.012, rpm=30, end_walls="still").simulation()
+    warm, _ = still.phases
+    assert set(warm.motions) == {"drum"}
+    assert [w.material.name for w in still.walls] == ["stainless_steel"] * 3
+    smooth_pair = refdem.PairProperties(restitution=0.38, friction=0.0, rolling_friction=0.0)
+    ex = RotatingDrum(0.012, rpm=30, soil_end_wall=smooth_pair)
+    sim = ex.simulation()
+    names = [w.material.name for w in sim.walls]
+    assert names == ["stainless_steel", "stainless_steel_end", "stainless_steel_end"]
+    assert sim.pairs[("black_soil", "stainless_steel_end")] == smooth_pair
+    assert sim.pairs[("black_soil", "stainless_steel")] == ex.soil_wall   # the shell keeps its own
+    end = sim.walls[1].material
+    assert end.youngs_modulus == refdem.STAINLESS_STEEL.youngs_modulus and end.density == refdem.STAINLESS_STEEL.density
+    assert set(sim.phases[0].motions) == {"drum", "end_back", "end_front"}
+    # issue 14's drum at its defaults keeps the key its runs were stored under (the options
+    # are left out of it there) and a changed end disc gets a key of its own
+    base = RotatingDrum(0.012, rpm=30)
+    assert base.key("numpy", 1) == RotatingDrum(0.012, rpm=30, end_walls="turning").key("numpy", 1)
+    assert len({base.key("numpy", 1), ex.key("numpy", 1),
+                RotatingDrum(0.012, rpm=30, end_walls="still").key("numpy", 1)}) == 3
+    assert from_dict(ex.to_dict()) == ex
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(end_walls="fixed"), r"end_walls must be one of \['turning', 'still'\]"),
+    (dict(soil_end_wall=0.3), "soil_end_wall must be PairProperties"),
+    (dict(end_wall_material=refdem.BLACK_SOIL), "end_wall_material needs soil_end_wall"),
+    (dict(soil_end_wall=refdem.PairProperties(), end_wall_material=refdem.BLACK_SOIL), "a name of its own"),
+])
+def test_bad_end_disc_options_are_refused(kwargs, match):
+    with pytest.raises(InvalidParameterError, match=match):
+        RotatingDrum(0.012, rpm=30, **kwargs)
+
+
+def test_frictionless_end_discs_exert_no_tangential_force():
+    """With μ_s = μ_r = 0 against the end discs their contacts carry only a normal force (the
+    contact log's F_t is zero there), while the shell's carry friction; short run, 16 mm."""
+    backend = "numba" if "numba" in refdem.list_backends() else "numpy"
+    pair = refdem.PairProperties(restitution=0.38, friction=0.0, rolling_friction=0.0)
+    ex = RotatingDrum(FAST["particle_diameter"], rpm=FAST["rpm"], soil_end_wall=pair)
+    sim = ex.simulation_for(backend, seed=2)
+    sim.stop.max_time = 0.1
+    sim.phases = [dataclasses.replace(sim.phases[0], stop=refdem.StopRule(max_time=0.2))]
+    sim.record = refdem.Record(every=sim.record.every, fields=("x", "v", "radius"), contacts=True)
+    res = refdem.get_backend(backend).run(sim, seed=2)
+    ends = [-1 - k for k, w in enumerate(sim.walls) if w.name.startswith("end_")]
+    shell = -1 - [w.name for w in sim.walls].index("drum")
+    ft_ends, ft_shell = [], []
+    for frame in res.frames[1:]:
+        c = frame["contacts"]
+        ft = np.linalg.norm(c["tangential_force"], axis=1)
+        ft_ends.append(ft[np.isin(c["j"], ends)])
+        ft_shell.append(ft[c["j"] == shell])
+    ft_ends, ft_shell = np.concatenate(ft_ends), np.concatenate(ft_shell)
+    assert ft_ends.size > 50 and ft_shell.size > 50            # both kinds of contact occur
+    assert np.all(ft_ends == 0.0)                              # Coulomb's limit μ F_n = 0: exactly none
+    assert np.median(ft_shell) > 0.0                           # the steel shell grips
+
+
 @pytest.mark.parametrize("kwargs, match", [
     (dict(particle_diameter=0.0), "particle_diameter"),
     (dict(particle_diameter=-0.01), "particle_diameter"),
@@ -278,22 +341,52 @@ def test_cli_writes_pictures_observables_and_a_summary(tmp_path):
 
 @pytest.mark.slow
 def test_numba_and_liggghts_agree_within_replicate_spread():
-    """12 mm, 30 rpm, seeds 1–6, LIGGGHTS's contact conventions on both (so only the solvers
+    """12 mm, 30 rpm, seeds 1–12, LIGGGHTS's contact conventions on both (so only the solvers
     differ, and the fill is the same): the mean dynamic angles differ by no more than the larger
     seed-to-seed standard deviation (docs/rotating_drum/README.md has the table).
 
     Measured: before the engine followed LIGGGHTS's two CDT conventions (docs/funnel_compare/
     gap.md) numba gave 49.42 ± 1.79° against LIGGGHTS 52.20 ± 0.76° (seeds 1–6) and this
-    failed; with them numba gives 50.91 ± 1.57°, within the spread (over 16 numba seeds
-    50.70 ± 1.46°: a residual 1.5 ± 0.5° below LIGGGHTS remains, see gap.md).  About 12 min
-    (5–20 s per numba run, 50–200 s per LIGGGHTS run)."""
+    failed; with them numba gave 50.91 ± 1.57°, within the spread.  Six seeds proved too few:
+    after the engine's summation order changed (docs/speed/README.md; every trajectory moved
+    within its spread) numba's seeds 1–6 give 50.37 ± 1.08° against LIGGGHTS's 52.20 ± 0.76°
+    (1.83° apart: this test then failed), while LIGGGHTS's own seeds 7–12 give 50.39° — its
+    seeds 1–6 run high, and a six-seed mean moves by ≈ 1° when only LIGGGHTS's mesh of the end
+    discs changes (docs/rotating_drum/end_walls.md).  Over seeds 1–12 (code of 23 Dec 2026):
+    numba 50.59 ± 1.28°, LIGGGHTS 51.29 ± 1.56°.  About 12 min here (3–6 s per numba run,
+    40–70 s per LIGGGHTS run)."""
     if not {"numba", "liggghts"} <= set(refdem.list_backends()):
         pytest.skip("needs the numba and liggghts backends")
     from refdem.app.drum import compare_drum
 
-    res = compare_drum(backends=("numba", "liggghts"), d_mm=12.0, rpm=30.0, seeds=(1, 2, 3, 4, 5, 6))
+    res = compare_drum(backends=("numba", "liggghts"), d_mm=12.0, rpm=30.0, seeds=tuple(range(1, 13)))
     assert all(r["n_samples"] == 40 and r["lost"] == 0 for r in res["runs"])
     assert res["agree"], (res["summary"], res["difference_deg"], res["spread_deg"])
+
+
+@pytest.mark.slow
+def test_with_frictionless_end_discs_numba_and_liggghts_agree_within_three_standard_errors():
+    """The drum's residual against LIGGGHTS lives at its end discs (docs/rotating_drum/
+    end_walls.md): with frictionless discs (μ_s = μ_r = 0 against the soil; the shell, the
+    grains and every convention unchanged) the two codes must agree closely — within three
+    standard errors of the difference of the means, not only the replicate spread.  Measured,
+    seeds 1–6: numba 48.09 ± 1.16°, LIGGGHTS 47.82 ± 0.82°, difference +0.27 ± 0.58°
+    (16 numba and 12 LIGGGHTS seeds: +0.21 ± 0.38°).  About 5 min (4 s per numba run,
+    45 s per LIGGGHTS run)."""
+    if not {"numba", "liggghts"} <= set(refdem.list_backends()):
+        pytest.skip("needs the numba and liggghts backends")
+    from refdem import paper
+    from refdem.app.drum import compare_drum
+
+    pair = refdem.PairProperties(restitution=paper.SOIL_STEEL_RESTITUTION, friction=0.0, rolling_friction=0.0)
+    res = compare_drum(backends=("numba", "liggghts"), d_mm=12.0, rpm=30.0, seeds=(1, 2, 3, 4, 5, 6),
+                       soil_end_wall=pair)
+    assert all(r["n_samples"] == 40 and r["lost"] == 0 for r in res["runs"])
+    s = res["summary"]
+    se = math.hypot(s["numba"]["std_deg"] / math.sqrt(s["numba"]["n"]),
+                    s["liggghts"]["std_deg"] / math.sqrt(s["liggghts"]["n"]))
+    assert res["agree"], (s, res["difference_deg"], res["spread_deg"])
+    assert res["difference_deg"] < 3.0 * se, (s, res["difference_deg"], se)
 
 
 def test_a_size_distribution_runs_and_keeps_its_radii():

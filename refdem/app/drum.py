@@ -81,19 +81,21 @@ def main(args) -> int:
 
 
 def compare_drum(backends=("numba", "liggghts"), d_mm: float = 12.0, rpm: float = 30.0, seeds=(1, 2, 3),
-                 conventions: str | None = None, out_dir=None, progress=False) -> dict:
+                 conventions: str | None = None, out_dir=None, progress=False, **drum_options) -> dict:
     """Cross-validate backends on the rotating drum: the same experiment, contact model and
     seeds (hence the same fill) on each; returns ``{"runs", "summary", "difference_deg",
     "spread_deg", "agree"}``.  ``conventions``: the backend whose native contact conventions
     every backend runs (default: the last named), so that only the solvers differ.  They agree
     when their mean dynamic angles differ by no more than the larger replicate standard
-    deviation (the rule of :func:`refdem.app.studies.compare_funnel`)."""
+    deviation (the rule of :func:`refdem.app.studies.compare_funnel`).  ``drum_options``:
+    further :class:`~refdem.experiments.RotatingDrum` arguments (e.g. ``soil_end_wall``,
+    ``end_walls``), the same on every backend."""
     from refdem.app.studies import summarise_comparison
     from refdem.backend import get_backend
     from refdem.experiments import RotatingDrum
 
     model = type(get_backend(conventions or backends[-1])).native_model(rolling="cdt")
-    ex = RotatingDrum(d_mm / 1e3, rpm=rpm, model=model)
+    ex = RotatingDrum(d_mm / 1e3, rpm=rpm, model=model, **drum_options)
     runs = []
     for b in backends:
         for seed in seeds:

@@ -7,7 +7,11 @@ Geometry and protocol, exactly as issue 14 defines them (z up, gravity −z, SI)
   length 0.04 m, its axis along y through the origin (y from −0.02 to +0.02 m), closed by two
   flat steel end walls (:func:`~refdem.walls.Disc`, normal +y, radius 0.10 m) at y = ±0.02 m
   that turn with it: all three walls get the same :class:`~refdem.kinematics.WallMotion`,
-  angular velocity Ω = 2π·rpm/60 about +y (right-hand rule);
+  angular velocity Ω = 2π·rpm/60 about +y (right-hand rule).  (Beside this definition, not
+  instead of it: ``end_walls="still"`` and ``soil_end_wall``/``end_wall_material`` give end
+  plates that stand still or are of another material; the discs weigh much — at 6 mm,
+  20 rpm steel discs raise the angle by 8° over frictionless ones, docs/rotating_drum/
+  end_walls.md);
 * **fill** — N = round(0.3·0.6·(π/4·0.20²·0.04)/(π/6·d³)) particles (30 % of the drum at
   packing 0.6; for a size distribution the number-mean particle volume replaces π/6·d³),
   at rest, at random non-overlapping positions in the lower half of the drum
@@ -256,6 +260,15 @@ class RotatingDrum(Experiment):
     reference's conventions on every backend; ``"native"``: the running backend's),
     ``material``/``wall_material`` (paper Table 1), ``dt_fraction`` of the Rayleigh time
     (paper: 0.22).  The protocol and the measurement are fixed (module docstring).
+
+    The end discs, beside issue 14's drum (whose discs are the shell's steel and turn with it,
+    the defaults): ``end_walls="still"`` holds them at rest while the shell turns (a drum with
+    fixed end plates); ``soil_end_wall`` gives the soil–end-disc pair its own properties
+    (``None``: those of ``soil_wall``), e.g. a glass or Perspex window, with
+    ``end_wall_material`` its elastic constants (``None``: ``wall_material``'s).  At
+    d = 12 mm the drum is 3.3 grains long and the discs' friction is a large share of the
+    angle (docs/rotating_drum/end_walls.md: 50.4° with the steel discs turning, 47.9° with
+    frictionless ones, 39.9° with steel discs at rest, numba, 30 rpm).
     """
 
     particle_diameter: float | SizeDistribution = 0.006
@@ -267,8 +280,15 @@ class RotatingDrum(Experiment):
     material: Material = BLACK_SOIL
     wall_material: Material = STAINLESS_STEEL
     dt_fraction: float = paper.DT_FRACTION
+    end_walls: str = "turning"
+    soil_end_wall: PairProperties | None = None
+    end_wall_material: Material | None = None
 
     MODEL_CHOICES = {"rolling": "cdt"}
+    #: the end discs' options came after drum runs were stored: at their defaults (issue 14's
+    #: drum) they stay out of the key
+    KEY_OMIT_DEFAULTS = ("end_walls", "soil_end_wall", "end_wall_material")
+    END_WALLS = ("turning", "still")
     UNITS = {
         "dynamic_angle_deg": "deg", "dynamic_angle_std_deg": "deg", "n_samples": "1",
         "mean_slope": "1", "mean_bins": "1", "particles": "1", "lost": "1",
@@ -310,6 +330,22 @@ class RotatingDrum(Experiment):
             raise InvalidParameterError(f"RotatingDrum: dt_fraction must lie in (0, 1), got {self.dt_fraction}")
         set_("soil_soil", self.soil_soil or paper.soil_soil_properties())
         set_("soil_wall", self.soil_wall or paper.soil_steel_properties())
+        if self.end_walls not in self.END_WALLS:
+            raise InvalidParameterError(
+                f"RotatingDrum: end_walls must be one of {list(self.END_WALLS)}, got {self.end_walls!r}")
+        if self.soil_end_wall is not None and not isinstance(self.soil_end_wall, PairProperties):
+            raise InvalidParameterError(
+                f"RotatingDrum: soil_end_wall must be PairProperties or None, got {self.soil_end_wall!r}")
+        if self.end_wall_material is not None:
+            if not isinstance(self.end_wall_material, Material):
+                raise InvalidParameterError(
+                    f"RotatingDrum: end_wall_material must be a Material or None, got {self.end_wall_material!r}")
+            if self.soil_end_wall is None:
+                raise InvalidParameterError(
+                    "RotatingDrum: end_wall_material needs soil_end_wall, the soil's pair properties with it")
+            if self.end_wall_material.name in (self.material.name, self.wall_material.name):
+                raise InvalidParameterError(
+                    f"RotatingDrum: end_wall_material needs a name of its own, not {self.end_wall_material.name!r}")
         super().__post_init__()
 
     # ------------------------------------------------------------------ sizes and counts
@@ -343,19 +379,38 @@ class RotatingDrum(Experiment):
         return 60.0 / abs(self.rpm)
 
     # ------------------------------------------------------------------ the description
+    @property
+    def end_material(self) -> Material:
+        """The end discs' material: ``wall_material``, or with ``soil_end_wall`` a material of
+        their own (``end_wall_material``, or the wall's elastic constants as "<wall>_end"),
+        so that the soil–end-disc pair has its own entry in the pair table."""
+        if self.soil_end_wall is None:
+            return self.wall_material
+        if self.end_wall_material is not None:
+            return self.end_wall_material
+        w = self.wall_material
+        return Material(name=w.name + "_end", density=w.density, poisson_ratio=w.poisson_ratio,
+                        youngs_modulus=w.youngs_modulus,
+                        shear_modulus=None if w.youngs_modulus is not None else w.shear_modulus)
+
     def walls(self, motion: WallMotion | None = None) -> list:
         """The drum and its two end discs, all with ``motion`` (one rigid body)."""
-        steel, R, L = self.wall_material, 0.5 * DRUM_DIAMETER, DRUM_LENGTH
+        steel, ends, R, L = self.wall_material, self.end_material, 0.5 * DRUM_DIAMETER, DRUM_LENGTH
         return [Cylinder(steel, base=(0.0, -0.5 * L, 0.0), axis=(0, 1, 0), radius=R, height=L,
                          name="drum", motion=motion),
-                Disc(steel, center=(0.0, -0.5 * L, 0.0), normal=(0, 1, 0), radius=R, name="end_back",
+                Disc(ends, center=(0.0, -0.5 * L, 0.0), normal=(0, 1, 0), radius=R, name="end_back",
                      motion=motion),
-                Disc(steel, center=(0.0, 0.5 * L, 0.0), normal=(0, 1, 0), radius=R, name="end_front",
+                Disc(ends, center=(0.0, 0.5 * L, 0.0), normal=(0, 1, 0), radius=R, name="end_front",
                      motion=motion)]
 
     def spin(self) -> WallMotion:
-        """The motion the warm-up phase switches on (all three walls)."""
+        """The motion the warm-up phase switches on (the shell, and the end discs unless
+        ``end_walls="still"``)."""
         return WallMotion(angular_velocity=self.omega)
+
+    def turning_walls(self) -> list[str]:
+        """Names of the walls the warm-up phase sets turning."""
+        return [w.name for w in self.walls() if self.end_walls == "turning" or not w.name.startswith("end_")]
 
     def fill(self, seed: int = 0) -> Particles:
         """The initial particles of the run with ``seed`` (see the module docstring)."""
@@ -377,11 +432,15 @@ class RotatingDrum(Experiment):
         soil, steel = self.material, self.wall_material
         dt, per_sample = self.time_step()
         spin = self.spin()
-        motions = {w.name: spin for w in self.walls()}
+        motions = {name: spin for name in self.turning_walls()}
         T = self.revolution_time
+        materials = [soil, steel]
+        pairs = {(soil.name, soil.name): self.soil_soil, (soil.name, steel.name): self.soil_wall}
+        if self.soil_end_wall is not None:
+            materials.append(self.end_material)
+            pairs[(soil.name, self.end_material.name)] = self.soil_end_wall
         return Simulation(
-            materials=[soil, steel],
-            pairs={(soil.name, soil.name): self.soil_soil, (soil.name, steel.name): self.soil_wall},
+            materials=materials, pairs=pairs,
             model=self.chosen_model(model), particles=self.fill(seed), walls=self.walls(), dt=dt,
             stop=StopRule(max_time=SETTLE_TIME),
             phases=[Phase(StopRule(max_time=T), motions, name="warm-up"),
