@@ -37,3 +37,23 @@ def test_negative_control_false_alarm_is_an_added_effect():
     r = summarise(rows, [case]).iloc[0]
     assert r.false_alarm_rate == pytest.approx(0.25)
     assert r.nothing_missing_rate == pytest.approx(0.5)
+
+
+def test_fits_after_counts_the_lack_of_fit_apart_from_the_halving():
+    """A right effect added whose refit passes the lack-of-fit test but whose RMS z cannot halve
+    (the data began at 1.6 standard errors; a fitting model sits near 1) fits, yet is not
+    "fixed"; the mean RMS z after is taken over the draws that added the right effect."""
+    case = Case("polydispersity", "polydispersity", {}, ())
+    rows = pd.DataFrame([
+        dict(case="polydispersity", first="polydispersity", verdict="likely missing", added="polydispersity",
+             p0=1e-3, rms_z0=1.6, p_final=0.3, rms_z_final=0.95, dem_runs=10),      # fits, not halved
+        dict(case="polydispersity", first="polydispersity", verdict="likely missing", added="polydispersity",
+             p0=1e-4, rms_z0=2.4, p_final=0.5, rms_z_final=0.85, dem_runs=10),      # fits and halved
+        dict(case="polydispersity", first="cohesion", verdict="likely missing", added="cohesion",
+             p0=1e-4, rms_z0=2.0, p_final=0.2, rms_z_final=0.5, dem_runs=10),       # wrong effect
+    ])
+    r = summarise(rows, [case]).iloc[0]
+    assert r.fixed_rate == pytest.approx(1 / 3)
+    assert r.fits_after_rate == pytest.approx(2 / 3)
+    assert r.mean_rms_z0 == pytest.approx(2.0)
+    assert r.mean_rms_z_final_right == pytest.approx(0.9)

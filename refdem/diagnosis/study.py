@@ -19,6 +19,8 @@ real tests on a DEM backend at small particle counts (hours for 20 draws — run
 """
 from __future__ import annotations
 
+import math
+
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,6 +51,11 @@ def standin_cases() -> list[Case]:
                      for d in (0.006, 0.010) for dc in (0.05, 0.08, 0.12))
     drum = tuple(("StandinDrum", _cond(particle_diameter=0.008, rpm=r), "dynamic_angle_deg")
                  for r in (10.0, 30.0))
+    # a size spread shows only in the drum's speed dependence (the static angles take it up
+    # uniformly, and so does a recalibrated μ_r): two speeds show it in about half of the
+    # draws, four in nearly all (tests/test_diagnosis_loop.py's polydispersity test)
+    drum4 = tuple(("StandinDrum", _cond(particle_diameter=0.008, rpm=r), "dynamic_angle_deg")
+                  for r in (5.0, 10.0, 20.0, 30.0))
     # effect sizes: a few degrees, as the DEM shows them (docs/diagnosis_steps), and small
     # enough that the baseline's calibration stays inside the paper's parameter ranges
     coh = {"soil_soil.cohesion_energy_density": 2.0e4, "soil_wall.cohesion_energy_density": 2.0e4}
@@ -58,6 +65,8 @@ def standin_cases() -> list[Case]:
         Case("cohesion", "cohesion", coh, funnel + cylinder, base_values=shifted),
         Case("polydispersity", "polydispersity", {"size.relative_spread": 0.4}, cylinder + drum,
              base_values=shifted),
+        Case("polydispersity, drum at 4 speeds", "polydispersity", {"size.relative_spread": 0.4},
+             cylinder + drum4, base_values=shifted),
         Case("wall friction", "wall_friction", {"soil_wall.friction": 0.2}, funnel + cylinder,
              base_values=shifted),
         Case("cohesion, funnel only", "cohesion", coh, funnel,
@@ -197,6 +206,12 @@ def summarise(rows: pd.DataFrame, cases) -> pd.DataFrame:
             rec["added_wrong_rate"] = float(((first_added != "") & ~added_right).mean())
             fixed = added_right & (g.p_final > 0.05) & (g.rms_z_final <= 0.5 * g.rms_z0)
             rec["fixed_rate"] = float(fixed.mean())
+            # the two halves of "fixed" apart: the lack of fit passes once the right effect is
+            # in, and the RMS z halves — which a right model cannot do when the data started
+            # below 2 standard errors, since a model that fits sits at RMS z ≈ 1
+            rec["fits_after_rate"] = float((added_right & (g.p_final > 0.05)).mean())
+            rec["mean_rms_z0"] = float(g.rms_z0.mean())
+            rec["mean_rms_z_final_right"] = float(g.rms_z_final[added_right].mean()) if added_right.any() else math.nan
         rec["mean_dem_runs"] = float(g.dem_runs.mean())
         out.append(rec)
     return pd.DataFrame(out)
