@@ -57,3 +57,17 @@ def test_fits_after_counts_the_lack_of_fit_apart_from_the_halving():
     assert r.fits_after_rate == pytest.approx(2 / 3)
     assert r.mean_rms_z0 == pytest.approx(2.0)
     assert r.mean_rms_z_final_right == pytest.approx(0.9)
+
+
+def test_as_good_as_truth_counts_a_final_fit_within_one_of_the_truths_chi2():
+    case = Case("cohesion", "cohesion", {}, ())
+    common = dict(case="cohesion", first="cohesion", verdict="likely missing", p0=1e-4, rms_z0=3.0,
+                  rms_z_final=1.3, dem_runs=1, dof_final=5)
+    rows = pd.DataFrame([
+        dict(common, added="cohesion", p_final=0.02, chi2_final=15.9, chi2_truth=14.9),   # as good (p < 0.05)
+        dict(common, added="cohesion", p_final=0.01, chi2_final=21.1, chi2_truth=17.4),   # short of the truth
+        dict(common, added="wall_friction", p_final=0.3, chi2_final=5.0, chi2_truth=9.0), # wrong effect
+    ])
+    r = summarise(rows, [case]).iloc[0]
+    assert r.as_good_as_truth_rate == pytest.approx(1 / 3)
+    assert r.fits_after_rate == 0.0

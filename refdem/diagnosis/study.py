@@ -173,7 +173,13 @@ def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds=(100
     else:
         verdict = "nothing missing" if cmp0.lof.p_value > 0.05 else "lack of fit"
     added = [a for _, _, a in inv.steps[1:] if a]
+    # the truth's own χ² on these data, at the final model's σ: how well the right model with
+    # the right values could have done on this draw (its noise can be unkind to both)
+    final = inv.steps[-1][0]
+    z_truth = (meas.values - pred.predict(truth).mean) / final.sigma
     return {"case": case.name, "draw": draw, "p0": h.p_value.iloc[0], "rms_z0": h.rms_z.iloc[0],
+            "chi2_final": float(final.lof.chi2), "dof_final": int(final.lof.dof),
+            "chi2_truth": float(z_truth @ z_truth),
             "first": first, "verdict": verdict,
             # a false alarm is the loop adding an effect to a model that lacks none (the
             # calibrated point's leader alone no longer decides: the refits do)
@@ -212,6 +218,10 @@ def summarise(rows: pd.DataFrame, cases) -> pd.DataFrame:
             rec["fits_after_rate"] = float((added_right & (g.p_final > 0.05)).mean())
             rec["mean_rms_z0"] = float(g.rms_z0.mean())
             rec["mean_rms_z_final_right"] = float(g.rms_z_final[added_right].mean()) if added_right.any() else math.nan
+            if "chi2_truth" in g:
+                # the right effect added and the final χ² within 1 of the truth's own on the draw
+                # (tests/test_diagnosis_loop.py's fits_as_well_as_truth)
+                rec["as_good_as_truth_rate"] = float((added_right & (g.chi2_final <= g.chi2_truth + 1.0)).mean())
         rec["mean_dem_runs"] = float(g.dem_runs.mean())
         out.append(rec)
     return pd.DataFrame(out)
