@@ -339,6 +339,29 @@ def test_cli_writes_pictures_observables_and_a_summary(tmp_path):
     assert (tmp_path / "seed3" / "side.png").exists() and (tmp_path / "seed3" / "angle.png").exists()
 
 
+def test_cli_end_disc_options_reach_the_experiment(tmp_path):
+    """``refdem drum --end-walls still --end-wall-friction 0.3``: the experiment run (recorded
+    in summary.json) has still end discs whose pair with the soil has μ_s = 0.3 and keeps the
+    soil–steel pair's other properties; without the options it is issue 14's drum."""
+    import argparse
+    import json
+
+    from refdem import paper
+    from refdem.app.cli import main
+    from refdem.app.drum import end_wall_options
+
+    plain = argparse.Namespace(end_walls="turning", end_wall_friction=None, end_wall_rolling_friction=None)
+    assert end_wall_options(plain) == {}
+    backend = "numba" if "numba" in refdem.list_backends() else "numpy"
+    assert main(["drum", "--diameter-mm", "16", "--rpm", "60", "--seeds", "3", "--backend", backend,
+                 "--end-walls", "still", "--end-wall-friction", "0.3", "--no-vtk", "--out", str(tmp_path)]) == 0
+    ex = from_dict(json.loads((tmp_path / "summary.json").read_text())["experiment"])
+    steel = paper.soil_steel_properties()
+    assert ex.end_walls == "still"
+    assert ex.soil_end_wall == dataclasses.replace(steel, friction=0.3)
+    assert ex.soil_wall == steel
+
+
 @pytest.mark.slow
 def test_numba_and_liggghts_agree_within_replicate_spread():
     """12 mm, 30 rpm, seeds 1–12, LIGGGHTS's contact conventions on both (so only the solvers

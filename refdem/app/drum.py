@@ -2,6 +2,7 @@
 several seeds, with pictures, VTK frames and the observables of each run.
 
     refdem drum --diameter-mm 6 --rpm 20 --seeds 1,2,3 --backend numba --out out/drum
+    refdem drum --diameter-mm 6 --end-wall-friction 0.3 --end-wall-rolling-friction 0.05  # e.g. glass ends
 
 Per seed, in ``OUT/seed<k>/``: ``side.png`` (the last sample in side view with its fitted
 line), ``angle.png`` (the sampled angle against time), ``observables.json``, ``final.vtk``
@@ -29,9 +30,31 @@ def add_subparser(sub) -> None:
     p.add_argument("--model", choices=("reference", "native"), default="reference",
                    help="contact conventions: the reference's on every backend (default), or the "
                         "chosen backend's own")
+    p.add_argument("--end-walls", choices=("turning", "still"), default="turning",
+                   help="the end discs turn with the drum (issue 14's drum, default) or stand still")
+    p.add_argument("--end-wall-friction", type=float, default=None, metavar="MU_S",
+                   help="soil–end-disc sliding friction (default: the soil–steel pair's); with "
+                        "--end-wall-rolling-friction, a drum with end plates of another material")
+    p.add_argument("--end-wall-rolling-friction", type=float, default=None, metavar="MU_R",
+                   help="soil–end-disc rolling friction (default: the soil–steel pair's)")
     p.add_argument("--no-vtk", action="store_true", help="skip the VTK frames")
     p.add_argument("--out", default="out/drum")
     p.set_defaults(func=main)
+
+
+def end_wall_options(args) -> dict:
+    """RotatingDrum's end-disc arguments from the command line: ``end_walls``, and a soil–end-disc
+    pair of its own when either friction is given (the rest of the soil–steel pair kept)."""
+    import dataclasses
+
+    from refdem import paper
+
+    out = {"end_walls": args.end_walls} if args.end_walls != "turning" else {}
+    change = {k: v for k, v in (("friction", args.end_wall_friction),
+                                ("rolling_friction", args.end_wall_rolling_friction)) if v is not None}
+    if change:
+        out["soil_end_wall"] = dataclasses.replace(paper.soil_steel_properties(), **change)
+    return out
 
 
 def _backend(name: str, workers):
@@ -54,7 +77,7 @@ def main(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     ex = RotatingDrum(args.diameter_mm / 1e3, rpm=args.rpm,
-                      model=None if args.model == "reference" else args.model)
+                      model=None if args.model == "reference" else args.model, **end_wall_options(args))
     backend = _backend(args.backend, args.workers)
     runs = []
     for seed in seeds:
