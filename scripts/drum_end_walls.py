@@ -97,13 +97,14 @@ def main(variants, backends, seeds, d_mm: float, rpm: float, out, disc_sectors: 
     model = LiggghtsBackend.native_model(rolling="cdt")
     if cdt:   # a convention study on the engines (LIGGGHTS can run only its own)
         from refdem.contact.model import ContactModel
-        opts = {"omega": "relative", "normal_force": "elastic", "lever": "effective", "wall_omega": "particle",
-                "torsion": "torque"} | dict(kv.split("=") for kv in cdt.split(","))
+        opts = model["rolling"].opts | dict(kv.split("=") for kv in cdt.split(","))
         model = ContactModel(normal=model["normal"], damping=model["damping"], tangential=model["tangential"],
                              rolling=("cdt", opts), cohesion="none")
     rows = []
     for variant in variants:
         ex = experiment(variant, d_mm, rpm, model)
+        disc = next(w for w in ex.walls() if w.name.startswith("end_"))
+        liggghts_sectors = mesh.facets_for(disc, ex.distribution.min_radius)   # what its deck cuts
         for b in backends:
             be = get_backend(b)
             if hasattr(be, "set_workers"):
@@ -113,7 +114,7 @@ def main(variants, backends, seeds, d_mm: float, rpm: float, out, disc_sectors: 
                 result = be.run(drum_simulation(ex, be, seed, variant), seed=seed)
                 obs = ex.observables(result)
                 row = {"variant": variant, "backend": b,
-                       "disc_sectors": (disc_sectors or 91) if b == "liggghts" else "exact", "cdt": cdt or "liggghts", "seed": seed, "size_mm": d_mm, "rpm": rpm,
+                       "disc_sectors": liggghts_sectors if b == "liggghts" else "exact", "cdt": cdt or "liggghts", "seed": seed, "size_mm": d_mm, "rpm": rpm,
                        "dynamic_angle_deg": obs["dynamic_angle_deg"],
                        "dynamic_angle_std_deg": obs["dynamic_angle_std_deg"],
                        "n_samples": obs["n_samples"], "lost": obs["lost"],

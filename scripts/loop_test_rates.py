@@ -45,7 +45,7 @@ def hidden_cohesion(tmp: Path, c: float) -> dict:
             "calibrated point: 'likely missing'": diag0.verdicts["cohesion"] == LIKELY,
             "the loop adds cohesion first": len(inv.steps) > 1 and inv.steps[1][2] == "cohesion",
             "RMS z halves": bool(h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]),
-            "χ² within 1 of the truth's": T.fits_as_well_as_truth(inv, meas, pred, truth),
+            "χ² within 1 of the truth's": T.fits_as_well_as_truth(inv, pred, truth),
             "estimate within 30 %": abs(inv.steps[-1][0].spec.values()["soil_soil.cohesion_energy_density"] / c - 1) < 0.3}
 
 
@@ -66,7 +66,7 @@ def absorbed(tmp: Path, c: float) -> dict:
             "added from the start point": bool(chosen) and chosen[0].source == "start point",
             "final p > 0.05": bool(h.p_value.iloc[-1] > 0.05),
             "RMS z halves": bool(h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]),
-            "χ² within 1 of the truth's": T.fits_as_well_as_truth(inv, meas, pred, truth)}
+            "χ² within 1 of the truth's": T.fits_as_well_as_truth(inv, pred, truth)}
 
 
 def rival_resolved(tmp: Path, c: float) -> dict:
@@ -118,7 +118,7 @@ def polydispersity(tmp: Path, spread: float) -> dict:
             "calibrated point: not 'not indicated'": diag0.verdicts["polydispersity"] != NOT_INDICATED,
             "the loop adds polydispersity first": len(inv.steps) > 1 and inv.steps[1][2] == "polydispersity",
             "RMS z halves": bool(h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]),
-            "χ² within 1 of the truth's": T.fits_as_well_as_truth(inv, meas, pred, truth),
+            "χ² within 1 of the truth's": T.fits_as_well_as_truth(inv, pred, truth),
             "estimate within 30 %": abs(got / spread - 1) < 0.3}
 
 

@@ -17,6 +17,7 @@ import refdem.diagnosis.standins  # noqa: F401 - registers the stand-in experime
 from refdem.diagnosis import (Measurements, ModelSpec, Predictor, compare, diagnose, get_effect,
                               investigate)
 from refdem.diagnosis.diagnose import CANNOT_TELL, LIKELY, NOT_INDICATED, second_look
+from refdem.diagnosis.study import chi2_at
 
 SEEDS_DATA = tuple(range(1, 6))      # the "laboratory" replicates (never the model's seeds)
 SEEDS_MODEL = (1001, 1002, 1003)
@@ -82,13 +83,12 @@ def assert_flagged_first(inv, effect):
     assert diag0.verdicts[effect] != NOT_INDICATED
 
 
-def fits_as_well_as_truth(inv, meas, pred, truth) -> bool:
+def fits_as_well_as_truth(inv, pred, truth) -> bool:
     """The final model's χ² within one of the truth's own on these data (at the final σ): the
     issue's "p > 0.05 after adding" holds for a draw only as often as for the truth (a 5 %
     test); its rate over many draws is the study's (docs/diagnosis/study.md)."""
     final = inv.steps[-1][0]
-    z_truth = (meas.values - pred.predict(truth).mean) / final.sigma
-    return bool(final.lof.chi2 <= z_truth @ z_truth + 1.0)
+    return bool(final.lof.chi2 <= chi2_at(truth, final, pred) + 1.0)
 
 
 def test_negative_control_nothing_missing(tmp_path):
@@ -142,7 +142,7 @@ def test_hidden_cohesion_is_found_and_added(tmp_path):
     h = inv.history()
     assert inv.steps[1][2] == "cohesion"
     assert h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]
-    assert fits_as_well_as_truth(inv, meas, pred, truth)
+    assert fits_as_well_as_truth(inv, pred, truth)
     assert inv.steps[-1][0].spec.values()["soil_soil.cohesion_energy_density"] == pytest.approx(2.0e4, rel=0.3)
 
 
@@ -183,7 +183,7 @@ def test_effect_absorbed_by_the_calibration_is_nominated_from_the_start_and_refi
     assert inv.steps[1][2] == "cohesion"
     h = inv.history()
     assert h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]
-    assert fits_as_well_as_truth(inv, meas, pred, truth)
+    assert fits_as_well_as_truth(inv, pred, truth)
     out = inv.write(tmp_path / "inv")
     report = (out / "step0" / "diagnose" / "report.md").read_text()
     assert ("Second look from the start point" in report) == (diag0.second_look is not None)
@@ -253,7 +253,7 @@ def test_hidden_polydispersity_is_found_and_added(tmp_path):
     meas, pred, inv = investigate_hidden(CYLINDER + DRUM_SPEEDS, truth, tmp_path)
     assert_flagged_first(inv, "polydispersity")
     assert inv.steps[1][2] == "polydispersity"
-    assert fits_as_well_as_truth(inv, meas, pred, truth)
+    assert fits_as_well_as_truth(inv, pred, truth)
     assert inv.steps[-1][0].spec.values()["size.relative_spread"] == pytest.approx(0.4, rel=0.3)
     h = inv.history()
     assert h.rms_z.iloc[-1] < h.rms_z.iloc[0]

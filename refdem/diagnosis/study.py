@@ -148,6 +148,14 @@ def _unit(exp, obs):
     return EXPERIMENTS[exp].UNITS[obs]
 
 
+def chi2_at(spec, comparison, predictor) -> float:
+    """χ² of ``spec``'s predictions on ``comparison``'s measurements at its σ: with the truth as
+    ``spec`` and the final comparison, how well the right model with the right values could
+    have done on this draw (its noise can be unkind to every model)."""
+    z = (comparison.measurements.values - predictor.predict(spec).mean) / comparison.sigma
+    return float(z @ z)
+
+
 def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds=(1001, 1002, 1003),
              store=None, executor="serial", workers=None, max_steps=2, jacobian="auto"):
     from refdem.diagnosis.investigate import investigate
@@ -173,13 +181,10 @@ def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds=(100
     else:
         verdict = "nothing missing" if cmp0.lof.p_value > 0.05 else "lack of fit"
     added = [a for _, _, a in inv.steps[1:] if a]
-    # the truth's own χ² on these data, at the final model's σ: how well the right model with
-    # the right values could have done on this draw (its noise can be unkind to both)
     final = inv.steps[-1][0]
-    z_truth = (meas.values - pred.predict(truth).mean) / final.sigma
     return {"case": case.name, "draw": draw, "p0": h.p_value.iloc[0], "rms_z0": h.rms_z.iloc[0],
             "chi2_final": float(final.lof.chi2), "dof_final": int(final.lof.dof),
-            "chi2_truth": float(z_truth @ z_truth),
+            "chi2_truth": chi2_at(truth, final, pred),
             "first": first, "verdict": verdict,
             # a false alarm is the loop adding an effect to a model that lacks none (the
             # calibrated point's leader alone no longer decides: the refits do)

@@ -76,6 +76,7 @@ wall_time                   s
 """
 from __future__ import annotations
 
+import copy
 import functools
 import math
 from dataclasses import KW_ONLY, dataclass
@@ -388,10 +389,9 @@ class RotatingDrum(Experiment):
             return self.wall_material
         if self.end_wall_material is not None:
             return self.end_wall_material
-        w = self.wall_material
-        return Material(name=w.name + "_end", density=w.density, poisson_ratio=w.poisson_ratio,
-                        youngs_modulus=w.youngs_modulus,
-                        shear_modulus=None if w.youngs_modulus is not None else w.shear_modulus)
+        ends = copy.copy(self.wall_material)      # every constant kept (a rigid wall's too)
+        object.__setattr__(ends, "name", self.wall_material.name + "_end")
+        return ends
 
     def walls(self, motion: WallMotion | None = None) -> list:
         """The drum and its two end discs, all with ``motion`` (one rigid body)."""
