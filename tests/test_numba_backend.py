@@ -366,6 +366,34 @@ def test_results_do_not_depend_on_the_thread_count():
 
 
 @needs_numba
+def test_history_is_carried_to_the_rows_with_the_same_key():
+    """refdem_numba.loop.carry_history against a dictionary: every new row whose key (pair
+    id_i·2³² + id_j, or wall −(w+1)·2³² − id − 1) was a touching old row gets that row's
+    history and is marked touching; every other new row is left at zero."""
+    from refdem_numba import loop as L
+
+    rng = np.random.default_rng(11)
+    ids = rng.permutation(3000)[:400]
+    a, b = rng.choice(ids, 900), rng.choice(ids, 900)
+    pairs = {(min(p, q), max(p, q)) for p, q in zip(a, b) if p != q}
+    old_keys = np.array([p * 2**32 + q for p, q in pairs]
+                        + [-(w + 1) * 2**32 - p - 1 for w in range(3) for p in ids[:50]], np.int64)
+    rng.shuffle(old_keys)
+    old_touch = (rng.random(old_keys.size) < 0.7).astype(np.uint8)
+    old_hist = rng.normal(size=(old_keys.size, 6))
+    new_keys = np.concatenate([rng.choice(old_keys, old_keys.size // 2, replace=False),
+                               np.array([7 * 2**32 + 9, -(5 * 2**32) - 8], np.int64)])   # two new contacts
+    rng.shuffle(new_keys)
+    new_hist, new_touch = np.zeros((new_keys.size, 6)), np.zeros(new_keys.size, np.uint8)
+    found = L.PARALLEL.carry_history(old_keys, old_touch, old_hist, new_keys, new_hist, new_touch)
+    was = {k: h for k, t, h in zip(old_keys, old_touch, old_hist) if t}
+    expect = np.array([was.get(k, np.zeros(6)) for k in new_keys])
+    np.testing.assert_array_equal(new_hist, expect)
+    np.testing.assert_array_equal(new_touch, [k in was for k in new_keys])
+    assert found == sum(k in was for k in new_keys) > 100
+
+
+@needs_numba
 def test_compile_time_reported_apart_from_run_time():
     be = refdem.get_backend("numba")
     first = be.run(_bed(n=20, steps=10, record=Record()))

@@ -312,36 +312,59 @@ def row_keys(ids, pi, pj, ww, wp):
     return keys
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _anchor(key):
+    """The permanent id a row key is filed under in :func:`carry_history`: id_i of a pair
+    (key id_i·2³² + id_j), id_p of a wall contact (key −(w+1)·2³² − id_p − 1)."""
+    if key >= 0:
+        return key >> 32
+    return (-key - 1) & (_SHIFT - 1)
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def carry_history(old_keys, old_touch, old_hist, new_keys, new_hist, new_touch):
     """Copy the history of every contact that was touching at the last force evaluation to
     its row in the new list, matched by permanent key (so it survives rebuilds, insertions
     and removals, as in NeighbourList.build), and mark it as touching (a neck kept beyond
-    δ = 0 must stay formed across a rebuild).  Returns how many were carried."""
-    n_act = 0
-    for r in range(old_keys.shape[0]):
+    δ = 0 must stay formed across a rebuild).  Returns how many were carried.
+
+    The old touching rows are filed by the permanent id of their particle i (a counting
+    sort: a particle has a dozen rows at most), and each new row, in parallel, looks among
+    the old rows of its own i for its key.  (A sort of all old keys and a binary search per
+    new row did the same in 50 ms of one thread at 50,000 spheres — more than the pair
+    build; this takes a few.)"""
+    n_old = old_keys.shape[0]
+    top = 0
+    for r in range(n_old):
         if old_touch[r]:
-            n_act += 1
-    act = np.empty(n_act, np.int64)
-    k = 0
-    for r in range(old_keys.shape[0]):
+            top = max(top, _anchor(old_keys[r]))
+    for r in range(new_keys.shape[0]):
+        top = max(top, _anchor(new_keys[r]))
+    start = np.zeros(top + 2, np.int64)
+    for r in range(n_old):
         if old_touch[r]:
-            act[k] = r
-            k += 1
-    ak = old_keys[act]
-    order = np.argsort(ak)
-    sk = ak[order]
+            start[_anchor(old_keys[r]) + 1] += 1
+    for a in range(top + 1):
+        start[a + 1] += start[a]
+    filed = np.empty(start[top + 1], np.int64)
+    fill = start[:-1].copy()
+    for r in range(n_old):
+        if old_touch[r]:
+            a = _anchor(old_keys[r])
+            filed[fill[a]] = r
+            fill[a] += 1
     found = 0
     for r in prange(new_keys.shape[0]):
-        if n_act == 0:
-            continue
-        pos = np.searchsorted(sk, new_keys[r])
-        if pos < n_act and sk[pos] == new_keys[r]:
-            src = act[order[pos]]
-            for c in range(new_hist.shape[1]):
-                new_hist[r, c] = old_hist[src, c]
-            new_touch[r] = 1
-            found += 1
+        key = new_keys[r]
+        a = _anchor(key)
+        for m in range(start[a], start[a + 1]):
+            src = filed[m]
+            if old_keys[src] == key:
+                for c in range(new_hist.shape[1]):
+                    new_hist[r, c] = old_hist[src, c]
+                new_touch[r] = 1
+                found += 1
+                break
     return found
 
 
