@@ -496,13 +496,16 @@ def test_pair_build_gives_the_reference_list(shuffled):
     """refdem_numba.loop.build_pairs (cell list, pairs found in cell order, then grouped and
     sorted) returns exactly the reference's cKDTree list, in the same (i, j) order, for
     polydisperse spheres with a sparse stream above a dense bed, in index order and in a
-    random memory order, from both compilations."""
+    random memory order, from both compilations, in both forms (the one-thread form scans
+    once into a list that starts at 8 pairs per sphere and grows; the clump of 300 spheres
+    overlapping in a 1 cm box, 19 pairs per sphere, makes it grow)."""
     from refdem.reference.neighbours import NeighbourList
 
     rng = np.random.default_rng(1)
-    for n in (2, 60, 2500):
-        x = rng.uniform(0.0, 0.05, (n, 3))
-        x[: n // 10, 2] += rng.uniform(0.0, 0.5, n // 10)         # the stream: a tall, sparse box
+    for n in (2, 60, 2500, 300):
+        x = rng.uniform(0.0, 0.05 if n != 300 else 0.01, (n, 3))
+        if n != 300:
+            x[: n // 10, 2] += rng.uniform(0.0, 0.5, n // 10)     # the stream: a tall, sparse box
         if not shuffled:
             x = x[np.lexsort((x[:, 1], x[:, 0], x[:, 2]))]
         r = rng.uniform(0.001, 0.002, n)
@@ -510,9 +513,10 @@ def test_pair_build_gives_the_reference_list(shuffled):
         ref.build(x, r, np.arange(n), [], 0.0)
         assert ref.n_pairs > 0 or n == 2
         for k in (nl.PARALLEL, nl.SERIAL):
-            pi, pj = k.build_pairs(x, r, 0.0005)
-            np.testing.assert_array_equal(pi, ref.i)
-            np.testing.assert_array_equal(pj, ref.j)
+            for one_pass in (False, True):   # count then write, or one scan into a growing list
+                pi, pj = k.build_pairs(x, r, 0.0005, one_pass)
+                np.testing.assert_array_equal(pi, ref.i)
+                np.testing.assert_array_equal(pj, ref.j)
 
 
 @needs_numba

@@ -247,7 +247,7 @@ class NumbaNeighbours:
         N = x.shape[0]
         reach = self.skin + self.margin  # = skin for laws that end at δ = 0 (NeighbourList.build)
         if N > 1:
-            pi, pj = k.build_pairs(x, radius, reach)
+            pi, pj = k.build_pairs(x, radius, reach, fused)   # one thread: one scan
             if self.reordered:      # index order is no longer id order (NumbaEngine.reorder)
                 L.orient_by_id(pi, pj, ids)
         else:

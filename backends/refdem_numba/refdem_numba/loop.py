@@ -123,7 +123,7 @@ def wall_motion_at(kind, p, q0, q1, q2, t):
 
 # --------------------------------------------------------------------------- neighbour build
 @njit(cache=True, parallel=True, error_model="numpy")
-def build_pairs(x, radius, skin):
+def build_pairs(x, radius, skin, one_pass=False):
     """Verlet pairs (i < j with |x_i − x_j| < R_i + R_j + skin) from a cell list.
 
     Cells have edge ≥ 2 R_max + skin, so every candidate of a particle lies in its own cell or
@@ -135,6 +135,12 @@ def build_pairs(x, radius, skin):
     (i, j) order the reference's list has.  Each
     particle's cell coordinates are computed once, into arrays (no allocation per particle:
     an earlier version allocated a 3-vector per lookup, which made the build 3–4x slower).
+
+    ``one_pass`` (only for a build on one thread): the particles are scanned once, each
+    particle's partners appended to a growing list, instead of counted in one pass and
+    written in a second — the same list, half the distance tests.  Measured at one thread
+    (scripts/numba_rebuild_parts.py, phases capped at 1.5 s / 1 s): the 6 mm funnel's pour
+    0.46 → 0.31 ms a build, the 6 mm drum at 20 rpm 1.00 → 0.64 ms.
     """
     N = x.shape[0]
     lo = np.empty(3)
@@ -169,8 +175,10 @@ def build_pairs(x, radius, skin):
             cc[p, k] = min(max(q, 0), nc[k] - 1)
         cid[p] = (cc[p, 2] * ny + cc[p, 1]) * nx + cc[p, 0]
     start = np.zeros(total + 1, np.int64)
+    fullest = 0                       # the most particles in one cell
     for p in range(N):
         start[cid[p] + 1] += 1
+        fullest = max(fullest, start[cid[p] + 1])
     for c in range(total):
         start[c + 1] += start[c]
     fill = start[:-1].copy()
@@ -185,22 +193,39 @@ def build_pairs(x, radius, skin):
     #    whatever order the particles have in memory (in index order it was a coin flip
     #    for particles inserted in random places: a pour, a drum)
     counts = np.zeros(N + 1, np.int64)
-    nothing = np.empty(0, np.int64)
-    for q in prange(N):
-        counts[q + 1] = _scan(x, radius, skin, cc, nx, ny, nz, start, members, q, nothing, False)
-    most = 0
-    for q in range(N):
-        most = max(most, counts[q + 1])
-        counts[q + 1] += counts[q]
-    P = counts[N]
-    found = np.empty(P, np.int64)
-    chunks = (N + _CHUNK - 1) // _CHUNK
-    for ch in prange(chunks):
-        buf = np.empty(most + 1, np.int64)   # one scratch row per chunk (see _scan)
-        for q in range(ch * _CHUNK, min(N, (ch + 1) * _CHUNK)):
+    if one_pass:
+        # a particle's candidates lie in 27 cells: the fullest cell bounds the scratch row
+        buf = np.empty(27 * fullest + 1, np.int64)
+        found = np.empty(max(8 * N, 64), np.int64)
+        P = 0
+        for q in range(N):
             n = _scan(x, radius, skin, cc, nx, ny, nz, start, members, q, buf, True)
+            if P + n > found.shape[0]:          # grow (doubling: amortised O(1) per pair)
+                more = np.empty(max(2 * found.shape[0], P + n), np.int64)
+                for k in range(P):            # (a loop: Numba's parfor mis-sizes the slice copy)
+                    more[k] = found[k]
+                found = more
             for k in range(n):
-                found[counts[q] + k] = buf[k]
+                found[P + k] = buf[k]
+            P += n
+            counts[q + 1] = P
+    else:
+        nothing = np.empty(0, np.int64)
+        for q in prange(N):
+            counts[q + 1] = _scan(x, radius, skin, cc, nx, ny, nz, start, members, q, nothing, False)
+        most = 0
+        for q in range(N):
+            most = max(most, counts[q + 1])
+            counts[q + 1] += counts[q]
+        P = counts[N]
+        found = np.empty(P, np.int64)
+        chunks = (N + _CHUNK - 1) // _CHUNK
+        for ch in prange(chunks):
+            buf = np.empty(most + 1, np.int64)   # one scratch row per chunk (see _scan)
+            for q in range(ch * _CHUNK, min(N, (ch + 1) * _CHUNK)):
+                n = _scan(x, radius, skin, cc, nx, ny, nz, start, members, q, buf, True)
+                for k in range(n):
+                    found[counts[q] + k] = buf[k]
     # 2. the pairs as (i, j) with i < j in index order, grouped by i (a counting sort) and
     #    each group sorted by j: exactly the list, in exactly the order, of the reference
     per_i = np.zeros(N + 1, np.int64)
