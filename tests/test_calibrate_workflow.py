@@ -449,10 +449,14 @@ def test_sigterm_midway_keeps_finished_runs_and_the_next_call_resumes(tmp_path):
            "--store", str(store), "--executor", "serial", "--until", "screening", "--quiet"]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), *sys.path])}
     p = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
+    from refdem.campaign.store import SQLITE_MAGIC
+
     deadline = time.time() + 60
     while time.time() < deadline:   # wait until some runs are stored, then stop it
         time.sleep(0.2)
-        if store.exists():
+        # (the file exists a moment before SQLite has written its header: opening it then
+        # is refused as an empty store, which made this test fail once in CI)
+        if store.exists() and store.read_bytes()[:len(SQLITE_MAGIC)] == SQLITE_MAGIC:
             with RunStore(store) as st:
                 if st.counts()["done"] >= 10:
                     break
