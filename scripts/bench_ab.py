@@ -25,29 +25,24 @@ import sys
 from pathlib import Path
 
 CHILD = """
-import json, sys, time
-import refdem_numba
-from refdem.app.bench import settled_bed_simulation
-from refdem.backend import get_backend
+import json, sys
+from refdem.app.bench import run_bed
 n, w, steps, settle = (int(a) for a in sys.argv[1:5])
-be = get_backend("numba")
-be.set_workers(w)
-sim = settled_bed_simulation(be, n, steps=steps, settle_steps=settle)
-t0 = time.perf_counter()
-res = be.run(sim, seed=0)
-wall = time.perf_counter() - t0
-print(json.dumps({"source": refdem_numba.__file__, "particles": n, "threads": res.info.get("threads"),
-                  "wall_s": wall, "particle_steps_per_s": n * res.steps / wall,
-                  "time_split_s": res.info.get("time_split_s", {})}))
+print(json.dumps(run_bed("numba", n, steps=steps, settle_steps=settle, workers=w)))
 """
+
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_one(tree: Path | None, n: int, w: int, steps: int, settle: int) -> dict:
     env = dict(os.environ)
     if tree is not None:
         env["PYTHONPATH"] = os.pathsep.join([str(tree), str(tree / "backends" / "refdem_numba")])
+    # run in the tree's own folder: ``python -c`` puts the working folder first on sys.path,
+    # which would otherwise serve this tree's refdem to the base
     out = subprocess.run([sys.executable, "-c", CHILD, str(n), str(w), str(steps), str(settle)], env=env,
-                         capture_output=True, text=True, check=True)
+                         cwd=tree or ROOT, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -76,11 +71,13 @@ def main(argv=None) -> int:
     print(f"\nmedians over {a.rounds} rounds (force pass, rebuild, kick + drift: s per run)")
     for n, w in cases:
         for label in ("base", "this"):
-            sel = [x for x in runs if x["tree"] == label and x["particles"] == n and x["threads"] == w]
-            med = lambda k: statistics.median(x["time_split_s"].get(k, 0.0) for x in sel)  # noqa: E731
-            print(f"{label:4s} {n:>8d} particles {w} thread(s): "
-                  f"{statistics.median(x['particle_steps_per_s'] for x in sel) / 1e6:6.2f} M/s; forces "
-                  f"{med('forces'):.3f}, rebuild {med('rebuild'):.3f}, kick+drift {med('kick_drift'):.3f}")
+            sel = [x for x in runs if x["tree"] == label and x["particles"] == n and x["workers"] == w]
+            splits = [x.get("time_split_s") for x in sel]   # (absent from a base older than 23 Dec 2026)
+            rate = statistics.median(x["particle_steps_per_s"] for x in sel) / 1e6
+            parts = "; no time split recorded" if None in splits else "".join(
+                f", {name} {statistics.median(s[key] for s in splits):.3f}"
+                for name, key in (("forces", "forces"), ("rebuild", "rebuild"), ("kick+drift", "kick_drift")))
+            print(f"{label:4s} {n:>8d} particles {w} thread(s): {rate:6.2f} M/s{parts}")
     if a.json:
         Path(a.json).write_text(json.dumps(runs, indent=1))
     return 0

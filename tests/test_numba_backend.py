@@ -502,9 +502,9 @@ def test_pair_build_gives_the_reference_list(shuffled):
     from refdem.reference.neighbours import NeighbourList
 
     rng = np.random.default_rng(1)
-    for n in (2, 60, 2500, 300):
-        x = rng.uniform(0.0, 0.05 if n != 300 else 0.01, (n, 3))
-        if n != 300:
+    for n, box, stream in ((2, 0.05, True), (60, 0.05, True), (2500, 0.05, True), (300, 0.01, False)):
+        x = rng.uniform(0.0, box, (n, 3))
+        if stream:
             x[: n // 10, 2] += rng.uniform(0.0, 0.5, n // 10)     # the stream: a tall, sparse box
         if not shuffled:
             x = x[np.lexsort((x[:, 1], x[:, 0], x[:, 2]))]

@@ -105,6 +105,7 @@ def run_bed(backend: str, n: int, steps: int = 200, settle_steps: int = 100, wor
             "memory_per_particle_bytes": solver_peak / n if solver_peak else None,
             "max_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
             "neighbour_builds": res.info.get("neighbour_builds"),
+            "time_split_s": res.info.get("time_split_s"),   # the run driver's split, where it has one
             "contacts_per_particle": (res.info["contacts"] / n) if "contacts" in res.info else None, "machine": platform.processor() or platform.machine()}
 
 
