@@ -1,4 +1,4 @@
-"""``refdem campaign run|status|results``: the command line of campaigns.
+"""``refdem campaign run|status|results|verify``: the command line of campaigns.
 
 The ``refdem`` command adds these with :func:`add_subparser`; ``python -m refdem.app.campaign_cli``
 runs them alone (:func:`main`).
@@ -75,6 +75,27 @@ def cmd_results(args) -> int:
     return 0
 
 
+def cmd_verify(args) -> int:
+    from refdem.campaign.verify import verify_store
+
+    if args.workers is not None and args.workers < 1:
+        raise SpecError(f"--workers must be >= 1, got {args.workers}")
+    with _open_existing(args.store) as store:
+        v = verify_store(store, campaign=args.campaign, per_condition=args.per_condition,
+                         seed=args.seed, match=args.match, executor=args.executor, workers=args.workers,
+                         scheduler=args.scheduler, progress=None if args.quiet else print)
+    table = v.table()
+    if args.csv:
+        table.to_csv(args.csv, index=False)
+        print(f"wrote {len(table)} conditions to {args.csv}")
+    import pandas as pd
+
+    with pd.option_context("display.max_columns", 30, "display.width", 200, "display.max_colwidth", 70):
+        print(table.round(3).to_string(index=False))
+    print(v.summary())
+    return 0 if v.reproduced else 1
+
+
 def add_subparser(subparsers) -> argparse.ArgumentParser:
     """Add ``campaign`` (with run, status, results) to the ``refdem`` command's subparsers;
     the parsed namespace's ``func(args)`` runs it and returns the exit code."""
@@ -108,11 +129,30 @@ def _build(p: argparse.ArgumentParser) -> None:
     t.add_argument("--csv", default=None, metavar="OUT", help="write CSV here instead of printing")
     t.add_argument("--all", action="store_true", help="include pending and failed runs")
     t.set_defaults(campaign_func=cmd_results)
+    v = sub.add_parser("verify", help="rerun a sample of the store's runs here: still the same "
+                       "results? what would the store's runs cost on this machine?")
+    _store_arg(v)
+    v.add_argument("--campaign", default=None, help="one campaign (default: every done run)")
+    v.add_argument("--per-condition", type=int, default=2, metavar="N",
+                   help="runs rerun per condition (an experiment with its non-parameter arguments; default 2)")
+    v.add_argument("--seed", type=int, default=0, help="which runs are drawn (default 0)")
+    v.add_argument("--match", action="append", default=None, metavar="TEXT",
+                   help="only the conditions whose name contains TEXT, e.g. 'rpm=10.0' "
+                        "(repeat it: all must match)")
+    v.add_argument("--executor", choices=EXECUTORS, default="processes",
+                   help="where the reruns are computed (default: processes, one thread each)")
+    v.add_argument("--workers", type=int, default=None, help="parallel reruns (default: cores)")
+    v.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="a running Dask scheduler, tcp://HOST:PORT (with --executor dask)")
+    v.add_argument("--csv", default=None, metavar="OUT", help="also write the per-condition table here")
+    v.add_argument("--quiet", action="store_true", help="no line per rerun")
+    v.set_defaults(campaign_func=cmd_verify)
     p.set_defaults(func=run_command)
 
 
 def run_command(args) -> int:
-    """Dispatch parsed ``campaign`` arguments; errors become one clear line and exit code 2."""
+    """Dispatch parsed ``campaign`` arguments; errors become one clear line and exit code 2
+    (``verify`` returns 1 when a rerun does not reproduce its stored result)."""
     try:
         return args.campaign_func(args)
     except (SpecError, StoreCorruptError, KeyError, ValueError) as e:

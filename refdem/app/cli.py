@@ -274,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     p.set_defaults(func=_cmd_chung_ooi)
 
     add_drum_parser(sub)       # refdem drum (refdem.app.drum)
-    add_campaign_parser(sub)   # refdem campaign run|status|results (refdem.app.campaign_cli)
+    add_campaign_parser(sub)   # refdem campaign run|status|results|verify (refdem.app.campaign_cli)
     add_diagnosis_parser(sub)  # refdem compare|diagnose|investigate|add|effects (refdem.app.diagnosis_cli)
     add_fingerprints_parser(sub)  # refdem fingerprints (refdem.app.fingerprints)
     add_calibrate_parser(sub)  # refdem calibrate CONFIG.toml --out DIR (refdem.app.calibrate_cli)
