@@ -203,6 +203,50 @@ def test_wall_geometry_matches_reference():
         assert _rel_err(n, n_ref) <= 1e-12, wall
 
 
+@needs_numba
+def test_wall_candidates_are_those_of_the_full_distance_test():
+    """build_wall_rows rules spheres far from a revolved wall out by a bounding-box test before
+    the full distance (drum shells, end discs, cones); the list must be the one the full test
+    on every sphere gives — spheres placed at the bounds' edges, ± a hair, included."""
+    from refdem.kinematics import WallMotion
+
+    rng = np.random.default_rng(11)
+    steel = refdem.STAINLESS_STEEL
+    spin = WallMotion(angular_velocity=3.0, velocity=(0.0, 0.0, 0.2))
+    walls = [refdem.Cylinder(steel, base=(0.0, -0.02, 0.0), axis=(0, 1, 0), radius=0.1, height=0.04),
+             refdem.Disc(steel, center=(0.0, 0.02, 0.0), normal=(0, 1, 0), radius=0.1),
+             refdem.Cone(steel, base=(0, 0, 0.1), radius_bottom=0.025, radius_top=0.06, height=0.08),
+             refdem.Cylinder(steel, base=(0.01, 0, 0), axis=(0.1, 0.2, 1.0), radius=0.02, height=0.05,
+                             motion=spin),
+             refdem.Plane(material=steel, point=(0.1, -0.2, 0.3), normal=(0.3, -1.0, 2.0))]
+    kind, par = nb.pack_walls(walls)
+    skin, t = 0.0018, 0.37
+    r = rng.uniform(1e-3, 5e-3, 6000)
+    x = rng.uniform(-0.12, 0.2, (6000, 3))
+    # spheres at the edges of the bounding boxes: the drum's shell (ρ = R ± (r + skin)) and
+    # its discs (y = ±L/2 ± (r + skin)), each ± 1e-12 m
+    k = np.arange(1000)
+    phi = rng.uniform(0, 2 * np.pi, 1000)
+    edge = (0.1 + np.where(k % 2, 1, -1) * (r[:1000] + skin) + np.where(k % 4 < 2, 1e-12, -1e-12))
+    x[:1000] = np.column_stack([edge * np.cos(phi), rng.uniform(-0.02, 0.02, 1000), edge * np.sin(phi)])
+    y_edge = 0.02 + np.where(k % 2, 1, -1) * (r[1000:2000] + skin) + np.where(k % 4 < 2, 1e-12, -1e-12)
+    x[1000:2000, 1] = y_edge
+    x[1000:2000, [0, 2]] = rng.uniform(-0.07, 0.07, (1000, 2))
+    ww, wp = nl.build_wall_rows(x, r, kind, par, skin, t)
+    want_w, want_p = [], []
+    for w in range(len(walls)):
+        d = np.array([nl.wall_contact(kind[w], par[w], *x[p], r[p], t)[0] for p in range(len(r))])
+        hit = np.flatnonzero(d > -skin)
+        want_w += [w] * hit.size
+        want_p += list(hit)
+    assert np.array_equal(ww, want_w) and np.array_equal(wp, want_p)
+    full_w, full_p = nl.build_wall_rows(x, r, kind, par, skin, t, False)
+    assert np.array_equal(full_w, want_w) and np.array_equal(full_p, want_p)
+    assert 0 < ww.size < 0.5 * len(walls) * len(r)       # the test rules most spheres out
+    near = set(wp[ww == 0]) & set(range(1000))
+    assert 0 < len(near) < 1000                          # the shell's edge spheres fall on both sides
+
+
 # --------------------------------------------------------------------------- whole runs
 def _bed(n=100, model=None, steps=1000, seed=3, tilted=False, record=None):
     """n spheres (R = 3 mm) jittered on a lattice inside a cylinder standing on a disc, cut by

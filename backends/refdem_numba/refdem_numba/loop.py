@@ -298,16 +298,51 @@ def _scan(x, radius, skin, cc, nx, ny, nz, start, members, q, out, write):
     return n
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _beyond_segment(p, o, x0, x1, x2, reach):
+    """True when a sphere centre (x0, x1, x2) lies certainly farther than ``reach`` from a
+    revolved wall (origin ``o`` at the time of the build): the meridian distance to the
+    segment (ρ0, z0)–(ρ1, z1) is at least the distance to the segment's bounding box, so
+    z beyond [z_lo − reach, z_hi + reach] or ρ beyond [ρ_lo − reach, ρ_hi + reach] rules the
+    wall out without the square root, the clip and the divisions of :func:`wall_contact`.
+    The bounds are widened by 1e-6 of the wall's size, far above any rounding of these few
+    operations, so a sphere ruled out here is one :func:`wall_contact` would also find beyond
+    reach: the list of candidates is the one the full test gives."""
+    rho_lo, rho_hi = min(p[9], p[11]), max(p[9], p[11])
+    z_lo, z_hi = min(p[10], p[12]), max(p[10], p[12])
+    reach = reach + 1e-6 * (rho_hi + abs(z_lo) + abs(z_hi) + reach)
+    rel = (x0 - o[0], x1 - o[1], x2 - o[2])
+    z = rel[0] * p[3] + rel[1] * p[4] + rel[2] * p[5]
+    if z < z_lo - reach or z > z_hi + reach:
+        return True
+    rho2 = dot(rel, rel) - z * z
+    if rho2 > (rho_hi + reach) ** 2:
+        return True
+    inner = rho_lo - reach
+    return inner > 0.0 and rho2 < inner * inner
+
+
 @njit(cache=True, error_model="numpy")
-def build_wall_rows(x, radius, wkind, wpar, skin, t):
-    """Wall candidates (wall w, particle p) with δ > −skin at time t, sorted by wall then particle."""
+def build_wall_rows(x, radius, wkind, wpar, skin, t, prefilter=True):
+    """Wall candidates (wall w, particle p) with δ > −skin at time t, sorted by wall then particle.
+
+    A revolved wall (a drum's shell and end discs, a funnel's cone) first rules out the
+    spheres far from it by a bounding-box test (:func:`_beyond_segment`): most of a drum's
+    spheres are nowhere near its shell or its discs, and the full distance is only computed
+    for the rest.  The candidates are the same as with the full test on every sphere
+    (``prefilter=False``: the full test alone, for tests and scripts/bench_wall_rows.py)."""
     N = x.shape[0]
     W = wkind.shape[0]
     flag = np.zeros((W, N), np.bool_)
     Q = 0
     for w in range(W):
+        par = wpar[w]
+        revolved = prefilter and wkind[w] != PLANE
+        o = wall_point(par, t)
         for p in range(N):
-            d, _ = wall_contact(wkind[w], wpar[w], x[p, 0], x[p, 1], x[p, 2], radius[p], t)
+            if revolved and _beyond_segment(par, o, x[p, 0], x[p, 1], x[p, 2], radius[p] + skin):
+                continue
+            d, _ = wall_contact(wkind[w], par, x[p, 0], x[p, 1], x[p, 2], radius[p], t)
             if d > -skin:
                 flag[w, p] = True
                 Q += 1
