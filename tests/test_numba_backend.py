@@ -232,15 +232,17 @@ def test_wall_candidates_are_those_of_the_full_distance_test():
     y_edge = 0.02 + np.where(k % 2, 1, -1) * (r[1000:2000] + skin) + np.where(k % 4 < 2, 1e-12, -1e-12)
     x[1000:2000, 1] = y_edge
     x[1000:2000, [0, 2]] = rng.uniform(-0.07, 0.07, (1000, 2))
-    ww, wp = nl.build_wall_rows(x, r, kind, par, skin, t)
+    reach = np.full(len(r), skin)
+    reach[::5] *= 2.0                                    # a wider reach for some spheres
+    ww, wp = nl.build_wall_rows(x, r, kind, par, reach, t)
     want_w, want_p = [], []
     for w in range(len(walls)):
         d = np.array([nl.wall_contact(kind[w], par[w], *x[p], r[p], t)[0] for p in range(len(r))])
-        hit = np.flatnonzero(d > -skin)
+        hit = np.flatnonzero(d > -reach)
         want_w += [w] * hit.size
         want_p += list(hit)
     assert np.array_equal(ww, want_w) and np.array_equal(wp, want_p)
-    full_w, full_p = nl.build_wall_rows(x, r, kind, par, skin, t, False)
+    full_w, full_p = nl.build_wall_rows(x, r, kind, par, reach, t, False)
     assert np.array_equal(full_w, want_w) and np.array_equal(full_p, want_p)
     assert 0 < ww.size < 0.5 * len(walls) * len(r)       # the test rules most spheres out
     near = set(wp[ww == 0]) & set(range(1000))
@@ -556,11 +558,23 @@ def test_pair_build_gives_the_reference_list(shuffled):
         ref = NeighbourList({}, 0.0005)
         ref.build(x, r, np.arange(n), [], 0.0)
         assert ref.n_pairs > 0 or n == 2
+        even = np.full(n, 0.00025)                                 # every share skin/2
+        # uneven shares: the stream's spheres (and every seventh) wider, up to 3× (a fast
+        # sphere scans more layers of cells; slow–fast pairs are the fast one's)
+        uneven = even.copy()
+        uneven[: n // 10] *= rng.uniform(1.0, 3.0, n // 10)
+        uneven[::7] *= 2.5
+        d = np.sqrt(((x[:, None, :] - x[None, :, :]) ** 2).sum(-1)) if n <= 2500 else None
         for k in (nl.PARALLEL, nl.SERIAL):
             for one_pass in (False, True):   # count then write, or one scan into a growing list
-                pi, pj = k.build_pairs(x, r, 0.0005, one_pass)
+                pi, pj = k.build_pairs(x, r, even, one_pass)
                 np.testing.assert_array_equal(pi, ref.i)
                 np.testing.assert_array_equal(pj, ref.j)
+                pi, pj = k.build_pairs(x, r, uneven, one_pass)
+                reach = r[:, None] + r[None, :] + (uneven[:, None] + uneven[None, :])
+                want_i, want_j = np.nonzero(np.triu(d < reach, 1))  # row-major: sorted by (i, j)
+                np.testing.assert_array_equal(pi, want_i)
+                np.testing.assert_array_equal(pj, want_j)
 
 
 @needs_numba

@@ -8,7 +8,8 @@ Design
   :class:`NumbaEngine` provides only the driver's hooks.  Particle arrays live in the
   reference's :class:`~refdem.reference.state.ParticleState` (id order, float64, contiguous).
 * **The hot path is compiled** (:mod:`refdem_numba.loop`): the opening kick + drift + the
-  "moved more than skin/2?" test in one parallel kernel, the Verlet rebuild (cell list), the
+  "moved more than its share of the skin?" test in one parallel kernel (each sphere's share
+  grows with its speed at the build: :meth:`NumbaEngine.skin_shares`), the Verlet rebuild (cell list), the
   contact loop and the gather + closing kick.  One time step is three compiled calls and a
   few Python comparisons (≈ 20 µs), small beside the ≈ 2 ms a step takes at 10,000 particles.
 * **One contact law**: :func:`refdem_numba.kernels.contact_law` composes the reference's
@@ -54,6 +55,11 @@ REORDER_ABOVE = 20_000
 #: ×1 and every 7 at ×2, 21.4 → 14.2 s for the whole run (×3: 13.9 s); the bench bed is
 #: unchanged (its next shell of neighbours lies beyond 2.6 R)
 SKIN_FACTOR = 2.0
+
+#: a sphere's share of the skin (NumbaEngine.skin_shares): what it covers in this many steps
+#: at its speed at the build, between skin/2 and SKIN_SHARE_CAP × skin/2
+SKIN_STEPS = 40
+SKIN_SHARE_CAP = 3.0
 
 #: particles from which the force pass is the one compiled for the run's contact model
 #: (refdem_numba.loop.specialised_contact_forces: ≈ 20 % faster, ≈ 6 s to compile once per
@@ -218,6 +224,7 @@ class NumbaNeighbours:
         self.off = np.zeros(1, np.int64)
         self.ent = z
         self.x_ref = np.zeros((0, 3))
+        self.lim2 = np.zeros(0)        # each sphere's share of the skin, squared (build)
         self.moving_walls: list = []             # (wall, its displacement at the last build)
         self.builds = 0
         self.n_touch = 0
@@ -236,23 +243,34 @@ class NumbaNeighbours:
     walls_moved = NeighbourList.walls_moved
     remember_walls = NeighbourList.remember_walls
 
-    def build(self, x, radius, mass, inertia, ids, wkind, wpar, k, walls=(), t=0.0, fused=False) -> None:
+    def build(self, x, radius, mass, inertia, ids, wkind, wpar, k, walls=(), t=0.0, fused=False,
+              shares=None) -> None:
         """Rebuild with the kernels ``k`` (refdem_numba.loop.PARALLEL or .SERIAL), the
         walls where they are at time t; ``fused``: the force pass until the next build is the
         one-thread scatter form of :func:`refdem_numba.loop.contact_forces`, which needs neither the
-        per-row output nor the gather index."""
+        per-row output nor the gather index.  ``shares`` (N,): each sphere's share h of the skin
+        (NumbaEngine.skin_shares; default skin/2 for all): pairs are listed within
+        R_i + R_j + h_i + h_j (+ the beyond-contact margin), wall contacts within h_p + skin/2
+        (a moving wall's share, walls_moved), and the list holds until a sphere has moved
+        more than its own h — so no contact can form unlisted."""
         from refdem_numba import loop as L
 
         HIST_W, OUT_W, REC_W = self.widths
         N = x.shape[0]
-        reach = self.skin + self.margin  # = skin for laws that end at δ = 0 (NeighbourList.build)
+        half = 0.5 * self.skin
+        h = np.full(N, half) if shares is None else np.asarray(shares, np.float64)
+        # with every share skin/2 both reaches are skin + margin to the bit, as before
+        # (NeighbourList.build): halving is exact, so 2·fl(s/2 + m/2) = fl(s + m)
+        pair_half = h + 0.5 * self.margin
+        wall_reach = (h + half) + self.margin
         if N > 1:
-            pi, pj = k.build_pairs(x, radius, reach, fused)   # one thread: one scan
+            pi, pj = k.build_pairs(x, radius, pair_half, fused)   # one thread: one scan
             if self.reordered:      # index order is no longer id order (NumbaEngine.reorder)
                 L.orient_by_id(pi, pj, ids)
         else:
             pi = pj = np.zeros(0, np.int64)
-        ww, wp = L.build_wall_rows(x, radius, wkind, wpar, reach, float(t))
+        ww, wp = L.build_wall_rows(x, radius, wkind, wpar, wall_reach, float(t))
+        self.lim2 = h * h
         keys = L.row_keys(ids, pi, pj, ww, wp)
         rows = keys.shape[0]
         hist = np.zeros((rows, HIST_W))
@@ -315,7 +333,6 @@ class NumbaEngine(StateHooks):
         self.contacts = NO_CONTACTS
         self.elastic_energy = 0.0
         self.hertz = self.model["normal"].name == "hertz"
-        self.lim2 = (0.5 * self.skin) ** 2
 
     def _kernels(self):
         """Parallel kernels, or their serial twins below ``serial_below`` particles (where
@@ -359,18 +376,33 @@ class NumbaEngine(StateHooks):
         return (self.reorder_above is not None and len(self.state) >= self.reorder_above
                 and self.nlist.builds % self.reorder_every == 0)
 
+    def skin_shares(self) -> np.ndarray:
+        """Each sphere's share h of the skin for the next list: the distance it covers in
+        SKIN_STEPS steps at its speed now, between the even share skin/2 and SKIN_SHARE_CAP
+        times that.  The still bulk keeps skin/2; a falling or avalanching sphere gets more,
+        so that it no longer forces a rebuild every few steps while the rest have hardly moved
+        (the 6 mm funnel: 10 % of the spheres had used 69 % of their skin/2 by each rebuild,
+        the median sphere 10 %).  Only how often the lists are rebuilt and how many
+        non-touching rows they hold depends on it, never a number (NeighbourList.build)."""
+        h0 = 0.5 * self.skin
+        v = self.state.v
+        speed = np.sqrt(np.einsum("ij,ij->i", v, v))
+        # fmax/fmin: a speed that is not finite gets the even share (never a NaN limit, under
+        # which no displacement would ever call for a rebuild)
+        return np.fmin(np.fmax(speed * (self.dt * SKIN_STEPS), h0), SKIN_SHARE_CAP * h0)
+
     def rebuild(self) -> None:
         if self._reorder_due():
             self.reorder()
         s = self.state
         self.nlist.build(s.x, s.radius, s.mass, s.inertia, s.ids, self.wkind, self.wpar, self._kernels(),
-                         self.walls, self.t, fused=self._fused())
+                         self.walls, self.t, fused=self._fused(), shares=self.skin_shares())
 
     def kick_drift(self, dt: float) -> bool:
         """Opening kick, drift and the Verlet-list test, in one compiled pass."""
         s = self.state
         moved = self._kernels().kick_drift(s.x, s.v, s.omega, s.force, s.torque, s.mass, s.inertia, dt,
-                                           self.nlist.x_ref, self.lim2)
+                                           self.nlist.x_ref, self.nlist.lim2)
         # walls where they are at the end of this step (the driver sets t = step·Δt after the drift)
         return bool(moved) or self.nlist.walls_moved((self.step + 1) * dt)
 

@@ -123,11 +123,19 @@ def wall_motion_at(kind, p, q0, q1, q2, t):
 
 # --------------------------------------------------------------------------- neighbour build
 @njit(cache=True, parallel=True, error_model="numpy")
-def build_pairs(x, radius, skin, one_pass=False):
-    """Verlet pairs (i < j with |x_i − x_j| < R_i + R_j + skin) from a cell list.
+def build_pairs(x, radius, half_reach, one_pass=False):
+    """Verlet pairs (i < j with |x_i − x_j| < R_i + R_j + h_i + h_j) from a cell list,
+    ``half_reach`` h (N,) each sphere's share of the skin (h = skin/2 for all: the usual list).
 
-    Cells have edge ≥ 2 R_max + skin, so every candidate of a particle lies in its own cell or
-    one of the 26 around it (Allen & Tildesley 2017, §5.3.2).  In a sparse system (a tall pour)
+    Per-sphere shares let a fast sphere (a pour's falling stream) carry a wider skin than the
+    still bulk, so that it does not force a rebuild every few steps (NumbaEngine.skin_shares);
+    the spheres at the smallest share are *slow*, the others *fast*.  Cells are sized for two
+    slow spheres, so a slow sphere finds its slow partners in the 27 cells around it; a fast
+    sphere scans as many layers of cells as its own reach needs and takes every slow partner
+    and the fast partners after it, so each pair is found once (:func:`_scan`).
+
+    Cells have edge ≥ 2 R_max + 2 h_slow, so every slow candidate of a slow particle lies in its
+    own cell or one of the 26 around it (Allen & Tildesley 2017, §5.3.2).  In a sparse system (a tall pour)
     the edge grows until there are at most max(4 N, 2¹⁷) cells, which keeps memory bounded
     and is still correct.  Two passes over the particles in cell order (count, then fill)
     give each particle its own slice of the output, so the build is parallel and
@@ -148,7 +156,13 @@ def build_pairs(x, radius, skin, one_pass=False):
     for k in range(3):
         lo[k] = x[:, k].min()
         hi[k] = x[:, k].max()
-    cutoff = 2.0 * radius.max() + skin
+    slow = half_reach.min()
+    widest = half_reach.max()
+    fast = np.empty(N, np.uint8)
+    for p in range(N):
+        fast[p] = half_reach[p] > slow
+    rmax = radius.max()
+    cutoff = 2.0 * rmax + (slow + slow)
     cell = cutoff
     nc = np.empty(3, np.int64)
     # at most max(4 N, 2¹⁷) cells (8 bytes each in ``start``): a sparse system (a pour's
@@ -194,12 +208,15 @@ def build_pairs(x, radius, skin, one_pass=False):
     #    for particles inserted in random places: a pour, a drum)
     counts = np.zeros(N + 1, np.int64)
     if one_pass:
-        # a particle's candidates lie in 27 cells: the fullest cell bounds the scratch row
-        buf = np.empty(27 * fullest + 1, np.int64)
+        # a particle's candidates lie in (2L + 1)³ cells (27 for a slow one): the fullest
+        # cell bounds the scratch row
+        side = 2 * _layers(2.0 * rmax + (widest + widest), cell) + 1
+        buf = np.empty(side * side * side * fullest + 1, np.int64)
         found = np.empty(max(8 * N, 64), np.int64)
         P = 0
         for q in range(N):
-            n = _scan(x, radius, skin, cc, nx, ny, nz, start, members, q, buf, True)
+            n = _scan(x, radius, half_reach, fast, rmax, widest, cell, lo, cc, nx, ny, nz, start, members,
+                      q, buf, True)
             if P + n > found.shape[0]:          # grow (doubling: amortised O(1) per pair)
                 more = np.empty(max(2 * found.shape[0], P + n), np.int64)
                 for k in range(P):            # (a loop: Numba's parfor mis-sizes the slice copy)
@@ -212,7 +229,8 @@ def build_pairs(x, radius, skin, one_pass=False):
     else:
         nothing = np.empty(0, np.int64)
         for q in prange(N):
-            counts[q + 1] = _scan(x, radius, skin, cc, nx, ny, nz, start, members, q, nothing, False)
+            counts[q + 1] = _scan(x, radius, half_reach, fast, rmax, widest, cell, lo, cc, nx, ny, nz, start,
+                                  members, q, nothing, False)
         most = 0
         for q in range(N):
             most = max(most, counts[q + 1])
@@ -223,7 +241,8 @@ def build_pairs(x, radius, skin, one_pass=False):
         for ch in prange(chunks):
             buf = np.empty(most + 1, np.int64)   # one scratch row per chunk (see _scan)
             for q in range(ch * _CHUNK, min(N, (ch + 1) * _CHUNK)):
-                n = _scan(x, radius, skin, cc, nx, ny, nz, start, members, q, buf, True)
+                n = _scan(x, radius, half_reach, fast, rmax, widest, cell, lo, cc, nx, ny, nz, start,
+                          members, q, buf, True)
                 for k in range(n):
                     found[counts[q] + k] = buf[k]
     # 2. the pairs as (i, j) with i < j in index order, grouped by i (a counting sort) and
@@ -262,39 +281,84 @@ def build_pairs(x, radius, skin, one_pass=False):
 _CHUNK = 256
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _layers(reach, cell):
+    """Layers of cells around a sphere's own that hold every centre within ``reach``."""
+    return max(1, int(math.ceil(reach / cell)))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _gap(xk, c, lo, cell, n):
+    """Distance along one axis from a coordinate to the slab of cell index c (0 inside it; a
+    border cell reaches on outward, since the grid clips coordinates into it)."""
+    a = lo + c * cell
+    if xk < a and c > 0:
+        return a - xk
+    b = a + cell
+    if xk > b and c < n - 1:
+        return xk - b
+    return 0.0
+
+
 @njit(cache=True, error_model="numpy")
-def _scan(x, radius, skin, cc, nx, ny, nz, start, members, q, out, write):
-    """Partners of the particle i = members[q]: the members at positions k > q of the 27
-    cells around i's cell with |x_i − x_j| < R_i + R_j + skin; count them, and with
-    ``write`` store their indices in ``out[0:]`` (one slot more than their count).
+def _scan(x, radius, half_reach, fast, rmax, widest, cell, lo, cc, nx, ny, nz, start, members, q,
+          out, write):
+    """Partners of the particle i = members[q] with |x_i − x_j| < R_i + R_j + h_i + h_j;
+    count them, and with ``write`` store their indices in ``out[0:]`` (one slot more than
+    their count).
+
+    A slow i (the smallest share h) takes the slow members at positions k > q of the 27 cells
+    around its cell; a fast i scans the cells within its widest pair's reach
+    (R_i + R_max + h_i + h_max: the layers it needs, less the cells whose box lies farther)
+    and takes the slow members and the fast ones after it (k > q).  So a pair of two slow
+    spheres is found by the first in cell order, a pair with a fast one by the fast one (the
+    first of two fast ones): once each.  With every share equal all are slow and this is the
+    plain 27-cell half scan.
 
     The distance test has no branch: every candidate is stored at out[n] and n advanced by
     the test's outcome, which no branch predictor could learn (about a quarter pass)."""
     i = members[q]
     n = 0
-    xi0, xi1, xi2, ri = x[i, 0], x[i, 1], x[i, 2], radius[i]
-    for dz in range(-1, 2):
+    xi0, xi1, xi2, ri, hi = x[i, 0], x[i, 1], x[i, 2], radius[i], half_reach[i]
+    fi = fast[i]
+    L = 1
+    far2 = np.inf
+    if fi:
+        far = ri + rmax + (hi + widest)
+        L = _layers(far, cell)
+        # a hair wider: a centre on a cell's face may have been filed in the cell beside it
+        far2 = (far * (1.0 + 1e-9)) ** 2
+    for dz in range(-L, L + 1):
         cz = cc[i, 2] + dz
         if cz < 0 or cz >= nz:
             continue
-        for dy in range(-1, 2):
+        gz = _gap(xi2, cz, lo[2], cell, nz) if fi else 0.0
+        for dy in range(-L, L + 1):
             cy = cc[i, 1] + dy
             if cy < 0 or cy >= ny:
                 continue
-            for dx in range(-1, 2):
+            gy = _gap(xi1, cy, lo[1], cell, ny) if fi else 0.0
+            for dx in range(-L, L + 1):
                 cx = cc[i, 0] + dx
                 if cx < 0 or cx >= nx:
                     continue
-                cell = (cz * ny + cy) * nx + cx
-                for k in range(max(start[cell], q + 1), start[cell + 1]):
+                if fi:
+                    gx = _gap(xi0, cx, lo[0], cell, nx)
+                    if (gx * gx + gy * gy) + gz * gz >= far2:
+                        continue               # the whole cell lies beyond the widest pair
+                cell_id = (cz * ny + cy) * nx + cx
+                first = start[cell_id] if fi else max(start[cell_id], q + 1)
+                for k in range(first, start[cell_id + 1]):
                     j = members[k]
                     d0 = xi0 - x[j, 0]
                     d1 = xi1 - x[j, 1]
                     d2 = xi2 - x[j, 2]
-                    reach = ri + radius[j] + skin
+                    reach = ri + radius[j] + (hi + half_reach[j])
+                    # slow i: slow partners only; fast i: slow partners, and fast ones after it
+                    mine = fast[j] == 0 or (fi != 0 and k > q)
                     if write:
                         out[n] = j
-                    n += np.int64((d0 * d0 + d2 * d2) + d1 * d1 < reach * reach)
+                    n += np.int64(((d0 * d0 + d2 * d2) + d1 * d1 < reach * reach) & mine)
     return n
 
 
@@ -323,8 +387,9 @@ def _beyond_segment(p, o, x0, x1, x2, reach):
 
 
 @njit(cache=True, error_model="numpy")
-def build_wall_rows(x, radius, wkind, wpar, skin, t, prefilter=True):
-    """Wall candidates (wall w, particle p) with δ > −skin at time t, sorted by wall then particle.
+def build_wall_rows(x, radius, wkind, wpar, reach, t, prefilter=True):
+    """Wall candidates (wall w, particle p) with δ > −reach_p at time t (``reach`` (N,): each
+    sphere's share of the skin plus the wall's), sorted by wall then particle.
 
     A revolved wall (a drum's shell and end discs, a funnel's cone) first rules out the
     spheres far from it by a bounding-box test (:func:`_beyond_segment`): most of a drum's
@@ -340,10 +405,10 @@ def build_wall_rows(x, radius, wkind, wpar, skin, t, prefilter=True):
         revolved = prefilter and wkind[w] != PLANE
         o = wall_point(par, t)
         for p in range(N):
-            if revolved and _beyond_segment(par, o, x[p, 0], x[p, 1], x[p, 2], radius[p] + skin):
+            if revolved and _beyond_segment(par, o, x[p, 0], x[p, 1], x[p, 2], radius[p] + reach[p]):
                 continue
             d, _ = wall_contact(wkind[w], par, x[p, 0], x[p, 1], x[p, 2], radius[p], t)
-            if d > -skin:
+            if d > -reach[p]:
                 flag[w, p] = True
                 Q += 1
     ww = np.empty(Q, np.int64)
@@ -746,8 +811,8 @@ def finish_and_kick(mass, inertia, gravity, force, torque, x, v, omega, half_dt,
 @njit(cache=True, parallel=True, error_model="numpy")
 def kick_drift(x, v, omega, force, torque, mass, inertia, dt, x_ref, lim2):
     """Opening half-kick and drift of velocity Verlet: v += ½Δt F/m, ω += ½Δt T/I,
-    x += Δt v.  Returns how many particles moved more than √lim2 (= skin/2) since the last
-    neighbour build (NeighbourList.needs_rebuild)."""
+    x += Δt v.  Returns how many particles moved more than their share of the skin,
+    √lim2[p], since the last neighbour build (NeighbourList.needs_rebuild)."""
     N = mass.shape[0]
     h = 0.5 * dt
     moved = 0
@@ -759,7 +824,7 @@ def kick_drift(x, v, omega, force, torque, mass, inertia, dt, x_ref, lim2):
             omega[p, c] = omega[p, c] + h * torque[p, c] / I
             x[p, c] = x[p, c] + dt * v[p, c]
         d = (x[p, 0] - x_ref[p, 0], x[p, 1] - x_ref[p, 1], x[p, 2] - x_ref[p, 2])
-        if dot(d, d) > lim2:
+        if dot(d, d) > lim2[p]:
             moved += 1
     return moved
 
