@@ -1,5 +1,6 @@
 """The study's rates (refdem.diagnosis.study.summarise) count what the loop decided: the first
 effect it added after the refits chose, not only the calibrated point's leader."""
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -37,6 +38,20 @@ def test_negative_control_false_alarm_is_an_added_effect():
     r = summarise(rows, [case]).iloc[0]
     assert r.false_alarm_rate == pytest.approx(0.25)
     assert r.nothing_missing_rate == pytest.approx(0.5)
+    assert np.isnan(r.p0_uniformity_p)          # too few draws to judge the p-values' spread
+
+
+def test_negative_control_p_values_are_checked_for_uniformity():
+    """Under the null the lack-of-fit p is uniform: evenly spread p's pass, p's piled up near 0
+    (a noise model that is too small for the engine's seed noise) fail."""
+    case = Case("negative control", None, {}, (), expect="nothing missing")
+
+    def uniformity(ps):
+        rows = pd.DataFrame([dict(case="negative control", false_alarm=False, p0=p, dem_runs=1) for p in ps])
+        return summarise(rows, [case]).iloc[0].p0_uniformity_p
+
+    assert uniformity((np.arange(20) + 0.5) / 20) > 0.5
+    assert uniformity(np.linspace(0.001, 0.2, 20)) < 1e-6
 
 
 def test_fits_after_counts_the_lack_of_fit_apart_from_the_halving():

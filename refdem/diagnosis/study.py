@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 
 @dataclass(frozen=True)
@@ -89,6 +90,10 @@ def dem_cases() -> list[Case]:
     shifted = {"soil_soil.friction": 0.95, "soil_soil.rolling_friction": 0.42}
     return [
         Case("negative control", None, {}, cyl + drum, "nothing missing", shifted),
+        # the cheapest DEM false-alarm rate: the lifted cylinder alone (a draw is minutes on
+        # two workers, where the drum makes it about an hour); what the diagnosis says when
+        # nothing is missing, under the DEM's own seed noise rather than a stand-in's
+        Case("negative control, lifted cylinder", None, {}, cyl, "nothing missing", shifted),
         Case("cohesion", "cohesion", coh, cyl + funnel, base_values=shifted),
         Case("polydispersity", "polydispersity", {"size.relative_spread": 0.4}, cyl + drum,
              base_values=shifted),
@@ -204,6 +209,11 @@ def summarise(rows: pd.DataFrame, cases) -> pd.DataFrame:
         if case.effect is None:
             rec["false_alarm_rate"] = float(g.false_alarm.astype(bool).mean())
             rec["nothing_missing_rate"] = float((g.p0 > 0.05).mean())
+            # with nothing missing, the lack-of-fit p-value is uniform on (0, 1) when the test
+            # is calibrated: a small p here says the noise model (Eq. 1 of refdem.diagnosis.fit)
+            # misjudges this engine's seed noise, too small (p piling up near 0) or too large
+            rec["p0_uniformity_p"] = (float(stats.kstest(g.p0.astype(float), "uniform").pvalue)
+                                      if len(g) >= 5 else math.nan)
         elif case.expect.startswith("cannot"):
             rec["verdict_rate"] = float((g.verdict == case.expect).mean())
         else:
