@@ -82,7 +82,8 @@ def cmd_verify(args) -> int:
         raise SpecError(f"--workers must be >= 1, got {args.workers}")
     with _open_existing(args.store) as store:
         v = verify_store(store, campaign=args.campaign, per_condition=args.per_condition,
-                         seed=args.seed, match=args.match, executor=args.executor, workers=args.workers,
+                         seed=args.seed, match=args.match, warmup=not args.no_warmup,
+                         executor=args.executor, workers=args.workers,
                          scheduler=args.scheduler, progress=None if args.quiet else print)
     table = v.table()
     if args.csv:
@@ -144,6 +145,9 @@ def _build(p: argparse.ArgumentParser) -> None:
     v.add_argument("--workers", type=int, default=None, help="parallel reruns (default: cores)")
     v.add_argument("--scheduler", default=None, metavar="ADDR",
                    help="a running Dask scheduler, tcp://HOST:PORT (with --executor dask)")
+    v.add_argument("--no-warmup", action="store_true",
+                   help="time every rerun, the workers' first too (by default each worker first "
+                        "does one untimed run: a fresh worker's first run loads the compiled code)")
     v.add_argument("--csv", default=None, metavar="OUT", help="also write the per-condition table here")
     v.add_argument("--quiet", action="store_true", help="no line per rerun")
     v.set_defaults(campaign_func=cmd_verify)

@@ -30,7 +30,7 @@ import json
 import math
 import random
 import statistics
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from refdem.campaign.task import Task
 
@@ -199,11 +199,12 @@ def sample_runs(rows, per_condition: int, seed: int = 0, match: str | None = Non
 
 
 def verify_store(store, *, campaign: str | None = None, per_condition: int = 2, seed: int = 0,
-                 match: str | None = None, executor="processes", workers: int | None = None, scheduler: str | None = None,
+                 match: str | None = None, warmup: bool = True, executor="processes", workers: int | None = None, scheduler: str | None = None,
                  progress=print) -> Verification:
     """Rerun ``per_condition`` of ``store``'s done runs of each condition (of one ``campaign``,
     or all; with ``match``, of the conditions whose name contains it, or all of several) here and compare them with
-    what the store holds (module docstring).  Nothing is
+    what the store holds (module docstring); ``warmup``: one untimed run per worker before the
+    timed ones.  Nothing is
     written to the store.  Runs go through an executor of :mod:`.executors` (one thread per
     run in ``processes`` and ``dask``: time them as the store's were made)."""
     from refdem.campaign.executors import Executor, make_executor
@@ -233,6 +234,19 @@ def verify_store(store, *, campaign: str | None = None, per_condition: int = 2, 
     ex = make_executor(executor, workers, scheduler) if owned else executor
     reruns, queue, in_flight = [], list(tasks), 0
     try:
+        if warmup:
+            # one untimed run per worker first (the cheapest sampled): a fresh worker's first
+            # run loads the backend's compiled code, which no stored run of a long campaign
+            # paid more than once per worker — in a sample of a few dozen it would weigh
+            cheapest = min(sample, key=lambda cr: float((cr[1]["provenance"] or {}).get("wall_time") or 0.0))
+            task = tasks[cheapest[1]["key"]][2]
+            if progress:
+                progress(f"warming up {ex.slots} worker(s) with one untimed run each")
+            for _ in range(ex.slots):
+                ex.submit(replace(task))       # a new object each (Dask keys a task by its id)
+            pending = ex.slots
+            while pending:
+                pending -= len(ex.wait(timeout=0.5))
         while queue or in_flight:
             while queue and in_flight < ex.slots:
                 ex.submit(tasks[queue.pop(0)][2])
