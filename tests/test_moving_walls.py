@@ -324,10 +324,13 @@ def test_sphere_on_lifted_disc_is_carried_up_and_stops_with_it(backend, model_fo
 
 
 # --------------------------------------------------------------------------- numba = reference
-def test_numba_follows_the_reference_with_moving_walls():
+@pytest.mark.parametrize("skin_set", [True, False], ids=["one skin", "numba's own shares"])
+def test_numba_follows_the_reference_with_moving_walls(skin_set):
     """The numba backend computes the moving walls with the reference's arithmetic: the same
     trajectory to the last bit with a lifted, spinning cylinder, a disc sliding sideways and a
-    piston plane, through many Verlet rebuilds (measured: identical)."""
+    piston plane, through many Verlet rebuilds (measured: identical) — with one skin set for
+    both (one rebuild schedule), and with numba's own skin shared out by speed
+    (NumbaEngine.skin_shares: another schedule, measured 41 rebuilds against 131, the same bits)."""
     pytest.importorskip("numba")
     pytest.importorskip("refdem_numba")
     soil, steel = SOIL, STEEL
@@ -351,10 +354,15 @@ def test_numba_follows_the_reference_with_moving_walls():
                      particles=Particles(x=x, radius=r, material=soil.name, v=rng.normal(0, 0.1, (n, 3))),
                      walls=walls, stop=StopRule(max_time=1.0, max_steps=1500),
                      record=Record(every=100, fields=("x", "v", "omega", "force", "torque"), contacts=True),
-                     skin=0.3 * r)   # one skin for both (numba's default is its own), so one rebuild schedule
+                     # one skin for both (numba's default is its own), so one rebuild schedule
+                     skin=0.3 * r if skin_set else None)
     ref = refdem.get_backend("numpy").run(sim)
     got = refdem.get_backend("numba").run(sim)
-    assert ref.steps == got.steps == 1500 and ref.info["neighbour_builds"] == got.info["neighbour_builds"] > 5
+    assert ref.steps == got.steps == 1500 and ref.info["neighbour_builds"] > 5
+    if skin_set:
+        assert got.info["neighbour_builds"] == ref.info["neighbour_builds"]
+    else:
+        assert 0 < got.info["neighbour_builds"] < ref.info["neighbour_builds"]
     touched = set(np.concatenate([f["contacts"]["j"] for f in ref.frames]).tolist())
     assert {-1, -2, -3} <= touched                 # every moving wall was hit
     for fr, fg in zip(ref.frames, got.frames):

@@ -310,8 +310,12 @@ class NumbaEngine(StateHooks):
         self.tables = MaterialTables(sim, self.model.coefficients)
         self.material_names = self.tables.names
         self.state = ParticleState()
-        # the Verlet skin: the simulation's own when it sets one, else SKIN_FACTOR × the default
+        # the Verlet skin: the simulation's own when it sets one, else SKIN_FACTOR × the default;
+        # each sphere's own share of it (skin_shares) only when the backend chooses the skin: a
+        # skin the simulation sets is used as the classic list, skin/2 for every sphere (the
+        # reference's rebuild schedule, step for step)
         self.skin = sim.verlet_skin() if sim.skin is not None else SKIN_FACTOR * sim.verlet_skin()
+        self.skin_per_sphere = sim.skin is None
         self.dt = sim.dt
         self.t = 0.0      # set by the driver
         self.step = 0
@@ -376,14 +380,17 @@ class NumbaEngine(StateHooks):
         return (self.reorder_above is not None and len(self.state) >= self.reorder_above
                 and self.nlist.builds % self.reorder_every == 0)
 
-    def skin_shares(self) -> np.ndarray:
+    def skin_shares(self) -> np.ndarray | None:
         """Each sphere's share h of the skin for the next list: the distance it covers in
         SKIN_STEPS steps at its speed now, between the even share skin/2 and SKIN_SHARE_CAP
         times that.  The still bulk keeps skin/2; a falling or avalanching sphere gets more,
         so that it no longer forces a rebuild every few steps while the rest have hardly moved
         (the 6 mm funnel: 10 % of the spheres had used 69 % of their skin/2 by each rebuild,
         the median sphere 10 %).  Only how often the lists are rebuilt and how many
-        non-touching rows they hold depends on it, never a number (NeighbourList.build)."""
+        non-touching rows they hold depends on it, never a number (NeighbourList.build).
+        None (skin/2 for every sphere) when the simulation set the skin itself."""
+        if not self.skin_per_sphere:
+            return None
         h0 = 0.5 * self.skin
         v = self.state.v
         speed = np.sqrt(np.einsum("ij,ij->i", v, v))
