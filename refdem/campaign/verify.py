@@ -180,7 +180,9 @@ def sample_runs(rows, per_condition: int, seed: int = 0, match: str | None = Non
     """(sample, runs per condition, stored time per condition) from a store's done rows:
     ``per_condition`` runs drawn at random (``seed``) from each condition (only the conditions
     whose string of :func:`condition_of` contains ``match`` — a string, or several that must
-    all be in it — when given)."""
+    all be in it — when given).  The sample is of (label, row); conditions are named by their
+    :func:`short_labels` (unique: two conditions of one experiment differ in some argument,
+    which then varies)."""
     if per_condition < 1:
         raise ValueError(f"per_condition must be >= 1, got {per_condition}")
     groups: dict = {}
@@ -188,25 +190,29 @@ def sample_runs(rows, per_condition: int, seed: int = 0, match: str | None = Non
         cond = condition_of(r["experiment"], r["arguments"])
         if _matches(cond, match):
             groups.setdefault(cond, []).append(r)
+    labels = short_labels({c: (rs[0]["experiment"], condition_parts(rs[0]["experiment"], rs[0]["arguments"]))
+                           for c, rs in groups.items()})
     rng = random.Random(seed)
     sample, counts, times = [], {}, {}
     for cond in sorted(groups):
         rs = sorted(groups[cond], key=lambda r: r["key"])
-        counts[cond] = len(rs)
-        times[cond] = sum(float((r["provenance"] or {}).get("wall_time") or 0.0) for r in rs)
-        sample += [(cond, r) for r in rng.sample(rs, min(per_condition, len(rs)))]
+        label = labels[cond]
+        counts[label] = len(rs)
+        times[label] = sum(float((r["provenance"] or {}).get("wall_time") or 0.0) for r in rs)
+        sample += [(label, r) for r in rng.sample(rs, min(per_condition, len(rs)))]
     return sample, counts, times
 
 
 def verify_store(store, *, campaign: str | None = None, per_condition: int = 2, seed: int = 0,
-                 match: str | None = None, warmup: bool = True, executor="processes", workers: int | None = None, scheduler: str | None = None,
+                 match: str | None = None, warmup: bool = True, executor="processes",
+                 workers: int | None = None, scheduler: str | None = None,
                  progress=print) -> Verification:
     """Rerun ``per_condition`` of ``store``'s done runs of each condition (of one ``campaign``,
-    or all; with ``match``, of the conditions whose name contains it, or all of several) here and compare them with
-    what the store holds (module docstring); ``warmup``: one untimed run per worker before the
-    timed ones.  Nothing is
-    written to the store.  Runs go through an executor of :mod:`.executors` (one thread per
-    run in ``processes`` and ``dask``: time them as the store's were made)."""
+    or all; with ``match``, of the conditions whose name contains it, or all of several) here
+    and compare them with what the store holds (module docstring); ``warmup``: one untimed
+    run per worker before the timed ones.  Nothing is written to the store.  Runs go through
+    an executor of :mod:`.executors` (one thread per run in ``processes`` and ``dask``: time
+    them as the store's were made)."""
     from refdem.campaign.executors import Executor, make_executor
 
     rows = store.rows(campaign, state="done")
@@ -216,15 +222,7 @@ def verify_store(store, *, campaign: str | None = None, per_condition: int = 2, 
     if not sample:
         conds = sorted({condition_of(r["experiment"], r["arguments"]) for r in rows})
         raise ValueError(f"no condition of {store.path} matches {match!r}; there are: {conds}")
-    # conditions named by what varies between those of each experiment (unique: two
-    # conditions of one experiment differ in some argument, which then varies)
-    parts = {}
-    for r in rows:
-        cond = condition_of(r["experiment"], r["arguments"])
-        if cond in counts:
-            parts[cond] = (r["experiment"], condition_parts(r["experiment"], r["arguments"]))
-    labels = short_labels(parts)
-    tasks = {r["key"]: (labels[cond], r, Task(key=r["key"], arguments=r["arguments"], backend=r["backend"],
+    tasks = {r["key"]: (cond, r, Task(key=r["key"], arguments=r["arguments"], backend=r["backend"],
                                       seed=r["seed"], modules=tuple(r["modules"] or ())))
              for cond, r in sample}
     if progress:
@@ -270,5 +268,4 @@ def verify_store(store, *, campaign: str | None = None, per_condition: int = 2, 
         if owned:
             ex.shutdown()
     reruns.sort(key=lambda r: (r.condition, r.key))
-    return Verification(reruns, {labels[c]: n for c, n in counts.items()},
-                        {labels[c]: t for c, t in times.items()})
+    return Verification(reruns, counts, times)

@@ -215,7 +215,7 @@ def build_pairs(x, radius, half_reach, one_pass=False):
         found = np.empty(max(8 * N, 64), np.int64)
         P = 0
         for q in range(N):
-            n = _scan(x, radius, half_reach, fast, rmax, widest, cell, lo, cc, nx, ny, nz, start, members,
+            n = _scan(x, radius, half_reach, fast, rmax, widest, cell, cc, nx, ny, nz, start, members,
                       q, buf, True)
             if P + n > found.shape[0]:          # grow (doubling: amortised O(1) per pair)
                 more = np.empty(max(2 * found.shape[0], P + n), np.int64)
@@ -229,7 +229,7 @@ def build_pairs(x, radius, half_reach, one_pass=False):
     else:
         nothing = np.empty(0, np.int64)
         for q in prange(N):
-            counts[q + 1] = _scan(x, radius, half_reach, fast, rmax, widest, cell, lo, cc, nx, ny, nz, start,
+            counts[q + 1] = _scan(x, radius, half_reach, fast, rmax, widest, cell, cc, nx, ny, nz, start,
                                   members, q, nothing, False)
         most = 0
         for q in range(N):
@@ -241,7 +241,7 @@ def build_pairs(x, radius, half_reach, one_pass=False):
         for ch in prange(chunks):
             buf = np.empty(most + 1, np.int64)   # one scratch row per chunk (see _scan)
             for q in range(ch * _CHUNK, min(N, (ch + 1) * _CHUNK)):
-                n = _scan(x, radius, half_reach, fast, rmax, widest, cell, lo, cc, nx, ny, nz, start,
+                n = _scan(x, radius, half_reach, fast, rmax, widest, cell, cc, nx, ny, nz, start,
                           members, q, buf, True)
                 for k in range(n):
                     found[counts[q] + k] = buf[k]
@@ -287,33 +287,19 @@ def _layers(reach, cell):
     return max(1, int(math.ceil(reach / cell)))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _gap(xk, c, lo, cell, n):
-    """Distance along one axis from a coordinate to the slab of cell index c (0 inside it; a
-    border cell reaches on outward, since the grid clips coordinates into it)."""
-    a = lo + c * cell
-    if xk < a and c > 0:
-        return a - xk
-    b = a + cell
-    if xk > b and c < n - 1:
-        return xk - b
-    return 0.0
-
-
 @njit(cache=True, error_model="numpy")
-def _scan(x, radius, half_reach, fast, rmax, widest, cell, lo, cc, nx, ny, nz, start, members, q,
+def _scan(x, radius, half_reach, fast, rmax, widest, cell, cc, nx, ny, nz, start, members, q,
           out, write):
     """Partners of the particle i = members[q] with |x_i − x_j| < R_i + R_j + h_i + h_j;
     count them, and with ``write`` store their indices in ``out[0:]`` (one slot more than
     their count).
 
     A slow i (the smallest share h) takes the slow members at positions k > q of the 27 cells
-    around its cell; a fast i scans the cells within its widest pair's reach
-    (R_i + R_max + h_i + h_max: the layers it needs, less the cells whose box lies farther)
-    and takes the slow members and the fast ones after it (k > q).  So a pair of two slow
-    spheres is found by the first in cell order, a pair with a fast one by the fast one (the
-    first of two fast ones): once each.  With every share equal all are slow and this is the
-    plain 27-cell half scan.
+    around its cell; a fast i scans the layers of cells its widest pair's reach needs
+    (R_i + R_max + h_i + h_max) and takes the slow members and the fast ones after it
+    (k > q).  So a pair of two slow spheres is found by the first in cell order, a pair with
+    a fast one by the fast one (the first of two fast ones): once each.  With every share
+    equal all are slow and this is the plain 27-cell half scan.
 
     The distance test has no branch: every candidate is stored at out[n] and n advanced by
     the test's outcome, which no branch predictor could learn (about a quarter pass)."""
@@ -321,31 +307,19 @@ def _scan(x, radius, half_reach, fast, rmax, widest, cell, lo, cc, nx, ny, nz, s
     n = 0
     xi0, xi1, xi2, ri, hi = x[i, 0], x[i, 1], x[i, 2], radius[i], half_reach[i]
     fi = fast[i]
-    L = 1
-    far2 = np.inf
-    if fi:
-        far = ri + rmax + (hi + widest)
-        L = _layers(far, cell)
-        # a hair wider: a centre on a cell's face may have been filed in the cell beside it
-        far2 = (far * (1.0 + 1e-9)) ** 2
+    L = _layers(ri + rmax + (hi + widest), cell) if fi else 1
     for dz in range(-L, L + 1):
         cz = cc[i, 2] + dz
         if cz < 0 or cz >= nz:
             continue
-        gz = _gap(xi2, cz, lo[2], cell, nz) if fi else 0.0
         for dy in range(-L, L + 1):
             cy = cc[i, 1] + dy
             if cy < 0 or cy >= ny:
                 continue
-            gy = _gap(xi1, cy, lo[1], cell, ny) if fi else 0.0
             for dx in range(-L, L + 1):
                 cx = cc[i, 0] + dx
                 if cx < 0 or cx >= nx:
                     continue
-                if fi:
-                    gx = _gap(xi0, cx, lo[0], cell, nx)
-                    if (gx * gx + gy * gy) + gz * gz >= far2:
-                        continue               # the whole cell lies beyond the widest pair
                 cell_id = (cz * ny + cy) * nx + cx
                 first = start[cell_id] if fi else max(start[cell_id], q + 1)
                 for k in range(first, start[cell_id + 1]):
