@@ -86,3 +86,20 @@ def test_as_good_as_truth_counts_a_final_fit_within_one_of_the_truths_chi2():
     r = summarise(rows, [case]).iloc[0]
     assert r.as_good_as_truth_rate == pytest.approx(1 / 3)
     assert r.fits_after_rate == 0.0
+
+
+def test_model_seeds_fixed_or_drawn_per_draw():
+    """``fixed``: one set for every draw (the model's seed error shared by all draws);
+    ``per-draw``: each draw its own, never a laboratory seed (those start at 10,000)."""
+    from refdem.diagnosis.study import FIXED_MODEL_SEEDS, model_seeds_for
+
+    assert model_seeds_for(0) == model_seeds_for(7) == FIXED_MODEL_SEEDS
+    drawn = [model_seeds_for(j, "per-draw") for j in range(20)]
+    assert all(len(s) == 3 for s in drawn)
+    flat = [x for s in drawn for x in s]
+    assert len(set(flat)) == len(flat) and max(flat) < 10_000
+    assert model_seeds_for(3, (5, 6)) == (5, 6)
+    with pytest.raises(ValueError, match="valid: 'fixed', 'per-draw'"):
+        model_seeds_for(0, "random")
+    with pytest.raises(ValueError, match="below 10,000"):
+        model_seeds_for(0, (10_001,))

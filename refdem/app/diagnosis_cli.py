@@ -90,6 +90,9 @@ def add_subparser(sub) -> None:
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--jacobian", default="auto", choices=JACOBIAN_CHOICES,
                    help="the calibrations' Jacobian update (see `refdem investigate --help`)")
+    p.add_argument("--model-seeds", default="fixed", choices=["fixed", "per-draw"],
+                   help="fixed: the model at seeds 1001-1003 in every draw (the draws vary the "
+                   "laboratory's noise only); per-draw: each draw its own three model seeds")
     p.set_defaults(func=_cmd_study)
 
 
@@ -213,7 +216,7 @@ def _cmd_study(args) -> int:
             raise SystemExit(f"unknown case(s) {sorted(missing)}; valid: {[c.name for c in allc]}")
     summary = study.run_study(args.out, world=args.world, draws=args.draws, cases=cases,
                               backend=args.backend, executor=args.executor, workers=args.workers,
-                              jacobian=args.jacobian)
+                              jacobian=args.jacobian, model_seeds=args.model_seeds)
     print(summary.to_string(index=False))
     return 0
 

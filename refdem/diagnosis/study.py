@@ -161,7 +161,32 @@ def chi2_at(spec, comparison, predictor) -> float:
     return float(z @ z)
 
 
-def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds=(1001, 1002, 1003),
+FIXED_MODEL_SEEDS = (1001, 1002, 1003)
+
+
+def model_seeds_for(draw: int, model_seeds="fixed", m: int = 3) -> tuple:
+    """The model's seeds in draw ``draw``.
+
+    ``"fixed"``: 1001–1003 in every draw, so the draws vary the laboratory's noise only and
+    the model's own seed error is one realisation shared by all of them.  ``"per-draw"``: m
+    seeds of the draw's own (1001 + m·draw, ...), so each draw also draws the model's seed
+    error, as a user with new measurements would.  A tuple is used as given.  None of them
+    meets a laboratory seed (those start at 10,000)."""
+    if model_seeds == "fixed":
+        return FIXED_MODEL_SEEDS
+    if model_seeds == "per-draw":
+        return tuple(1001 + m * draw + k for k in range(m))
+    if isinstance(model_seeds, str):
+        raise ValueError(f"unknown model_seeds {model_seeds!r}; valid: 'fixed', 'per-draw', "
+                         "or a tuple of seeds")
+    seeds = tuple(int(s) for s in model_seeds)
+    if not seeds or any(s >= 10_000 for s in seeds):
+        raise ValueError(f"model seeds {seeds} must be non-empty and below 10,000 "
+                         "(the laboratory's seeds start there)")
+    return seeds
+
+
+def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="fixed",
              store=None, executor="serial", workers=None, max_steps=2, jacobian="auto"):
     from refdem.diagnosis.investigate import investigate
     from refdem.diagnosis.model_spec import ModelSpec
@@ -169,6 +194,7 @@ def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds=(100
 
     base = study_model()
     truth = truth_spec(case, base)
+    model_seeds = model_seeds_for(draw, model_seeds)
     lab_seeds = range(10_000 * (draw + 1), 10_000 * (draw + 1) + replicates)
     if store is None:
         raise ValueError("run_case needs a store (a RunStore or a path)")
@@ -187,7 +213,8 @@ def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds=(100
         verdict = "nothing missing" if cmp0.lof.p_value > 0.05 else "lack of fit"
     added = [a for _, _, a in inv.steps[1:] if a]
     final = inv.steps[-1][0]
-    return {"case": case.name, "draw": draw, "p0": h.p_value.iloc[0], "rms_z0": h.rms_z.iloc[0],
+    return {"case": case.name, "draw": draw, "model_seeds": " ".join(map(str, model_seeds)),
+            "p0": h.p_value.iloc[0], "rms_z0": h.rms_z.iloc[0],
             "chi2_final": float(final.lof.chi2), "dof_final": int(final.lof.dof),
             "chi2_truth": chi2_at(truth, final, pred),
             "first": first, "verdict": verdict,
@@ -244,7 +271,7 @@ def summarise(rows: pd.DataFrame, cases) -> pd.DataFrame:
 
 def run_study(out, *, world="standin", draws=20, cases=None, backend=None, store=None,
               executor="serial", workers=None, progress=print,
-              jacobian="auto") -> pd.DataFrame:
+              jacobian="auto", model_seeds="fixed") -> pd.DataFrame:
     """Every case × ``draws``; writes ``runs.csv`` and ``summary.csv``/``summary.md`` in ``out``."""
     from refdoe.paper.section import md_table
 
@@ -270,7 +297,7 @@ def run_study(out, *, world="standin", draws=20, cases=None, backend=None, store
     for case in cases:
         for j in range(draws):
             r = run_case(case, j, backend=backend, store=store, executor=executor, workers=workers,
-                         jacobian=jacobian)
+                         jacobian=jacobian, model_seeds=model_seeds)
             rows.append(r)
             if progress:
                 progress(f"{case.name} draw {j}: first {r['first']}, verdict {r['verdict']}, "
@@ -279,6 +306,9 @@ def run_study(out, *, world="standin", draws=20, cases=None, backend=None, store
     df = pd.DataFrame(rows)
     summary = summarise(df, cases)
     summary.to_csv(out / "summary.csv", index=False)
-    (out / "summary.md").write_text(f"# Diagnosis study ({world}, backend {backend}, {draws} draws)\n\n"
+    seeds_note = "model seeds 1001-1003 in every draw" if model_seeds == "fixed" else (
+        "model seeds drawn anew in each draw" if model_seeds == "per-draw" else f"model seeds {model_seeds}")
+    (out / "summary.md").write_text(f"# Diagnosis study ({world}, backend {backend}, {draws} draws, "
+                                    f"{seeds_note})\n\n"
                                     + md_table(summary.round(3), index=False) + "\n")
     return summary
