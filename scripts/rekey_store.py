@@ -10,7 +10,11 @@ hold).  A store made with format 1 holds the same runs under the old keys; this 
 recomputes each row's key from the row's own ``arguments``, ``modules``, ``backend`` and
 ``seed`` — the very inputs ``Experiment.key`` reads — checks that no two rows collapse onto
 one key, rewrites ``runs.key`` and ``campaign_runs.key`` in one transaction, and records the
-format in the store's ``meta`` table.  A store already in the current format is left as it is.
+format in the store's ``meta`` table.  A finished run's observables carry its key too
+(``info["key"]``, written by the run itself); that copy is rewritten with it, so that a run
+read from the store names the key it is stored under.  A store already in the current format
+has its keys left as they are, and only such stale copies mended (a store rekeyed before
+this script rewrote them: their ``info["key"]`` still held the format-1 key).
 """
 from __future__ import annotations
 
@@ -25,13 +29,32 @@ from refdem.campaign.store import KEY_VERSION
 from refdem.errors import InvalidParameterError
 
 
+def _info_key_fixes(db) -> list[tuple[str, str]]:
+    """(observables JSON with ``info["key"]`` set to the row's key, key) for every finished run
+    whose observables name another key."""
+    out = []
+    for key, obs in db.execute("SELECT key, observables FROM runs WHERE observables IS NOT NULL"):
+        o = json.loads(obs)
+        info = o.get("info")
+        if isinstance(info, dict) and "key" in info and info["key"] != key:
+            info["key"] = key
+            out.append((json.dumps(o, sort_keys=True, allow_nan=True), key))
+    return out
+
+
 def rekey(path: Path) -> int:
     """Rekey the store at ``path``; returns the number of keys that changed."""
     db = sqlite3.connect(path, isolation_level=None)
     try:
         meta = dict(db.execute("SELECT name, value FROM meta").fetchall())
         if meta.get("key_version") == str(KEY_VERSION):
-            print(f"{path}: already key format {KEY_VERSION}")
+            db.execute("BEGIN IMMEDIATE")
+            fixes = _info_key_fixes(db)
+            db.executemany("UPDATE runs SET observables = ? WHERE key = ?", fixes)
+            db.execute("COMMIT")
+            db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+            print(f"{path}: already key format {KEY_VERSION}"
+                  + (f"; {len(fixes)} runs' info[\"key\"] set to the key they are stored under" if fixes else ""))
             return 0
         rows = db.execute("SELECT key, arguments, modules, backend, seed FROM runs").fetchall()
         new_of = {}
@@ -49,6 +72,8 @@ def rekey(path: Path) -> int:
             if old != new:
                 db.execute("UPDATE runs SET key = ? WHERE key = ?", (new, old))
                 db.execute("UPDATE campaign_runs SET key = ? WHERE key = ?", (new, old))
+        fixes = _info_key_fixes(db)
+        db.executemany("UPDATE runs SET observables = ? WHERE key = ?", fixes)
         db.execute("INSERT OR REPLACE INTO meta VALUES ('key_version', ?)", (str(KEY_VERSION),))
         db.execute("COMMIT")
         # everything into the main file: closing the last connection then removes the -wal and

@@ -187,6 +187,8 @@ def test_store_of_an_older_key_format_is_refused_and_rekeyed(tmp_path):
         assert dict(store.db.execute("SELECT name, value FROM meta"))["key_version"] == "2"
     con = sqlite3.connect(path)
     con.execute("DELETE FROM meta WHERE name = 'key_version'")
+    # a DEM run's observables name its key (info["key"]); the stand-in's do not: given one here
+    con.execute("UPDATE runs SET observables = json_set(observables, '$.info.key', 'old-' || key)")
     con.execute("UPDATE runs SET key = 'old-' || key")          # foreign keys are off here
     con.execute("UPDATE campaign_runs SET key = 'old-' || key")
     con.commit()
@@ -203,3 +205,18 @@ def test_store_of_an_older_key_format_is_refused_and_rekeyed(tmp_path):
         again = run_campaign(spec(), store, "serial", progress=False)
         assert (again.computed, again.skipped_done) == (0, 6)
         assert sorted(store.campaign_keys("t")) == sorted(t.key for t in spec().tasks())
+        # each run's own copy of its key follows it
+        rows = store.rows("t")
+        assert rows and all(r["observables"]["info"]["key"] == r["key"] for r in rows)
+    # a store rekeyed before the script rewrote those copies: mended, its keys untouched
+    con = sqlite3.connect(path)
+    con.execute("UPDATE runs SET observables = json_set(observables, '$.info.key', 'old-' || key)")
+    con.commit()
+    con.close()
+    out = subprocess.run([sys.executable, str(root / "scripts" / "rekey_store.py"), str(path)],
+                         capture_output=True, text=True, cwd=tmp_path,
+                         env={**__import__("os").environ, "PYTHONPATH": str(root / "tests")})
+    assert out.returncode == 0, out.stderr
+    assert 'already key format 2; 6 runs\' info["key"] set' in out.stdout
+    with RunStore(path) as store:
+        assert all(r["observables"]["info"]["key"] == r["key"] for r in store.rows("t"))
