@@ -5,7 +5,8 @@ Whatever the executor, the loop is the same: keep every slot busy with a pending
 (``done``, ``failed``, or back to ``pending`` when its worker died), and on SIGINT/SIGTERM stop
 the workers and return the runs in flight to ``pending``.  Runs already done — in this campaign
 or any other in the same store — are never computed again; failed runs only with
-``retry_failed``.
+``retry_failed``.  The runs start longest first, by the run times the store already holds
+(:mod:`.schedule`), so that a batch's long runs do not come last and hold it up.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 from refdem.campaign.errors import CampaignStopped
 from refdem.campaign.executors import Executor, check_executor, make_executor
 from refdem.campaign.progress import CampaignProgress, StopRequest
+from refdem.campaign.schedule import ORDERS, longest_first, run_times
 from refdem.campaign.spec import Spec
 from refdem.campaign.store import RunStore, this_owner
 from refdem.campaign.task import Task
@@ -67,13 +69,13 @@ def batch_identity(name: str) -> tuple[str, str]:
 def run_campaign(spec: Spec, store: RunStore, executor: Executor | str = "processes", *,
                  workers: int | None = None, scheduler: str | None = None,
                  retry_failed: bool = False, progress: bool = True, stream=None,
-                 spec_text: str = "") -> CampaignReport:
+                 spec_text: str = "", order: str = "longest-first") -> CampaignReport:
     """Compute the runs of ``spec`` that ``store`` does not hold yet and record them there."""
     if not isinstance(executor, Executor):
         check_executor(executor, workers, scheduler)
     return run_tasks(spec.tasks(), store, executor, name=spec.name, workers=workers,
                      scheduler=scheduler, retry_failed=retry_failed, progress=progress,
-                     stream=stream,
+                     stream=stream, order=order,
                      spec_text=spec_text or json.dumps(spec.canonical(), indent=1),
                      spec_sha256=spec.sha256())
 
@@ -81,7 +83,8 @@ def run_campaign(spec: Spec, store: RunStore, executor: Executor | str = "proces
 def run_tasks(tasks, store: RunStore, executor: Executor | str = "processes", *, name: str,
               workers: int | None = None, scheduler: str | None = None,
               retry_failed: bool = False, progress: bool = True, stream=None,
-              spec_text: str | None = None, spec_sha256: str | None = None) -> CampaignReport:
+              spec_text: str | None = None, spec_sha256: str | None = None,
+              order: str = "longest-first") -> CampaignReport:
     """Compute the :class:`~refdem.campaign.task.Task` s that ``store`` does not hold yet and
     record them there, under campaign ``name``.
 
@@ -90,7 +93,8 @@ def run_tasks(tasks, store: RunStore, executor: Executor | str = "processes", *,
     ``done`` in the store (of any campaign) are not computed again, ``failed`` ones only with
     ``retry_failed``.  ``spec_text``/``spec_sha256`` identify the campaign when it comes from a
     spec (:func:`run_campaign`); without them the campaign is an open batch that later calls
-    with the same ``name`` extend (:func:`batch_identity`).
+    with the same ``name`` extend (:func:`batch_identity`).  ``order``: ``"longest-first"``
+    (the default; :mod:`refdem.campaign.schedule`) or ``"given"`` (the tasks' own order).
     """
     t_setup = time.perf_counter()
     tasks = list(tasks)
@@ -99,6 +103,8 @@ def run_tasks(tasks, store: RunStore, executor: Executor | str = "processes", *,
             raise TypeError(f"run_tasks takes refdem.campaign.Task objects, got {type(t).__name__}")
     if not isinstance(name, str) or not name:
         raise ValueError(f"run_tasks needs a campaign name (a non-empty string), got {name!r}")
+    if order not in ORDERS:
+        raise ValueError(f"unknown order {order!r}; valid: {list(ORDERS)}")
     if not isinstance(executor, Executor):
         check_executor(executor, workers, scheduler)
     if spec_sha256 is None:
@@ -125,6 +131,9 @@ def run_tasks(tasks, store: RunStore, executor: Executor | str = "processes", *,
         report.overhead = {"setup_s": setup, "per_run_s": 0.0, "runs": 0}
         return report
 
+    times = run_times(store)
+    if order == "longest-first" and len(todo) > 1:
+        todo = longest_first(todo, times)
     owner = this_owner()
     stop = StopRequest()
     in_flight: dict[str, object] = {}
@@ -145,6 +154,7 @@ def run_tasks(tasks, store: RunStore, executor: Executor | str = "processes", *,
             elif o["ok"]:
                 store.complete(t.key, o["observables"], o["provenance"], o.get("arrays"))
                 run_time += o["provenance"]["wall_time"]
+                times.add(t.backend, t.arguments, o["provenance"]["wall_time"])
                 report.computed += 1
                 bar.done += 1
             else:
