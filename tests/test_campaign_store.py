@@ -196,11 +196,15 @@ def test_store_of_an_older_key_format_is_refused_and_rekeyed(tmp_path):
     with pytest.raises(StoreKeyFormatError, match=r"format 1.*rekey_store\.py"):
         RunStore(path)
     root = Path(__file__).resolve().parents[1]
-    out = subprocess.run([sys.executable, str(root / "scripts" / "rekey_store.py"), str(path)],
-                         capture_output=True, text=True, cwd=tmp_path,
-                         env={**__import__("os").environ, "PYTHONPATH": str(root / "tests")})
-    assert out.returncode == 0, out.stderr
-    assert "6 of 6 keys rewritten" in out.stdout
+
+    def rekey_script():
+        out = subprocess.run([sys.executable, str(root / "scripts" / "rekey_store.py"), str(path)],
+                             capture_output=True, text=True, cwd=tmp_path,
+                             env={**__import__("os").environ, "PYTHONPATH": str(root / "tests")})
+        assert out.returncode == 0, out.stderr
+        return out.stdout
+
+    assert "6 of 6 keys rewritten" in rekey_script()
     with RunStore(path) as store:
         again = run_campaign(spec(), store, "serial", progress=False)
         assert (again.computed, again.skipped_done) == (0, 6)
@@ -213,10 +217,6 @@ def test_store_of_an_older_key_format_is_refused_and_rekeyed(tmp_path):
     con.execute("UPDATE runs SET observables = json_set(observables, '$.info.key', 'old-' || key)")
     con.commit()
     con.close()
-    out = subprocess.run([sys.executable, str(root / "scripts" / "rekey_store.py"), str(path)],
-                         capture_output=True, text=True, cwd=tmp_path,
-                         env={**__import__("os").environ, "PYTHONPATH": str(root / "tests")})
-    assert out.returncode == 0, out.stderr
-    assert 'already key format 2; 6 runs\' info["key"] set' in out.stdout
+    assert 'already key format 2; 6 runs\' info["key"] set' in rekey_script()
     with RunStore(path) as store:
         assert all(r["observables"]["info"]["key"] == r["key"] for r in store.rows("t"))
