@@ -103,3 +103,29 @@ def test_model_seeds_fixed_or_drawn_per_draw():
         model_seeds_for(0, "random")
     with pytest.raises(ValueError, match="below 10,000"):
         model_seeds_for(0, (10_001,))
+
+
+def test_a_study_draws_its_model_seeds_and_plots_the_null_p_values(tmp_path, monkeypatch):
+    """run_study hands each draw its design of model seeds, records them, names the design in
+    summary.md and draws the negative controls' p-values against the uniform (p_values.png);
+    the draws themselves are stood in for here (the real ones: docs/diagnosis/study.md)."""
+    from refdem.diagnosis import study
+
+    seen = []
+
+    def fake_case(case, draw, *, model_seeds, **kw):
+        seeds = study.model_seeds_for(draw, model_seeds)
+        seen.append(seeds)
+        return {"case": case.name, "draw": draw, "model_seeds": " ".join(map(str, seeds)),
+                "p0": (draw + 0.5) / 6, "false_alarm": False, "first": None, "verdict": "nothing missing",
+                "p_final": (draw + 0.5) / 6, "dem_runs": 1}
+
+    monkeypatch.setattr(study, "run_case", fake_case)
+    cases = [Case("negative control", None, {}, (), expect="nothing missing")]
+    summary = study.run_study(tmp_path, draws=6, cases=cases, store=object(), progress=None,
+                              model_seeds="per-draw")
+    assert len(set(seen)) == 6
+    assert pd.read_csv(tmp_path / "runs.csv").model_seeds.nunique() == 6
+    assert "model seeds drawn anew in each draw" in (tmp_path / "summary.md").read_text()
+    assert (tmp_path / "p_values.png").stat().st_size > 10_000
+    assert summary.iloc[0].p0_uniformity_p > 0.5

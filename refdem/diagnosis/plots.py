@@ -127,3 +127,39 @@ def history(inv, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def p_value_ecdf(samples: dict, path, title: str = "") -> None:
+    """The empirical distribution function of lack-of-fit p-values under the null, one line per
+    sample (``samples``: label -> p-values), against the uniform diagonal a calibrated test
+    follows, and around it the 95 % Dvoretzky–Kiefer–Wolfowitz band of each sample size
+    (Massart 1990: ε = √(ln(2/0.05) / 2n)) that a calibrated test's line stays inside.  A line
+    above the band at small p: too many false alarms; below it: a conservative test."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    ax.plot([0, 1], [0, 1], "k--", lw=1, label="uniform (a calibrated test)")
+    sizes = sorted({len(p) for p in samples.values() if len(p)})
+    for k, n in enumerate(sizes):
+        eps = np.sqrt(np.log(2 / 0.05) / (2 * n))
+        style = dict(color="grey", lw=0.8, ls=(0, (1, 1 + 2 * k)))
+        ax.plot([0, 1], [eps, 1 + eps], label=f"95 % band, n = {n}", **style)
+        ax.plot([0, 1], [-eps, 1 - eps], **style)
+    for label, p in samples.items():
+        p = np.sort(np.asarray(p, float))
+        n = len(p)
+        if n == 0:
+            continue
+        x = np.concatenate([[0.0], p, [1.0]])
+        y = np.concatenate([[0.0], np.arange(1, n + 1) / n, [1.0]])
+        ax.step(x, y, where="post", label=f"{label} (n = {n})")
+    ax.axvline(0.05, color="grey", lw=0.8, ls=":")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("lack-of-fit p-value")
+    ax.set_ylabel("fraction of draws with a smaller p")
+    ax.legend(fontsize=7, loc="upper left")
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

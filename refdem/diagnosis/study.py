@@ -305,6 +305,12 @@ def run_study(out, *, world="standin", draws=20, cases=None, backend=None, store
             pd.DataFrame(rows).to_csv(out / "runs.csv", index=False)
     df = pd.DataFrame(rows)
     summary = summarise(df, cases)
+    nulls = {c.name: df.p0[df.case == c.name] for c in cases if c.effect is None}
+    if any(len(p) >= 5 for p in nulls.values()):
+        from refdem.diagnosis.plots import p_value_ecdf
+
+        # is the lack-of-fit test calibrated? Under the null its p-values are uniform
+        p_value_ecdf(nulls, out / "p_values.png", title=f"negative controls ({world}, {draws} draws)")
     summary.to_csv(out / "summary.csv", index=False)
     seeds_note = "model seeds 1001-1003 in every draw" if model_seeds == "fixed" else (
         "model seeds drawn anew in each draw" if model_seeds == "per-draw" else f"model seeds {model_seeds}")
