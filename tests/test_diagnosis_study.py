@@ -93,8 +93,8 @@ def test_model_seeds_fixed_or_drawn_per_draw():
     ``per-draw``: each draw its own, never a laboratory seed (those start at 10,000)."""
     from refdem.diagnosis.study import FIXED_MODEL_SEEDS, model_seeds_for
 
-    assert model_seeds_for(0) == model_seeds_for(7) == FIXED_MODEL_SEEDS
-    drawn = [model_seeds_for(j, "per-draw") for j in range(20)]
+    assert model_seeds_for(0, "fixed") == model_seeds_for(7, "fixed") == FIXED_MODEL_SEEDS
+    drawn = [model_seeds_for(j) for j in range(20)]                # per-draw, the default
     assert all(len(s) == 3 for s in drawn)
     flat = [x for s in drawn for x in s]
     assert len(set(flat)) == len(flat) and max(flat) < 10_000

@@ -90,9 +90,10 @@ def add_subparser(sub) -> None:
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--jacobian", default="auto", choices=JACOBIAN_CHOICES,
                    help="the calibrations' Jacobian update (see `refdem investigate --help`)")
-    p.add_argument("--model-seeds", default="fixed", choices=["fixed", "per-draw"],
-                   help="fixed: the model at seeds 1001-1003 in every draw (the draws vary the "
-                   "laboratory's noise only); per-draw: each draw its own three model seeds")
+    p.add_argument("--model-seeds", default="per-draw", choices=["per-draw", "fixed"],
+                   help="per-draw (default): each draw its own three model seeds, so the draws vary "
+                   "the model's seed error as well as the laboratory's noise; fixed: the model at "
+                   "seeds 1001-1003 in every draw (the tables made before 24 Dec 2026)")
     p.set_defaults(func=_cmd_study)
 
 

@@ -164,14 +164,18 @@ def chi2_at(spec, comparison, predictor) -> float:
 FIXED_MODEL_SEEDS = (1001, 1002, 1003)
 
 
-def model_seeds_for(draw: int, model_seeds="fixed", m: int = 3) -> tuple:
+def model_seeds_for(draw: int, model_seeds="per-draw", m: int = 3) -> tuple:
     """The model's seeds in draw ``draw``.
 
-    ``"fixed"``: 1001–1003 in every draw, so the draws vary the laboratory's noise only and
-    the model's own seed error is one realisation shared by all of them.  ``"per-draw"``: m
-    seeds of the draw's own (1001 + m·draw, ...), so each draw also draws the model's seed
-    error, as a user with new measurements would.  A tuple is used as given.  None of them
-    meets a laboratory seed (those start at 10,000)."""
+    ``"per-draw"`` (the study's default): m seeds of the draw's own (1001 + m·draw, ...), so
+    each draw draws the model's seed error as well as the laboratory's noise, as every new user
+    with new measurements does.  ``"fixed"``: 1001–1003 in every draw (the design of the tables
+    before 24 Dec 2026): the draws then vary the laboratory's noise only, and the model's seed
+    error is one realisation shared by all of them, which shifts every draw's χ² the same way —
+    measured on the stand-ins' negative control, 60 draws: lack-of-fit p-values uniform with
+    per-draw seeds (KS p 0.10), piled towards 0 with fixed ones (KS p 0.0007;
+    docs/diagnosis/study.md).  A tuple is used as given.  None of them meets a laboratory seed
+    (those start at 10,000)."""
     if model_seeds == "fixed":
         return FIXED_MODEL_SEEDS
     if model_seeds == "per-draw":
@@ -186,7 +190,7 @@ def model_seeds_for(draw: int, model_seeds="fixed", m: int = 3) -> tuple:
     return seeds
 
 
-def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="fixed",
+def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="per-draw",
              store=None, executor="serial", workers=None, max_steps=2, jacobian="auto"):
     from refdem.diagnosis.investigate import investigate
     from refdem.diagnosis.model_spec import ModelSpec
@@ -271,7 +275,7 @@ def summarise(rows: pd.DataFrame, cases) -> pd.DataFrame:
 
 def run_study(out, *, world="standin", draws=20, cases=None, backend=None, store=None,
               executor="serial", workers=None, progress=print,
-              jacobian="auto", model_seeds="fixed") -> pd.DataFrame:
+              jacobian="auto", model_seeds="per-draw") -> pd.DataFrame:
     """Every case × ``draws``; writes ``runs.csv`` and ``summary.csv``/``summary.md`` in ``out``."""
     from refdoe.paper.section import md_table
 
