@@ -1,0 +1,123 @@
+"""Why is the lack-of-fit test conservative on the DEM negative control?  Measured per draw.
+
+    python scripts/diagnosis_null_noise.py STORE [--draws 0-9] [--model-seeds fixed] [--fresh]
+
+STORE is the ``runs.sqlite`` of ``refdem diagnosis-study --world dem --cases "negative control,
+lifted cylinder" --out OUT`` (its runs are replayed; nothing is computed except, with
+``--fresh``, 12 runs per draw at fresh model seeds 2001-2003).  For each draw it prints:
+
+* the calibrated χ² (the comparison's own runs) and its expectation under the *measured* noise,
+  tr((I − H) S): S the whitened covariance of the residual from the laboratory's 100 runs per
+  condition (each observable's own variance, the height/flank correlation), H the hat matrix
+  of the whitened Jacobian of the free parameters — against n − p for independent points of
+  the variance σ̂² says;
+* the same without the correlation (what the correlated observables account for);
+* the lack-of-fit p with τ's bootstrap degrees of freedom as counted (×1) and as if the 1 + k
+  averaged estimates of :func:`refdem.diagnosis.fit._tau_near` were independent (×(1 + k));
+* with ``--fresh``: χ² at the calibrated point and σ̂ with the model at fresh seeds, and its
+  expectation tr(R S_L) − tr(R S_M) + 2 tr(S_M) (S_L, S_M the laboratory's and the model's
+  shares of S, R = I − H) if the search's choice of point carried none of its runs' noise.
+
+The numbers are in docs/diagnosis/study.md ("The model's seeds").
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import sqlite3
+
+import numpy as np
+
+from refdem.campaign import RunStore
+from refdem.diagnosis import predict, study
+from refdem.diagnosis.compare import compare
+from refdem.diagnosis.statistics import NoiseModel, lack_of_fit
+
+CASE = "negative control, lifted cylinder"
+OBS = ("angle_height_deg", "angle_fit_deg")
+
+
+def _cond(d: dict) -> tuple:
+    return round(d["particle_diameter"], 6), round(d["cylinder_diameter"], 6)
+
+
+def laboratory_covariances(store_path) -> dict:
+    """(d, Dc) -> 2×2 covariance of (height, flank) angle over the laboratory's runs."""
+    con = sqlite3.connect(f"file:{store_path}?mode=ro", uri=True)
+    lab = collections.defaultdict(list)
+    # laboratory seeds are 10,000(k + 1) + 0…4; the fingerprints' are 1,000,000 + the model's
+    for args, obs in con.execute("SELECT arguments, observables FROM runs WHERE state = 'done' "
+                                 "AND seed >= 10000 AND seed < 1000000"):
+        a, o = json.loads(args), json.loads(obs)
+        if isinstance(a["particle_diameter"], dict):      # a size spread: a fingerprint's run
+            continue
+        lab[_cond(a)].append([o["values"][k] for k in OBS])
+    return {c: np.cov(np.array(v).T) for c, v in lab.items()}
+
+
+def point_covariance(meas, cov) -> np.ndarray:
+    """The covariance of one replicate at every pair of points (zero across conditions)."""
+    pts = list(meas)
+    V = np.zeros((len(pts), len(pts)))
+    for i, p in enumerate(pts):
+        for k, q in enumerate(pts):
+            c = _cond(p.conditions_dict())
+            if _cond(q.conditions_dict()) == c:
+                V[i, k] = cov[c][OBS.index(p.observable), OBS.index(q.observable)]
+    return V
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("store")
+    ap.add_argument("--draws", default="0-9", help="a range a-b or a comma-separated list")
+    ap.add_argument("--model-seeds", default="fixed", choices=["fixed", "per-draw"])
+    ap.add_argument("--fresh", action="store_true", help="also run the model at fresh seeds 2001-2003")
+    a = ap.parse_args(argv)
+    draws = (range(int(a.draws.split("-")[0]), int(a.draws.split("-")[1]) + 1) if "-" in a.draws
+             else [int(x) for x in a.draws.split(",")])
+    cov = laboratory_covariances(a.store)
+    case = next(c for c in study.dem_cases() if c.name == CASE)
+    store = RunStore(a.store)
+    base = study.study_model()
+    truth = study.truth_spec(case, base)
+    rows = []
+    for j in draws:
+        seeds = study.model_seeds_for(j, a.model_seeds)
+        kw = {"store": store, "executor": "serial", "workers": None}
+        meas = study.laboratory(case.points, truth, range(10_000 * (j + 1), 10_000 * (j + 1) + 5),
+                                "numba", kw)
+        pred = predict.Predictor(meas, backend="numba", seeds=seeds, progress=False,
+                                 store_only=not a.fresh, **kw)
+        cmp = compare(meas, base, predictor=pred, progress=None)
+        m = len(seeds)
+        V = point_covariance(meas, cov)
+        W = np.diag(1 / cmp.sigma)
+        S_lab, S_model = W @ (V / 5) @ W, W @ (V / m) @ W
+        J = cmp.jacobian_free if cmp.jacobian_free is not None else cmp.fit.jacobian
+        Jw = W @ J
+        R = np.eye(len(V)) - Jw @ np.linalg.pinv(Jw.T @ Jw) @ Jw.T
+        S = S_lab + S_model
+        rec = {"draw": j, "chi2": cmp.lof.chi2, "expected": np.trace(R @ S),
+               "expected_uncorrelated": np.trace(R @ np.diag(np.diag(S))), "n_minus_p": len(V) - J.shape[1],
+               "p": cmp.lof.p_value}
+        # τ's dof as if the 1 + k averaged estimates were independent
+        nm = cmp.fit.noise
+        boosted = NoiseModel(nm.variances, nm.dofs * np.array([[1.0], [1.0 + J.shape[1]]]))
+        rec["p_tau_dof_x_1_plus_k"] = lack_of_fit(cmp.residual, cmp.sigma, J.shape[1], noise=boosted,
+                                                  J_base=J if J.shape[1] else None).p_value
+        if a.fresh:
+            fresh = pred.predict(cmp.spec, seeds=(2001, 2002, 2003))
+            y = np.asarray(meas.values, float)
+            rec["chi2_fresh"] = float((((y - fresh.mean) / cmp.sigma) ** 2).sum())
+            rec["expected_fresh"] = np.trace(R @ S_lab) - np.trace(R @ S_model) + 2 * np.trace(S_model)
+        rows.append(rec)
+        print("  ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in rec.items()), flush=True)
+    keys = [k for k in rows[0] if k != "draw"]
+    print("means over", len(rows), "draws:", "  ".join(f"{k} {np.mean([r[k] for r in rows]):.3g}" for k in keys))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
