@@ -86,8 +86,7 @@ def main(argv=None) -> int:
     for j in draws:
         seeds = study.model_seeds_for(j, a.model_seeds)
         kw = {"store": store, "executor": "serial", "workers": None}
-        meas = study.laboratory(case.points, truth, range(10_000 * (j + 1), 10_000 * (j + 1) + 5),
-                                "numba", kw)
+        meas = study.laboratory(case.points, truth, study.laboratory_seeds(j), "numba", kw)
         pred = predict.Predictor(meas, backend="numba", seeds=seeds, progress=False,
                                  store_only=not a.fresh, **kw)
         cmp = compare(meas, base, predictor=pred, progress=None)

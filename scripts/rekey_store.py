@@ -25,20 +25,20 @@ import sys
 from pathlib import Path
 
 from refdem.campaign import api
-from refdem.campaign.store import KEY_VERSION
+from refdem.campaign.store import KEY_VERSION, _dumps
 from refdem.errors import InvalidParameterError
 
 
 def _info_key_fixes(db) -> list[tuple[str, str]]:
     """(observables JSON with ``info["key"]`` set to the row's key, key) for every finished run
-    whose observables name another key."""
+    whose observables name another key (encoded as the store encodes them)."""
     out = []
     for key, obs in db.execute("SELECT key, observables FROM runs WHERE observables IS NOT NULL"):
         o = json.loads(obs)
         info = o.get("info")
         if isinstance(info, dict) and "key" in info and info["key"] != key:
             info["key"] = key
-            out.append((json.dumps(o, sort_keys=True, allow_nan=True), key))
+            out.append((_dumps(o), key))
     return out
 
 
@@ -47,23 +47,16 @@ def rekey(path: Path) -> int:
     db = sqlite3.connect(path, isolation_level=None)
     try:
         meta = dict(db.execute("SELECT name, value FROM meta").fetchall())
-        if meta.get("key_version") == str(KEY_VERSION):
-            db.execute("BEGIN IMMEDIATE")
-            fixes = _info_key_fixes(db)
-            db.executemany("UPDATE runs SET observables = ? WHERE key = ?", fixes)
-            db.execute("COMMIT")
-            db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
-            print(f"{path}: already key format {KEY_VERSION}"
-                  + (f"; {len(fixes)} runs' info[\"key\"] set to the key they are stored under" if fixes else ""))
-            return 0
-        rows = db.execute("SELECT key, arguments, modules, backend, seed FROM runs").fetchall()
+        current = meta.get("key_version") == str(KEY_VERSION)
         new_of = {}
-        for old, args, modules, backend, seed in rows:
-            exp = api.from_dict(json.loads(args), json.loads(modules))
-            new_of[old] = exp.key(backend, int(seed))
-        if len(set(new_of.values())) != len(new_of):
-            raise InvalidParameterError(f"{path}: two runs differ only beyond 10 significant digits "
-                                        "and would share one key; left unchanged")
+        if not current:
+            for old, args, modules, backend, seed in db.execute(
+                    "SELECT key, arguments, modules, backend, seed FROM runs").fetchall():
+                exp = api.from_dict(json.loads(args), json.loads(modules))
+                new_of[old] = exp.key(backend, int(seed))
+            if len(set(new_of.values())) != len(new_of):
+                raise InvalidParameterError(f"{path}: two runs differ only beyond 10 significant digits "
+                                            "and would share one key; left unchanged")
         changed = sum(old != new for old, new in new_of.items())
         db.execute("BEGIN IMMEDIATE")
         # foreign keys stay off here (the default of a plain connection): runs and
@@ -81,7 +74,11 @@ def rekey(path: Path) -> int:
         db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
     finally:
         db.close()
-    print(f"{path}: {changed} of {len(new_of)} keys rewritten (key format {KEY_VERSION})")
+    if current:
+        print(f"{path}: already key format {KEY_VERSION}"
+              + (f"; {len(fixes)} runs' info[\"key\"] set to the key they are stored under" if fixes else ""))
+    else:
+        print(f"{path}: {changed} of {len(new_of)} keys rewritten (key format {KEY_VERSION})")
     return changed
 
 

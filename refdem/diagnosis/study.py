@@ -190,6 +190,11 @@ def model_seeds_for(draw: int, model_seeds="per-draw", m: int = 3) -> tuple:
     return seeds
 
 
+def laboratory_seeds(draw: int, replicates: int = 5) -> range:
+    """The laboratory's seeds in draw ``draw``: 10,000 (draw + 1) + 0 … replicates − 1."""
+    return range(10_000 * (draw + 1), 10_000 * (draw + 1) + replicates)
+
+
 def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="per-draw",
              store=None, executor="serial", workers=None, max_steps=2, jacobian="auto"):
     from refdem.diagnosis.investigate import investigate
@@ -199,7 +204,7 @@ def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="per
     base = study_model()
     truth = truth_spec(case, base)
     model_seeds = model_seeds_for(draw, model_seeds)
-    lab_seeds = range(10_000 * (draw + 1), 10_000 * (draw + 1) + replicates)
+    lab_seeds = laboratory_seeds(draw, replicates)
     if store is None:
         raise ValueError("run_case needs a store (a RunStore or a path)")
     kw = {"store": store, "executor": executor, "workers": workers}
