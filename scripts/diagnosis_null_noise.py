@@ -4,7 +4,7 @@
 
 STORE is the ``runs.sqlite`` of ``refdem diagnosis-study --world dem --cases "negative control,
 lifted cylinder" --out OUT`` (its runs are replayed; nothing is computed except, with
-``--fresh``, 12 runs per draw at fresh model seeds 2001-2003).  For each draw it prints:
+``--fresh``, 12 runs per draw at fresh model seeds).  For each draw it prints:
 
 * the calibrated χ² (the comparison's own runs) and its expectation under the *measured* noise,
   tr((I − H) S): S the whitened covariance of the residual from the laboratory's 100 runs per
@@ -16,7 +16,9 @@ lifted cylinder" --out OUT`` (its runs are replayed; nothing is computed except,
   averaged estimates of :func:`refdem.diagnosis.fit._tau_near` were independent (×(1 + k));
 * with ``--fresh``: χ² at the calibrated point and σ̂ with the model at fresh seeds, and its
   expectation tr(R S_L) − tr(R S_M) + 2 tr(S_M) (S_L, S_M the laboratory's and the model's
-  shares of S, R = I − H) if the search's choice of point carried none of its runs' noise.
+  shares of S, R = I − H) if the search's choice of point carried none of its runs' noise,
+  and that statistic's p-value against its own null (``statistics.fresh_lack_of_fit``;
+  fresh seeds 2001 + 3k … 2003 + 3k for draw k with ``--model-seeds per-draw``).
 
 The numbers are in docs/diagnosis/study.md ("The model's seeds").
 """
@@ -31,8 +33,8 @@ import numpy as np
 
 from refdem.campaign import RunStore
 from refdem.diagnosis import predict, study
-from refdem.diagnosis.compare import compare
-from refdem.diagnosis.statistics import NoiseModel, lack_of_fit
+from refdem.diagnosis.compare import compare, judge_fresh
+from refdem.diagnosis.statistics import NoiseModel, fresh_lack_of_fit, lack_of_fit
 
 CASE = "negative control, lifted cylinder"
 OBS = ("angle_height_deg", "angle_fit_deg")
@@ -68,13 +70,57 @@ def point_covariance(meas, cov) -> np.ndarray:
     return V
 
 
+def misfit_patterns(meas) -> dict:
+    """Shapes of a missing effect over the points, in degrees per unit: "narrow" grows as the
+    cylinder and the grains get smaller, (0.05/Dc)(0.01/d), on both angles (cohesion's shape in
+    the lifted cylinder); "flank" lifts the fitted flank angle alone."""
+    cond = [p.conditions_dict() for p in meas]
+    narrow = np.array([(0.05 / c["cylinder_diameter"]) * (0.01 / c["particle_diameter"]) for c in cond])
+    flank = np.array([1.0 if p.observable == "angle_fit_deg" else 0.0 for p in meas])
+    return {"narrow": narrow, "flank": flank}
+
+
+def power_p_values(cmp, fresh, lambdas) -> dict:
+    """Both lack-of-fit tests with a misfit delta added to the measurements, to first order:
+    the recalibration then takes up H delta (H the calibration's hat matrix in the whitened
+    space), so either residual grows by (I - H) delta; delta is scaled so that
+    |(I - H) W delta|² = lambda (W = 1/sigma: the noncentrality).  The draw's own noise —
+    the calibration's choice among seeds included — stays as the DEM gave it."""
+    out = {}
+    if not lambdas:
+        return out
+    s = cmp.sigma
+    J = cmp.jacobian_free
+    Jw = J / s[:, None]
+    n_free = J.shape[1]
+    R = np.eye(s.size) - (Jw @ np.linalg.pinv(Jw.T @ Jw) @ Jw.T if n_free else 0.0)
+    noise = cmp.fit.noise
+    for name, pattern in misfit_patterns(cmp.measurements).items():
+        u = R @ (pattern / s)
+        for lam in lambdas:
+            shift = s * u * np.sqrt(lam / (u @ u))         # (I - H) delta in degrees
+            out[f"p_{name}_{lam:g}"] = lack_of_fit(cmp.residual + shift, s, n_free, noise=noise,
+                                                   J_base=J if n_free else None).p_value
+            out[f"p_fresh_{name}_{lam:g}"] = fresh_lack_of_fit(
+                fresh.residual + shift, s, n_free, noise=noise,
+                fresh_variance=cmp.fit.tau ** 2 / len(fresh.seeds), J_base=J if n_free else None).p_value
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("store")
     ap.add_argument("--draws", default="0-9", help="a range a-b or a comma-separated list")
     ap.add_argument("--model-seeds", default="fixed", choices=["fixed", "per-draw"])
-    ap.add_argument("--fresh", action="store_true", help="also run the model at fresh seeds 2001-2003")
+    ap.add_argument("--fresh", action="store_true", help="also run the model at fresh seeds")
+    ap.add_argument("--power", default="", metavar="L1,L2,...",
+                    help="with --fresh: both tests' p-values with a misfit of these noncentralities "
+                         "added to the data, to first order (see power_p_values)")
+    ap.add_argument("--csv", default=None, help="write the per-draw rows here")
     a = ap.parse_args(argv)
+    lambdas = [float(x) for x in a.power.split(",") if x.strip()]
+    if lambdas and not a.fresh:
+        ap.error("--power needs --fresh")
     draws = (range(int(a.draws.split("-")[0]), int(a.draws.split("-")[1]) + 1) if "-" in a.draws
              else [int(x) for x in a.draws.split(",")])
     cov = laboratory_covariances(a.store)
@@ -107,14 +153,21 @@ def main(argv=None) -> int:
         rec["p_tau_dof_x_1_plus_k"] = lack_of_fit(cmp.residual, cmp.sigma, J.shape[1], noise=boosted,
                                                   J_base=J if J.shape[1] else None).p_value
         if a.fresh:
-            fresh = pred.predict(cmp.spec, seeds=(2001, 2002, 2003))
-            y = np.asarray(meas.values, float)
-            rec["chi2_fresh"] = float((((y - fresh.mean) / cmp.sigma) ** 2).sum())
+            fresh = judge_fresh(cmp, pred, study.fresh_seeds_for(j, a.model_seeds))
+            rec["chi2_fresh"] = fresh.lof.chi2
             rec["expected_fresh"] = np.trace(R @ S_lab) - np.trace(R @ S_model) + 2 * np.trace(S_model)
+            rec["p_fresh"] = fresh.lof.p_value
+            rec.update(power_p_values(cmp, fresh, lambdas))
         rows.append(rec)
         print("  ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in rec.items()), flush=True)
     keys = [k for k in rows[0] if k != "draw"]
     print("means over", len(rows), "draws:", "  ".join(f"{k} {np.mean([r[k] for r in rows]):.3g}" for k in keys))
+    print("p < 0.05 in:", "  ".join(f"{k} {sum(r[k] < 0.05 for r in rows)}/{len(rows)}"
+                                   for k in keys if k.startswith("p")))
+    if a.csv:
+        import pandas as pd
+
+        pd.DataFrame(rows).to_csv(a.csv, index=False)
     return 0
 
 

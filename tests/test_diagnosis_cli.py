@@ -66,3 +66,27 @@ def test_study_case_names_may_hold_a_comma():
                                                                             "negative control"]
     assert _case_names("cohesion,polydispersity", valid) == ["cohesion", "polydispersity"]
     assert _case_names("cohesion, nonsense", valid) == ["cohesion", "nonsense"]
+
+
+def test_compare_judged_at_fresh_seeds(tmp_path, capsys):
+    """``--fresh-seeds``: the calibrated point run again at seeds the calibration did not use
+    (one run per condition and seed), judged against the fresh statistic's own null; seeds that
+    overlap the calibration's are refused."""
+    import pytest
+
+    from refdem.errors import InvalidParameterError
+
+    store = tmp_path / "runs.sqlite"
+    assert main(_args("compare", tmp_path / "c", store)) == 0
+    n = _done(store)
+    assert main(_args("compare", tmp_path / "f", store, "--fresh-seeds", "2001,2002")) == 0
+    conditions = pd.read_csv(DATA).drop(columns=["observable", "value", "std", "n", "unit"]).drop_duplicates()
+    assert _done(store) == n + 2 * len(conditions)      # the calibration itself was found stored
+    pts = pd.read_csv(tmp_path / "f" / "points.csv")
+    assert {"model_fresh", "z_fresh"} <= set(pts.columns)
+    assert not pts.model_fresh.equals(pts.model)       # other seeds, other means
+    report = (tmp_path / "f" / "report.md").read_text()
+    assert "## Judged at fresh seeds" in report and "[2001, 2002]" in report
+    assert "at fresh seeds [2001, 2002]" in capsys.readouterr().out
+    with pytest.raises(InvalidParameterError, match="none of the calibration's"):
+        main(_args("compare", tmp_path / "g", store, "--fresh-seeds", "1003,2001"))

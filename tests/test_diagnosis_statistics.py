@@ -579,3 +579,126 @@ def test_refit_comparison_nested_and_discrete():
     assert c.rms_drop == pytest.approx(1 - after.rms_z / before.rms_z)
     swap = S.compare_fits(before, S.lack_of_fit(r_after, SIGMA, 2))
     assert np.isnan(swap.p_value) and "not nested" in swap.note and "fits better" in swap.note
+
+
+# --------------------------------------------------------------------------- fresh seeds
+def _fresh_draw(rng, jb, sd, tau, nrep, m, shift=0.0):
+    """One data set of the fresh-seed chain: the laboratory's mean (nrep replicates), the
+    calibration at m seeds fitting it, the calibrated point's mean at m fresh seeds."""
+    n = sd.size
+    sdh = sd * np.sqrt(rng.chisquare(nrep - 1, n) / (nrep - 1))
+    tauh = tau * np.sqrt(rng.chisquare(m - 1, n) / (m - 1))
+    noise = S.NoiseModel.from_replicates(sdh, np.full(n, nrep), tauh, m)
+    sh = noise.sigma
+    e_lab = rng.normal(0.0, sd / np.sqrt(nrep)) + shift
+    e_cal, e_fresh = rng.normal(0.0, tau / np.sqrt(m), (2, n))
+    theta = np.linalg.lstsq(jb / sh[:, None], (e_lab - e_cal) / sh, rcond=None)[0]
+    return e_lab - e_fresh - jb @ theta, sh, noise, tauh ** 2 / m
+
+
+def test_fresh_lack_of_fit_keeps_its_level_and_sees_a_misfit():
+    """The fresh-seed statistic under the null of a linear model whose sigma is estimated
+    (5 replicates, 3 seeds): rejections within the 99.9 % binomial band of a 5 % test, and
+    the p-values not piled at either end (measured over 1000 draws at three seeds: 4.1-4.6 %
+    rejected, P(p < 0.5) = 0.41-0.44, mean p 0.54-0.56: a little conservative, as the plug-in
+    bootstrap of :func:`lack_of_fit` is) — while chi2_{n-p}, its naive reading, rejects too
+    often (its mean is about n, not n - p); a bump 6 sigma high is rejected in most draws
+    (measured 0.76 over 200 draws; the calibrated chi2's own test 0.90 on the same draws —
+    the fresh runs' extra noise is the price where, as here, no selection lowers that chi2)."""
+    rng = np.random.default_rng(21)
+    n = 13
+    x = np.linspace(0, 1, n)
+    jb = np.column_stack([np.ones(n), x])
+    sd, tau, nrep, m = 0.5 * (1 + x), np.full(n, 0.7), 5, 3
+    draws = 250
+    p, naive, p_shift = [], [], []
+    bump = 6 * np.sqrt(sd ** 2 / nrep + tau ** 2 / m) * np.exp(-(((x - 0.7) / 0.15) ** 2))
+    for _ in range(draws):
+        r, sh, noise, fv = _fresh_draw(rng, jb, sd, tau, nrep, m)
+        lof = S.fresh_lack_of_fit(r, sh, 2, noise=noise, fresh_variance=fv, J_base=jb, n_sim=300)
+        p.append(lof.p_value)
+        naive.append(stats.chi2.sf(lof.chi2, n - 2))
+        r, sh, noise, fv = _fresh_draw(rng, jb, sd, tau, nrep, m, shift=bump)
+        p_shift.append(S.fresh_lack_of_fit(r, sh, 2, noise=noise, fresh_variance=fv, J_base=jb,
+                                           n_sim=300).p_value)
+    p, naive, p_shift = map(np.array, (p, naive, p_shift))
+    lo, hi = stats.binom.ppf(5e-4, draws, 0.05), stats.binom.isf(5e-4, draws, 0.05)
+    assert lo <= np.sum(p < 0.05) <= hi, np.sum(p < 0.05)
+    assert 0.33 < np.mean(p < 0.5) < 0.6, np.mean(p < 0.5)
+    assert np.sum(naive < 0.05) > hi, np.sum(naive < 0.05)
+    assert np.mean(p_shift < 0.05) > 0.5, np.mean(p_shift < 0.05)
+
+
+def test_expected_fresh_chi2_is_the_chain_mean():
+    """E[chi2_F] = tr((I - P)S_L) + tr(P S_M) + tr(S_F) against the mean of the bootstrap's own
+    chain with sigma known (10^6 dof), within 5 standard errors; n when the laboratory's and
+    the model's shares are equal and the fresh mean has the calibration's variance."""
+    n = N
+    lab, model = (0.6 * SIGMA) ** 2, (0.8 * SIGMA) ** 2       # 0.36 + 0.64 = 1: sigma² split
+    noise = S.NoiseModel(np.vstack([lab, model]), np.full((2, n), 1e6))
+    B = 20000
+    sim = S._fresh_chain(noise, J, model, -1, np.random.default_rng(5), B)
+    e = S.expected_fresh_chi2(SIGMA, lab, model, model, J)
+    assert np.mean(sim) == pytest.approx(e, abs=5 * np.std(sim) / np.sqrt(B))
+    half = SIGMA ** 2 / 2
+    assert S.expected_fresh_chi2(SIGMA, half, half, half, J) == pytest.approx(n)
+    assert S.expected_fresh_chi2(SIGMA, lab, model, model) == pytest.approx(n)   # nothing fitted
+
+
+def test_fresh_lack_of_fit_bad_input():
+    nm = S.NoiseModel.from_replicates([0.3, 0.3, 0.2], [4, 4, 5], [0.4, 0.4, 0.3], 3)
+    r = np.zeros(3)
+    with pytest.raises(InvalidParameterError, match="fresh_variance"):
+        S.fresh_lack_of_fit(r, nm.sigma, 1, noise=nm, fresh_variance=[0.1, 0.1], J_base=np.ones((3, 1)))
+    with pytest.raises(InvalidParameterError, match="J_base"):
+        S.fresh_lack_of_fit(r, nm.sigma, 1, noise=nm, fresh_variance=np.full(3, 0.05))
+    one = S.NoiseModel(nm.sigma[None] ** 2, np.full((1, 3), 4.0))
+    with pytest.raises(InvalidParameterError, match="components"):
+        S.fresh_lack_of_fit(r, nm.sigma, 1, noise=one, fresh_variance=np.full(3, 0.05), J_base=np.ones((3, 1)))
+
+
+def test_fresh_lack_of_fit_without_dof_is_not_a_test():
+    """As many free parameters as points: the fresh residual is then the model's seed noise
+    against itself (e_C - e_F), which says nothing about the model: p is nan, as in lack_of_fit."""
+    nm = S.NoiseModel.from_replicates([0.3, 0.3], [4, 4], [0.4, 0.4], 3)
+    lof = S.fresh_lack_of_fit([0.5, -0.2], nm.sigma, 2, noise=nm, fresh_variance=np.full(2, 0.05),
+                              J_base=np.eye(2))
+    assert np.isnan(lof.p_value) and not lof.testable and "cannot test" in lof.note
+
+
+def test_both_lack_of_fit_tests_on_the_dem_negative_controls_shape():
+    """The DEM negative control's shape (docs/diagnosis/study.md, "Judged at fresh seeds"):
+    8 points in two observables of 4 conditions, 3 free parameters, 5 laboratory replicates,
+    the model's τ from 3 seeds pooled over each observable's 4 points.  In a linear model of
+    that shape both bootstraps keep their level, so the DEM's high p-values (mean 0.67-0.72
+    calibrated, 0.65 at fresh seeds) are not the bootstrap's: measured here, 250 draws, mean p
+    0.508 (calibrated) and 0.543 (fresh), 6.4 % and 6.8 % below 0.05 (400 draws in another
+    order: 0.505 and 0.540, 7.2 % and 3.7 %).  Asserted: rejections within the 99.9 % binomial
+    band of a 5 % test, mean p within 0.43-0.62 (10× the measured offsets from 0.5 and more)."""
+    rng = np.random.default_rng(11)
+    n, nrep, m = 8, 5, 3
+    x = np.linspace(0, 1, 4)
+    first = np.r_[np.ones(4), np.zeros(4)]
+    jb = np.column_stack([first, 1 - first, np.r_[x, x]])
+    sd = np.r_[np.full(4, 2.0), np.full(4, 5.0)]
+    draws = 250
+    p_cal, p_fresh = [], []
+    for _ in range(draws):
+        sdh = sd * np.sqrt(rng.chisquare(nrep - 1, n) / (nrep - 1))
+        per_seed = rng.normal(0.0, sd, (m, n))           # the model's seed spread = the lab's
+        v = np.var(per_seed, axis=0, ddof=1)
+        tauh = np.sqrt(np.r_[np.full(4, v[:4].mean()), np.full(4, v[4:].mean())])
+        noise = S.NoiseModel(np.vstack([sdh ** 2 / nrep, tauh ** 2 / m]),
+                             np.vstack([np.full(n, nrep - 1.0), np.full(n, 4 * (m - 1.0))]))
+        sh = noise.sigma
+        e_lab, e_cal = rng.normal(0.0, sd / np.sqrt(nrep)), per_seed.mean(axis=0)
+        e_fresh = rng.normal(0.0, sd / np.sqrt(m))
+        theta = np.linalg.lstsq(jb / sh[:, None], (e_lab - e_cal) / sh, rcond=None)[0]
+        p_cal.append(S.lack_of_fit(e_lab - e_cal - jb @ theta, sh, 3, noise=noise, J_base=jb,
+                                   n_sim=300).p_value)
+        p_fresh.append(S.fresh_lack_of_fit(e_lab - e_fresh - jb @ theta, sh, 3, noise=noise,
+                                           fresh_variance=tauh ** 2 / m, J_base=jb, n_sim=300).p_value)
+    lo, hi = stats.binom.ppf(5e-4, draws, 0.05), stats.binom.isf(5e-4, draws, 0.05)
+    for p in (np.array(p_cal), np.array(p_fresh)):
+        assert lo <= np.sum(p < 0.05) <= hi, np.sum(p < 0.05)
+        assert 0.43 < p.mean() < 0.62, p.mean()

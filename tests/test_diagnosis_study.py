@@ -129,3 +129,37 @@ def test_a_study_draws_its_model_seeds_and_plots_the_null_p_values(tmp_path, mon
     assert "model seeds drawn anew in each draw" in (tmp_path / "summary.md").read_text()
     assert (tmp_path / "p_values.png").stat().st_size > 10_000
     assert summary.iloc[0].p0_uniformity_p > 0.5
+
+
+def test_fresh_seeds_meet_no_model_or_laboratory_seed():
+    from refdem.diagnosis.study import fresh_seeds_for, laboratory_seeds, model_seeds_for
+
+    model = {s for j in range(333) for s in model_seeds_for(j)}
+    fresh = [s for j in range(333) for s in fresh_seeds_for(j)]
+    assert len(set(fresh)) == len(fresh) and not model & set(fresh)
+    assert max(fresh) < min(laboratory_seeds(0))
+    assert fresh_seeds_for(0, "fixed") == fresh_seeds_for(9, "fixed") == (2001, 2002, 2003)
+
+
+def test_a_draw_judged_at_fresh_seeds(tmp_path):
+    """``fresh=True``: a real stand-in draw's first and last calibrated points judged at
+    fresh seeds — a p-value each, the loop's decisions untouched (the same draw without it
+    gives the same row), and the summary's rates of both tests."""
+    import dataclasses
+
+    import refdem.diagnosis.standins  # noqa: F401
+    from refdem.campaign import RunStore
+    from refdem.diagnosis import study
+
+    case = next(c for c in study.standin_cases() if c.name == "cohesion, funnel only")
+    case = dataclasses.replace(case, points=case.points + study.standin_cases()[1].points[3:5])
+    store = RunStore(tmp_path / "runs.sqlite", durable=False)
+    plain = study.run_case(case, 0, store=store)
+    judged = study.run_case(case, 0, store=store, fresh=True)
+    assert 0 < judged["p0_fresh"] <= 1 and 0 < judged["p_final_fresh"] <= 1
+    same = [k for k in plain if k != "wall_s"]
+    assert pd.Series({k: judged[k] for k in same}).equals(pd.Series({k: plain[k] for k in same}))
+    control = Case("control", None, {}, (), expect="nothing missing")
+    rows = pd.DataFrame([{**judged, "case": "control", "false_alarm": False}] * 5)
+    s = summarise(rows, [control]).iloc[0]
+    assert s.fresh_rejection_rate == float(judged["p0_fresh"] < 0.05)

@@ -48,6 +48,9 @@ def add_subparser(sub) -> None:
     p = sub.add_parser("compare", help="calibrate the model to measurements and compare point by point")
     _common(p)
     p.add_argument("--no-calibrate", action="store_true", help="judge the model as given")
+    p.add_argument("--fresh-seeds", default="", metavar="S1,S2,...",
+                   help="also judge the calibrated point with the model at these seeds (none of "
+                        "--seeds): a test free of the calibration's choice among noisy runs")
     p.set_defaults(func=_cmd_compare)
     p = sub.add_parser("diagnose", help="which physical effect is missing (score tests of effects)")
     _common(p)
@@ -94,6 +97,9 @@ def add_subparser(sub) -> None:
                    help="per-draw (default): each draw its own three model seeds, so the draws vary "
                    "the model's seed error as well as the laboratory's noise; fixed: the model at "
                    "seeds 1001-1003 in every draw (the tables made before 24 Dec 2026)")
+    p.add_argument("--fresh", action="store_true",
+                   help="also judge each draw's first and last calibrated points at fresh model "
+                        "seeds (columns p0_fresh, p_final_fresh; one more batch per judgement)")
     p.set_defaults(func=_cmd_study)
 
 
@@ -129,8 +135,10 @@ def _cmd_compare(args) -> int:
     from refdem.diagnosis.compare import compare
 
     meas, spec, predictor = _setup(args)
+    fresh = tuple(int(x) for x in args.fresh_seeds.split(",") if x.strip()) or None
     cmp = compare(meas, spec, predictor=predictor, calibrate=not args.no_calibrate,
-                  method=args.method, jacobian=_jac(args), max_rejections=args.patience)
+                  method=args.method, jacobian=_jac(args), max_rejections=args.patience,
+                  fresh_seeds=fresh)
     out = cmp.write(args.out)
     print(cmp.summary())
     print(f"report: {out / 'report.md'}")
@@ -217,7 +225,8 @@ def _cmd_study(args) -> int:
             raise SystemExit(f"unknown case(s) {sorted(missing)}; valid: {[c.name for c in allc]}")
     summary = study.run_study(args.out, world=args.world, draws=args.draws, cases=cases,
                               backend=args.backend, executor=args.executor, workers=args.workers,
-                              jacobian=args.jacobian, model_seeds=args.model_seeds)
+                              jacobian=args.jacobian, model_seeds=args.model_seeds,
+                              fresh=args.fresh)
     print(summary.to_string(index=False))
     return 0
 

@@ -13,6 +13,14 @@ The free parameters are calibrated first, to all observables at once
 (:func:`refdem.diagnosis.fit.fit`), because a diagnosis of an uncalibrated model finds the
 calibration's error, not a missing effect.  Every DEM run goes through the campaign store, so
 nothing is computed twice: a second comparison with the same model and seeds costs no run.
+
+**Judged at fresh seeds** (``fresh_seeds``): the same point also run at seeds the calibration
+did not use, and χ²_F = Σ ((y_i − μ_F,i)/σ_i)² judged against its own null distribution
+(:func:`refdem.diagnosis.statistics.fresh_lack_of_fit`).  On a chaotic flow the calibration
+keeps the trial point whose seed noise happened to match the data, so its own χ² runs low and
+its test is conservative; the fresh runs carry none of that selection (measured on the DEM:
+docs/diagnosis/study.md, "Judged at fresh seeds").  It costs one more batch (m runs per
+condition) and power, so the calibrated test stays the one ``investigate`` decides by.
 """
 from __future__ import annotations
 
@@ -30,6 +38,21 @@ DEFAULT_SEEDS = (1001, 1002, 1003)
 
 
 @dataclass
+class FreshJudgement:
+    """The calibrated point run again at seeds the calibration did not use."""
+
+    seeds: tuple
+    prediction: object           # Prediction at the calibrated point, the fresh seeds
+    residual: np.ndarray         # (n,) y − μ_F
+    lof: object                  # statistics.LackOfFit from fresh_lack_of_fit
+
+    def summary(self) -> str:
+        verdict = "fits" if self.lof.p_value > 0.05 else "does NOT fit"
+        return (f"at fresh seeds {list(self.seeds)}: chi2 = {self.lof.chi2:.2f}, "
+                f"p = {self.lof.p_value:.3g} ({self.lof.note.split(';')[0]}): {verdict}")
+
+
+@dataclass
 class Comparison:
     measurements: object
     spec: object                 # the calibrated ModelSpec
@@ -41,6 +64,7 @@ class Comparison:
     notes: list = field(default_factory=list)
     jacobian_free: np.ndarray | None = None   # J of the parameters still free (not on a bound)
     start: object = None         # the ModelSpec the calibration started from (the user's values)
+    fresh: FreshJudgement | None = None   # the calibrated point judged at fresh seeds
 
     @property
     def prediction(self):
@@ -60,6 +84,9 @@ class Comparison:
                          "std": p.std, "n": p.n, "model": pred.mean[i],
                          "model_seed_std": self.fit.tau[i], "residual": self.residual[i],
                          "sigma": self.sigma[i], "z": self.z[i]})
+            if self.fresh is not None:
+                rows[-1].update({"model_fresh": self.fresh.prediction.mean[i],
+                                 "z_fresh": self.fresh.residual[i] / self.sigma[i]})
         return pd.DataFrame(rows)
 
     def worst(self, k: int = 5) -> pd.DataFrame:
@@ -70,8 +97,9 @@ class Comparison:
         lof = self.lof
         verdict = ("the model fits within the noise" if lof.p_value > 0.05 else
                    "the model does NOT fit: something is missing or a parameter is wrong")
-        return (f"chi2 = {lof.chi2:.2f} on {lof.dof} dof, p = {lof.p_value:.3g}, "
+        text = (f"chi2 = {lof.chi2:.2f} on {lof.dof} dof, p = {lof.p_value:.3g}, "
                 f"RMS z = {lof.rms_z:.2f}: {verdict}")
+        return text if self.fresh is None else f"{text}; {self.fresh.summary()}"
 
     def write(self, out) -> Path:
         """``report.md``, ``points.csv``, ``parity.png`` and one residual panel per test."""
@@ -92,7 +120,7 @@ def compare(measurements, spec=None, *, predictor=None, backend: str = "numba",
             calibrate: bool = True, method: str = "gauss-newton", max_iterations: int = 8,
             jacobian: str = "finite-difference", initial_jacobian=None, final_jacobian: bool = True,
             label: str = "calibration", max_rejections: int | None = None,
-            progress=print) -> Comparison:
+            fresh_seeds=None, progress=print) -> Comparison:
     """Calibrate ``spec``'s free parameters to ``measurements`` and compare point by point.
 
     ``spec`` defaults to :meth:`ModelSpec.default` (the paper's calibrated model);
@@ -102,7 +130,9 @@ def compare(measurements, spec=None, *, predictor=None, backend: str = "numba",
     ``final_jacobian``: how the calibration gets its Jacobian (:func:`refdem.diagnosis.fit.fit`);
     a comparison made with ``final_jacobian=False`` is brought up to date for a diagnosis by
     :func:`refresh`.  ``label``: the name its DEM runs are counted under (``"refit"`` in
-    investigate's later steps).  ``max_rejections``: the calibration's patience (fit's)."""
+    investigate's later steps).  ``max_rejections``: the calibration's patience (fit's).
+    ``fresh_seeds``: also judge the calibrated point at these seeds (none of the calibration's;
+    :class:`FreshJudgement`, the module docstring)."""
     from refdem.diagnosis.model_spec import ModelSpec
     from refdem.diagnosis.predict import Predictor
 
@@ -121,7 +151,29 @@ def compare(measurements, spec=None, *, predictor=None, backend: str = "numba",
                      progress=progress)
     out = _comparison(measurements, result, predictor, calibrate, backend)
     out.start = spec if calibrate else None
+    if fresh_seeds is not None:
+        out.fresh = judge_fresh(out, predictor, fresh_seeds)
     return out
+
+
+def judge_fresh(comparison: Comparison, predictor, seeds) -> FreshJudgement:
+    """Run ``comparison``'s calibrated point at ``seeds`` (disjoint from the calibration's) and
+    judge it with :func:`refdem.diagnosis.statistics.fresh_lack_of_fit`."""
+    from refdem.errors import InvalidParameterError
+
+    seeds = tuple(int(s) for s in seeds)
+    used = set(comparison.prediction.seeds)
+    if not seeds or used & set(seeds):
+        raise InvalidParameterError(
+            f"fresh seeds must be given and none of the calibration's {sorted(used)}; got {list(seeds)}")
+    pred = predictor.predict(comparison.spec, seeds=seeds, label="fresh seeds")
+    residual = np.asarray(comparison.measurements.values, float) - pred.mean
+    J = comparison.jacobian_free
+    n_free = 0 if J is None else J.shape[1]
+    lof = statistics.fresh_lack_of_fit(
+        residual, comparison.sigma, n_free, noise=comparison.fit.noise,
+        fresh_variance=comparison.fit.tau ** 2 / len(seeds), J_base=J if n_free else None)
+    return FreshJudgement(seeds, pred, residual, lof)
 
 
 def refresh(comparison: Comparison, predictor) -> Comparison:
@@ -135,6 +187,8 @@ def refresh(comparison: Comparison, predictor) -> Comparison:
     result = refresh_jacobian(comparison.measurements, comparison.fit, predictor)
     out = _comparison(comparison.measurements, result, predictor, True, comparison.backend)
     out.start = comparison.start
+    if comparison.fresh is not None:     # the same point: its fresh runs stay; the test is redone
+        out.fresh = judge_fresh(out, predictor, comparison.fresh.seeds)
     return out
 
 

@@ -36,6 +36,15 @@ def comparison_markdown(cmp) -> str:
              "parameters; p is the chance that a model that is right would fit this badly.", ""]
     if cmp.notes:
         lines += ["Notes:", ""] + [f"* {n}" for n in cmp.notes] + [""]
+    if cmp.fresh is not None:
+        f = cmp.fresh
+        lines += ["## Judged at fresh seeds", "",
+                  f"The calibrated point run again at seeds {list(f.seeds)}, none of the "
+                  f"calibration's: χ²_F = {f.lof.chi2:.3g}, p = {f.lof.p_value:.3g} "
+                  f"({f.lof.note}).  The calibration chose its point among runs that each carry "
+                  "their own seed noise, so its own χ² can run low; the fresh runs carry none of "
+                  "that choice, and their χ² is judged against its own null distribution "
+                  "(`statistics.fresh_lack_of_fit`).  Columns `model_fresh`, `z_fresh` below.", ""]
     lines += ["## Calibrated model", "", _params(cmp.spec), ""]
     if fit.history:
         lines += ["## Calibration", "", md_table(pd.DataFrame(fit.history), index=False), ""]

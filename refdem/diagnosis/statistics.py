@@ -444,6 +444,97 @@ def lack_of_fit(residual, sigma, n_free: int, *, noise: NoiseModel | None = None
     return LackOfFit(chi2, dof, p, rms, z, r.size, n_free, note)
 
 
+def _fresh_chain(noise: NoiseModel, jb: np.ndarray, fresh_variance: np.ndarray, model_row: int,
+                 rng, n_sim: int) -> np.ndarray:
+    """``n_sim`` draws of the fresh-seed statistic under the null: the laboratory's noise e_L,
+    the calibration seeds' e_C and the fresh seeds' e_F drawn apart (plug-in variances), an
+    estimated sigma*, the weighted refit on e_L - e_C, and chi2_F* = |w*(e_L - e_F - J dθ*)|²."""
+    s2 = noise.variances.sum(axis=0)
+    v_model = noise.variances[model_row]
+    n = s2.size
+    w = 1.0 / noise.draw_sigma(rng, n_sim)
+    e_lab = rng.standard_normal((n_sim, n)) * np.sqrt(np.clip(s2 - v_model, 0.0, None))
+    e_cal = rng.standard_normal((n_sim, n)) * np.sqrt(v_model)
+    e_fresh = rng.standard_normal((n_sim, n)) * np.sqrt(fresh_variance)
+    qj = _orthonormal_basis(jb)
+    r_fresh = (e_lab - e_fresh) * w
+    if qj.shape[1]:
+        qw, _ = np.linalg.qr(qj[None, :, :] * w[:, :, None])
+        fit_data = (e_lab - e_cal) * w                    # what the calibration fitted
+        r_fresh = r_fresh - np.einsum("Nip,Np->Ni", qw, np.einsum("Nip,Ni->Np", qw, fit_data))
+    return np.sum(r_fresh * r_fresh, axis=1)
+
+
+def expected_fresh_chi2(sigma, lab_variance, model_variance, fresh_variance, J_base=None) -> float:
+    """E[chi2_F] to first order when sigma is the truth: with S_L, S_M, S_F the laboratory's,
+    the calibration seeds' and the fresh seeds' variances over sigma² and P the hat matrix of
+    the whitened J, the fresh residual (I - P)e_L + P e_C - e_F has
+    E|.|² = tr((I - P)S_L) + tr(P S_M) + tr(S_F)."""
+    s = _sigma(sigma, np.size(sigma))
+    a, b, f = (np.asarray(v, float) / s ** 2 for v in (lab_variance, model_variance, fresh_variance))
+    if J_base is None or np.size(J_base) == 0:
+        return float(a.sum() + f.sum())
+    q = _orthonormal_basis(_matrix(J_base, s.size, "J_base") / s[:, None])
+    h = np.sum(q * q, axis=1)                              # the hat matrix's diagonal
+    return float(np.sum((1 - h) * a) + np.sum(h * b) + f.sum())
+
+
+def fresh_lack_of_fit(residual, sigma, n_free: int, *, noise: NoiseModel, fresh_variance,
+                      J_base=None, model_row: int = -1, seed: int = 20061987,
+                      n_sim: int = 20000) -> LackOfFit:
+    """The lack-of-fit test judged with the model at **fresh seeds**: ``residual`` is the
+    measurement minus the model's mean at the calibrated point over seeds the calibration did
+    not run (y - mu_F(theta_hat)), ``sigma`` the comparison's (eq. (1) at the calibration's
+    seeds), ``fresh_variance`` (n,) the variance of the fresh mean (tau²/m_F).
+
+    Why: a calibration on a chaotic flow chooses among trial points each of which carries its
+    own seed noise, and the point it keeps is the one whose noise happened to match the data,
+    so the calibrated chi2 sits below its chi-square.  The fresh mean carries none of that
+    selection: measured on the DEM negative control (docs/diagnosis/study.md, "Judged at fresh
+    seeds", 40 draws) the calibrated chi2 is 3-4 standard errors below the measured noise's
+    expectation and chi2_F is not.  The price is power (the model's seed noise enters twice,
+    through the calibration and the fresh mean): a misfit of noncentrality 20 was rejected in
+    9 of 20 DEM draws here against 17-18 by :func:`lack_of_fit`, which therefore stays the
+    loop's judge.  Its null distribution is not chi2_{n-p}: the fresh residual is
+    (I - P)e_L + P e_C - e_F to first order (e_L the laboratory's noise, e_C the calibration
+    seeds', e_F the fresh seeds', P the calibration's hat matrix), whose expectation
+    :func:`expected_fresh_chi2` gives (n when the laboratory's and the model's shares are equal).
+    The p-value comes from a parametric bootstrap of that chain with sigma re-estimated as in
+    :func:`lack_of_fit` (``noise``'s row ``model_row`` is the model's component tau²/m).
+    ``dof`` is reported as n - n_free for reading; the p-value does not use it."""
+    r = _vector(residual, "residual")
+    s = _sigma(sigma, r.size)
+    if int(n_free) != n_free or n_free < 0:
+        raise InvalidParameterError(f"n_free must be a whole number >= 0 (the calibrated parameters); got {n_free}")
+    noise.check(s)
+    fv = _vector(fresh_variance, "fresh_variance")
+    if fv.size != r.size or np.any(fv < 0):
+        raise InvalidParameterError(f"fresh_variance must be ({r.size},) and >= 0; got {fv}")
+    if noise.variances.shape[0] < 2:
+        raise InvalidParameterError("fresh_lack_of_fit needs the noise split into the laboratory's "
+                                    "and the model's components (NoiseModel.from_replicates)")
+    jb = (_matrix(J_base, r.size, "J_base") if n_free else np.zeros((r.size, 0)))
+    if jb.shape[1] == 0 and n_free > 0:
+        raise InvalidParameterError(f"fresh_lack_of_fit needs J_base ({r.size}, {n_free}) for the refit")
+    z = r / s
+    chi2 = float(z @ z)
+    rms = float(np.sqrt(np.mean(z * z)))
+    dof = r.size - int(n_free)
+    if dof < 1:
+        # with P = I the fresh residual is e_C - e_F: it would test the model's seed noise
+        # against itself, not the model
+        return LackOfFit(chi2, dof, float("nan"), rms, z, r.size, int(n_free),
+                         f"no degrees of freedom left ({r.size} points, {n_free} free parameters): "
+                         "these measurements cannot test the model, at any seeds")
+    sim = _fresh_chain(noise, jb, fv, model_row, np.random.default_rng(seed), n_sim)
+    p = float((1 + np.sum(sim >= chi2 * (1 - 1e-12))) / (1 + n_sim))
+    v_model = noise.variances[model_row]
+    expected = expected_fresh_chi2(s, np.clip(s ** 2 - v_model, 0.0, None), v_model, fv, jb if n_free else None)
+    note = (f"the model at fresh seeds: chi2's expectation under the null {expected:.3g} "
+            f"(not {dof}); p-value by a parametric bootstrap ({n_sim} draws)")
+    return LackOfFit(chi2, dof, p, rms, z, r.size, int(n_free), note)
+
+
 # --------------------------------------------------------------------------- score tests
 @dataclass
 class EffectScore:

@@ -195,8 +195,18 @@ def laboratory_seeds(draw: int, replicates: int = 5) -> range:
     return range(10_000 * (draw + 1), 10_000 * (draw + 1) + replicates)
 
 
+def fresh_seeds_for(draw: int, model_seeds="per-draw", m: int = 3) -> tuple:
+    """The seeds at which a draw's calibrated points are judged afresh
+    (:func:`refdem.diagnosis.compare.judge_fresh`): 2001–2003 with the fixed design, else
+    2001 + m·draw, ... — never a model seed of any draw below 333, nor a laboratory seed."""
+    if model_seeds == "fixed":
+        return tuple(2001 + k for k in range(m))
+    return tuple(2001 + m * draw + k for k in range(m))
+
+
 def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="per-draw",
-             store=None, executor="serial", workers=None, max_steps=2, jacobian="auto"):
+             store=None, executor="serial", workers=None, max_steps=2, jacobian="auto",
+             fresh: bool = False):
     from refdem.diagnosis.investigate import investigate
     from refdem.diagnosis.model_spec import ModelSpec
     from refdem.diagnosis.predict import Predictor
@@ -222,6 +232,15 @@ def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="per
         verdict = "nothing missing" if cmp0.lof.p_value > 0.05 else "lack of fit"
     added = [a for _, _, a in inv.steps[1:] if a]
     final = inv.steps[-1][0]
+    judged = {}
+    if fresh:
+        # the start's and the end's calibrated points judged at seeds no calibration ran
+        # (compare.judge_fresh): it changes no decision of the loop, it is read beside them
+        from refdem.diagnosis.compare import judge_fresh
+
+        fs = fresh_seeds_for(draw, "fixed" if model_seeds == FIXED_MODEL_SEEDS else "per-draw")
+        judged = {"p0_fresh": judge_fresh(cmp0, pred, fs).lof.p_value,
+                  "p_final_fresh": judge_fresh(final, pred, fs).lof.p_value}
     return {"case": case.name, "draw": draw, "model_seeds": " ".join(map(str, model_seeds)),
             "p0": h.p_value.iloc[0], "rms_z0": h.rms_z.iloc[0],
             "chi2_final": float(final.lof.chi2), "dof_final": int(final.lof.dof),
@@ -232,7 +251,7 @@ def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="per
             "false_alarm": bool([a for _, _, a in inv.steps[1:] if a]) if case.effect is None else None,
             "added": ",".join(added), "p_final": h.p_value.iloc[-1],
             "rms_z_final": h.rms_z.iloc[-1], "dem_runs": int(h.dem_runs.iloc[-1]),
-            "wall_s": time.perf_counter() - t0}
+            "wall_s": time.perf_counter() - t0, **judged}
 
 
 def summarise(rows: pd.DataFrame, cases) -> pd.DataFrame:
@@ -250,6 +269,10 @@ def summarise(rows: pd.DataFrame, cases) -> pd.DataFrame:
             # misjudges this engine's seed noise, too small (p piling up near 0) or too large
             rec["p0_uniformity_p"] = (float(stats.kstest(g.p0.astype(float), "uniform").pvalue)
                                       if len(g) >= 5 else math.nan)
+            if "p0_fresh" in g:
+                rec["fresh_rejection_rate"] = float((g.p0_fresh < 0.05).mean())
+                rec["p0_fresh_uniformity_p"] = (float(stats.kstest(g.p0_fresh.astype(float), "uniform").pvalue)
+                                                if len(g) >= 5 else math.nan)
         elif case.expect.startswith("cannot"):
             rec["verdict_rate"] = float((g.verdict == case.expect).mean())
         else:
@@ -268,6 +291,11 @@ def summarise(rows: pd.DataFrame, cases) -> pd.DataFrame:
             # below 2 standard errors, since a model that fits sits at RMS z ≈ 1
             rec["fits_after_rate"] = float((added_right & (g.p_final > 0.05)).mean())
             rec["mean_rms_z0"] = float(g.rms_z0.mean())
+            # the power of the two lack-of-fit tests at the start: the calibration's own runs
+            # against the same point at fresh seeds (compare.judge_fresh)
+            rec["rejected_rate"] = float((g.p0 < 0.05).mean())
+            if "p0_fresh" in g:
+                rec["fresh_rejected_rate"] = float((g.p0_fresh < 0.05).mean())
             rec["mean_rms_z_final_right"] = float(g.rms_z_final[added_right].mean()) if added_right.any() else math.nan
             if "chi2_truth" in g:
                 # the right effect added and the final χ² within 1 of the truth's own on the draw
@@ -280,8 +308,10 @@ def summarise(rows: pd.DataFrame, cases) -> pd.DataFrame:
 
 def run_study(out, *, world="standin", draws=20, cases=None, backend=None, store=None,
               executor="serial", workers=None, progress=print,
-              jacobian="auto", model_seeds="per-draw") -> pd.DataFrame:
-    """Every case × ``draws``; writes ``runs.csv`` and ``summary.csv``/``summary.md`` in ``out``."""
+              jacobian="auto", model_seeds="per-draw", fresh: bool = False) -> pd.DataFrame:
+    """Every case × ``draws``; writes ``runs.csv`` and ``summary.csv``/``summary.md`` in ``out``.
+    ``fresh``: also judge each draw's first and last calibrated points at fresh seeds
+    (:func:`fresh_seeds_for`; columns ``p0_fresh``, ``p_final_fresh``)."""
     from refdoe.paper.section import md_table
 
     if world == "standin":
@@ -306,7 +336,7 @@ def run_study(out, *, world="standin", draws=20, cases=None, backend=None, store
     for case in cases:
         for j in range(draws):
             r = run_case(case, j, backend=backend, store=store, executor=executor, workers=workers,
-                         jacobian=jacobian, model_seeds=model_seeds)
+                         jacobian=jacobian, model_seeds=model_seeds, fresh=fresh)
             rows.append(r)
             if progress:
                 progress(f"{case.name} draw {j}: first {r['first']}, verdict {r['verdict']}, "
@@ -315,6 +345,9 @@ def run_study(out, *, world="standin", draws=20, cases=None, backend=None, store
     df = pd.DataFrame(rows)
     summary = summarise(df, cases)
     nulls = {c.name: df.p0[df.case == c.name] for c in cases if c.effect is None}
+    if "p0_fresh" in df:
+        nulls.update({f"{c.name}, at fresh seeds": df.p0_fresh[df.case == c.name]
+                      for c in cases if c.effect is None})
     if any(len(p) >= 5 for p in nulls.values()):
         from refdem.diagnosis.plots import p_value_ecdf
 
