@@ -25,9 +25,12 @@ def _done(store) -> int:
 
 def test_investigate_then_compare_the_final_model(tmp_path, capsys):
     store = tmp_path / "runs.sqlite"
-    assert main(_args("investigate", tmp_path / "inv", store)) == 0
+    assert main(_args("investigate", tmp_path / "inv", store, "--fresh-seeds", "2001,2002,2003")) == 0
     h = pd.read_csv(tmp_path / "inv" / "history.csv")
     assert h.model.iloc[-1] == "baseline + cohesion" and h.p_value.iloc[-1] > 0.05
+    # the final model judged at fresh seeds too (it decides nothing: the history is the same
+    # without it, below)
+    assert "The final model judged at fresh seeds [2001, 2002, 2003]" in (tmp_path / "inv" / "report.md").read_text()
     # every run is in the store: the same investigation again computes nothing, and the final
     # model judged as it is (no recalibration) needs no new run either
     n = _done(store)

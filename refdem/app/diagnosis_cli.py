@@ -69,6 +69,8 @@ def add_subparser(sub) -> None:
     p.add_argument("--no-suggest", action="store_true", help="do not look for a separating test")
     p.add_argument("--refit-max-iterations", type=int, default=None,
                    help="the refits' iteration bound alone (default: --max-iterations)")
+    p.add_argument("--fresh-seeds", default="", metavar="S1,S2,...",
+                   help="also judge the final model at these seeds (none of --seeds); decides nothing")
     p.add_argument("--max-contenders", type=int, default=2,
                    help="effects refitted on the DEM per step, the one lowering Akaike's "
                         "criterion most added (default 2: the calibrated point's leader and "
@@ -112,7 +114,7 @@ def _setup(args):
         importlib.import_module(m.strip())
     meas = Measurements.from_csv(args.measurements)
     spec = ModelSpec.from_toml(args.model) if args.model else ModelSpec.default()
-    seeds = tuple(int(s) for s in args.seeds.split(",") if s.strip())
+    seeds = _seeds(args.seeds) or ()
     predictor = Predictor(meas, backend=args.backend, seeds=seeds, store=args.store,
                           executor=args.executor, workers=args.workers, progress=True,
                           **({"scheduler": args.scheduler} if args.scheduler else {}))
@@ -126,6 +128,11 @@ def _effects(args):
     return [get_effect(n) for n in names] if names else list(EFFECTS.values())
 
 
+def _seeds(text: str):
+    """``--fresh-seeds``' comma-separated seeds; None when empty."""
+    return tuple(int(x) for x in text.split(",") if x.strip()) or None
+
+
 def _jac(args) -> str:
     """A single calibration: "auto" means finite differences (see investigate's docstring)."""
     return "finite-difference" if args.jacobian == "auto" else args.jacobian
@@ -135,10 +142,9 @@ def _cmd_compare(args) -> int:
     from refdem.diagnosis.compare import compare
 
     meas, spec, predictor = _setup(args)
-    fresh = tuple(int(x) for x in args.fresh_seeds.split(",") if x.strip()) or None
     cmp = compare(meas, spec, predictor=predictor, calibrate=not args.no_calibrate,
                   method=args.method, jacobian=_jac(args), max_rejections=args.patience,
-                  fresh_seeds=fresh)
+                  fresh_seeds=_seeds(args.fresh_seeds))
     out = cmp.write(args.out)
     print(cmp.summary())
     print(f"report: {out / 'report.md'}")
@@ -171,7 +177,8 @@ def _cmd_investigate(args) -> int:
                       max_rejections=args.patience, max_iterations=args.max_iterations,
                       refit_jacobian=args.refit_jacobian, max_contenders=args.max_contenders,
                       refit_max_iterations=args.refit_max_iterations,
-                      candidates=[] if args.no_suggest else None)
+                      candidates=[] if args.no_suggest else None,
+                      fresh_seeds=_seeds(args.fresh_seeds))
     out = inv.write(args.out)
     print(inv.history().to_string(index=False))
     print(f"stopped because {inv.stopped_because}")

@@ -146,7 +146,8 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
                 effects=None, candidates=None, alpha: float = 0.05, progress=print,
                 max_iterations: int = 8, jacobian: str = "auto",
                 max_rejections: int | None = None, refit_jacobian: str | None = None,
-                max_contenders: int = 2, refit_max_iterations: int | None = None) -> Investigation:
+                max_contenders: int = 2, refit_max_iterations: int | None = None,
+                fresh_seeds=None) -> Investigation:
     """Run the loop from ``spec`` (default: the paper's model) on ``measurements``.
     ``jacobian``: how the calibrations update their Jacobian (:func:`refdem.diagnosis.fit.fit`):
     ``"auto"`` — finite differences at every accepted step, a refit's search seeded with the
@@ -166,7 +167,10 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
     the form cannot be told).
     ``refit_max_iterations``: the refits' iteration bound alone (default ``max_iterations``):
     a refit from far off may need more than the first calibration, and raising it leaves
-    the calibration — and so the diagnosis it feeds — as it was."""
+    the calibration — and so the diagnosis it feeds — as it was.
+    ``fresh_seeds``: judge the final model also at these seeds, none of the calibrations'
+    (:func:`refdem.diagnosis.compare.judge_fresh`; one batch of runs): a check that it fits
+    because it fits, not because the search kept a lucky trial.  It decides nothing."""
     from refdem.diagnosis.compare import compare, refresh
     from refdem.diagnosis.diagnose import RIVAL_DELTA_AIC, diagnose
     from refdem.diagnosis.effects import get_effect
@@ -276,6 +280,12 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
         best.chosen = True
         added_names.append(best.effect)
         spec, chosen = spec_best, best.comparison
+    if fresh_seeds is not None:
+        from refdem.diagnosis.compare import judge_fresh
+
+        inv.steps[-1][0].fresh = judge_fresh(inv.steps[-1][0], predictor, fresh_seeds)
+        if progress:
+            progress(inv.steps[-1][0].fresh.summary())
     return inv
 
 

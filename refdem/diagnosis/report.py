@@ -235,6 +235,10 @@ def investigation_markdown(inv) -> str:
         lines += [f"RMS z fell from {first.rms_z:.2f} to {last.rms_z:.2f} "
                   f"({100 * (1 - last.rms_z / first.rms_z):.0f} % lower); χ² from "
                   f"{first.chi2:.1f} to {last.chi2:.1f} (p {first.p_value:.3g} → {last.p_value:.3g}).", ""]
+    final = inv.steps[-1][0]
+    if final.fresh is not None:
+        lines += [f"The final model judged {final.fresh.summary()} (its calibration's runs "
+                  "left out: `stepK/compare/report.md`, \"Judged at fresh seeds\").", ""]
     if inv.trials:
         t = inv.trials_table()
         lines += ["## The contenders refitted on the DEM", "",
