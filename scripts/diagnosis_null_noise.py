@@ -12,6 +12,7 @@ lifted cylinder" --out OUT`` (its runs are replayed; nothing is computed except,
   of the whitened Jacobian of the free parameters — against n − p for independent points of
   the variance σ̂² says;
 * the same without the correlation (what the correlated observables account for);
+* the truth's own χ² at the model's seeds (nothing fitted, the same σ̂) and its expectation tr(S);
 * the lack-of-fit p with τ's bootstrap degrees of freedom as counted (×1) and as if the 1 + k
   averaged estimates of :func:`refdem.diagnosis.fit._tau_near` were independent (×(1 + k));
 * with ``--fresh``: χ² at the calibrated point and σ̂ with the model at fresh seeds, and its
@@ -146,7 +147,9 @@ def main(argv=None) -> int:
         S = S_lab + S_model
         rec = {"draw": j, "chi2": cmp.lof.chi2, "expected": np.trace(R @ S),
                "expected_uncorrelated": np.trace(R @ np.diag(np.diag(S))), "n_minus_p": len(V) - J.shape[1],
-               "p": cmp.lof.p_value}
+               "p": cmp.lof.p_value,
+               # the truth itself at the model's seeds, nothing fitted, at the same σ̂: E = tr(S)
+               "chi2_truth": study.chi2_at(truth, cmp, pred), "expected_truth": np.trace(S)}
         # τ's dof as if the 1 + k averaged estimates were independent
         nm = cmp.fit.noise
         boosted = NoiseModel(nm.variances, nm.dofs * np.array([[1.0], [1.0 + J.shape[1]]]))
