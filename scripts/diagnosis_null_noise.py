@@ -114,6 +114,7 @@ def main(argv=None) -> int:
     ap.add_argument("--draws", default="0-9", help="a range a-b or a comma-separated list")
     ap.add_argument("--model-seeds", default="fixed", choices=["fixed", "per-draw"])
     ap.add_argument("--fresh", action="store_true", help="also run the model at fresh seeds")
+    ap.add_argument("--fresh-m", type=int, default=3, help="fresh seeds per point (study.fresh_seeds_for)")
     ap.add_argument("--power", default="", metavar="L1,L2,...",
                     help="with --fresh: both tests' p-values with a misfit of these noncentralities "
                          "added to the data, to first order (see power_p_values)")
@@ -156,9 +157,10 @@ def main(argv=None) -> int:
         rec["p_tau_dof_x_1_plus_k"] = lack_of_fit(cmp.residual, cmp.sigma, J.shape[1], noise=boosted,
                                                   J_base=J if J.shape[1] else None).p_value
         if a.fresh:
-            fresh = judge_fresh(cmp, pred, study.fresh_seeds_for(j, a.model_seeds))
+            fresh = judge_fresh(cmp, pred, study.fresh_seeds_for(j, a.model_seeds, a.fresh_m))
             rec["chi2_fresh"] = fresh.lof.chi2
-            rec["expected_fresh"] = np.trace(R @ S_lab) - np.trace(R @ S_model) + 2 * np.trace(S_model)
+            rec["expected_fresh"] = (np.trace(R @ S_lab) - np.trace(R @ S_model) + np.trace(S_model)
+                                     + np.trace(S_model) * m / a.fresh_m)
             rec["p_fresh"] = fresh.lof.p_value
             rec.update(power_p_values(cmp, fresh, lambdas))
         rows.append(rec)

@@ -139,6 +139,11 @@ def test_fresh_seeds_meet_no_model_or_laboratory_seed():
     assert len(set(fresh)) == len(fresh) and not model & set(fresh)
     assert max(fresh) < min(laboratory_seeds(0))
     assert fresh_seeds_for(0, "fixed") == fresh_seeds_for(9, "fixed") == (2001, 2002, 2003)
+    # more fresh seeds reuse the first three's runs, and still meet no other seed
+    nine = [fresh_seeds_for(j, m=9) for j in range(333)]
+    assert all(n[:3] == fresh_seeds_for(j) for j, n in enumerate(nine))
+    flat = [s for n in nine for s in n]
+    assert len(set(flat)) == len(flat) and not model & set(flat) and max(flat) < 10_000
 
 
 def test_a_draw_judged_at_fresh_seeds(tmp_path):

@@ -196,12 +196,16 @@ def laboratory_seeds(draw: int, replicates: int = 5) -> range:
 
 
 def fresh_seeds_for(draw: int, model_seeds="per-draw", m: int = 3) -> tuple:
-    """The seeds at which a draw's calibrated points are judged afresh
-    (:func:`refdem.diagnosis.compare.judge_fresh`): 2001–2003 with the fixed design, else
-    2001 + m·draw, ... — never a model seed of any draw below 333, nor a laboratory seed."""
-    if model_seeds == "fixed":
-        return tuple(2001 + k for k in range(m))
-    return tuple(2001 + m * draw + k for k in range(m))
+    """The m seeds at which a draw's calibrated points are judged afresh
+    (:func:`refdem.diagnosis.compare.judge_fresh`).  The first three: 2001–2003 with the fixed
+    design, else 2001 + 3·draw … 2003 + 3·draw; any more from 5001 on (5001 + (m − 3)·draw …
+    per draw), so that a larger m reuses the runs of a smaller one.  None is a model seed of
+    any draw below 333, nor a laboratory seed (those start at 10,000)."""
+    if int(m) != m or m < 1:
+        raise ValueError(f"m (fresh seeds) must be a whole number >= 1; got {m}")
+    k = 0 if model_seeds == "fixed" else draw
+    first = tuple(2001 + 3 * k + i for i in range(min(m, 3)))
+    return first + tuple(5001 + (m - 3) * k + i for i in range(m - 3))
 
 
 def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="per-draw",
