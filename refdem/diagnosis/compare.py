@@ -47,9 +47,11 @@ class FreshJudgement:
     lof: object                  # statistics.LackOfFit from fresh_lack_of_fit
 
     def summary(self) -> str:
+        if not self.lof.testable:
+            return f"at fresh seeds {list(self.seeds)}: {self.lof.note}"
         verdict = "fits" if self.lof.p_value > 0.05 else "does NOT fit"
         return (f"at fresh seeds {list(self.seeds)}: chi2 = {self.lof.chi2:.2f}, "
-                f"p = {self.lof.p_value:.3g} ({self.lof.note.split(';')[0]}): {verdict}")
+                f"p = {self.lof.p_value:.3g} (against its own null): {verdict}")
 
 
 @dataclass

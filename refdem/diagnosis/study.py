@@ -217,7 +217,7 @@ def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="per
 
     base = study_model()
     truth = truth_spec(case, base)
-    model_seeds = model_seeds_for(draw, model_seeds)
+    design, model_seeds = model_seeds, model_seeds_for(draw, model_seeds)
     lab_seeds = laboratory_seeds(draw, replicates)
     if store is None:
         raise ValueError("run_case needs a store (a RunStore or a path)")
@@ -242,7 +242,7 @@ def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="per
         # (compare.judge_fresh): it changes no decision of the loop, it is read beside them
         from refdem.diagnosis.compare import judge_fresh
 
-        fs = fresh_seeds_for(draw, "fixed" if model_seeds == FIXED_MODEL_SEEDS else "per-draw")
+        fs = fresh_seeds_for(draw, design)
         judged = {"p0_fresh": judge_fresh(cmp0, pred, fs).lof.p_value,
                   "p_final_fresh": judge_fresh(final, pred, fs).lof.p_value}
     return {"case": case.name, "draw": draw, "model_seeds": " ".join(map(str, model_seeds)),
