@@ -15,6 +15,8 @@ lifted cylinder" --out OUT`` (its runs are replayed; nothing is computed except,
 * the truth's own χ² at the model's seeds (nothing fitted, the same σ̂) and its expectation tr(S);
 * the lack-of-fit p with τ's bootstrap degrees of freedom as counted (×1) and as if the 1 + k
   averaged estimates of :func:`refdem.diagnosis.fit._tau_near` were independent (×(1 + k));
+* with ``--fresh`` (and ``--fresh-m`` ≥ 3): the seed variance at the calibrated point, point by
+  point, over the pooled τ² of the statistics (at the end);
 * with ``--fresh``: χ² at the calibrated point and σ̂ with the model at fresh seeds, and its
   expectation tr(R S_L) − tr(R S_M) + 2 tr(S_M) (S_L, S_M the laboratory's and the model's
   shares of S, R = I − H) if the search's choice of point carried none of its runs' noise,
@@ -130,7 +132,7 @@ def main(argv=None) -> int:
     store = RunStore(a.store)
     base = study.study_model()
     truth = study.truth_spec(case, base)
-    rows = []
+    rows, ratios, points = [], [], []
     for j in draws:
         seeds = study.model_seeds_for(j, a.model_seeds)
         kw = {"store": store, "executor": "serial", "workers": None}
@@ -163,12 +165,23 @@ def main(argv=None) -> int:
                                      + np.trace(S_model) * m / a.fresh_m)
             rec["p_fresh"] = fresh.lof.p_value
             rec.update(power_p_values(cmp, fresh, lambdas))
+            if a.fresh_m >= 3:
+                # the seed variance at θ̂ from the fresh seeds, point by point, against the
+                # pooled τ² the statistics use (fit.pooled_tau: one per experiment and observable)
+                ratios.append(np.var(fresh.prediction.per_seed, axis=0, ddof=1) / cmp.fit.tau ** 2)
+                points = list(meas)
         rows.append(rec)
         print("  ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in rec.items()), flush=True)
     keys = [k for k in rows[0] if k != "draw"]
     print("means over", len(rows), "draws:", "  ".join(f"{k} {np.mean([r[k] for r in rows]):.3g}" for k in keys))
     print("p < 0.05 in:", "  ".join(f"{k} {sum(r[k] < 0.05 for r in rows)}/{len(rows)}"
                                    for k in keys if k.startswith("p")))
+    if ratios:
+        r = np.array(ratios)
+        print(f"the model's seed variance at the calibrated point ({a.fresh_m} fresh seeds) over the "
+              f"pooled tau², mean over {len(r)} draws (standard error):")
+        for k, p in enumerate(points):
+            print(f"  {p.label():<60s} {r[:, k].mean():.2f} ({r[:, k].std(ddof=1) / np.sqrt(len(r)):.2f})")
     if a.csv:
         import pandas as pd
 
