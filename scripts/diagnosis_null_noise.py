@@ -83,6 +83,12 @@ def misfit_patterns(meas) -> dict:
     return {"narrow": narrow, "flank": flank}
 
 
+def residual_maker(cmp) -> np.ndarray:
+    """R = I − H, H the hat matrix of the free parameters' Jacobian whitened by σ̂."""
+    Jw = cmp.jacobian_free * (1 / cmp.sigma)[:, None]
+    return np.eye(cmp.sigma.size) - Jw @ np.linalg.pinv(Jw.T @ Jw) @ Jw.T
+
+
 def power_p_values(cmp, fresh, lambdas) -> dict:
     """Both lack-of-fit tests with a misfit delta added to the measurements, to first order:
     the recalibration then takes up H delta (H the calibration's hat matrix in the whitened
@@ -94,9 +100,8 @@ def power_p_values(cmp, fresh, lambdas) -> dict:
         return out
     s = cmp.sigma
     J = cmp.jacobian_free
-    Jw = J / s[:, None]
     n_free = J.shape[1]
-    R = np.eye(s.size) - (Jw @ np.linalg.pinv(Jw.T @ Jw) @ Jw.T if n_free else 0.0)
+    R = residual_maker(cmp)
     noise = cmp.fit.noise
     for name, pattern in misfit_patterns(cmp.measurements).items():
         u = R @ (pattern / s)
@@ -144,9 +149,8 @@ def main(argv=None) -> int:
         V = point_covariance(meas, cov)
         W = np.diag(1 / cmp.sigma)
         S_lab, S_model = W @ (V / 5) @ W, W @ (V / m) @ W
-        J = cmp.jacobian_free if cmp.jacobian_free is not None else cmp.fit.jacobian
-        Jw = W @ J
-        R = np.eye(len(V)) - Jw @ np.linalg.pinv(Jw.T @ Jw) @ Jw.T
+        J = cmp.jacobian_free
+        R = residual_maker(cmp)
         S = S_lab + S_model
         rec = {"draw": j, "chi2": cmp.lof.chi2, "expected": np.trace(R @ S),
                "expected_uncorrelated": np.trace(R @ np.diag(np.diag(S))), "n_minus_p": len(V) - J.shape[1],

@@ -129,7 +129,7 @@ def _effects(args):
 
 
 def _seeds(text: str):
-    """``--fresh-seeds``' comma-separated seeds; None when empty."""
+    """A comma-separated seed list (``--seeds``, ``--fresh-seeds``) as a tuple; None when empty."""
     return tuple(int(x) for x in text.split(",") if x.strip()) or None
 
 

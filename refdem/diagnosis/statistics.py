@@ -387,12 +387,28 @@ def _weighted_base(noise: NoiseModel, jb: np.ndarray, rng, n_sim: int):
     n = s.size
     w = 1.0 / noise.draw_sigma(rng, n_sim)
     ew = rng.standard_normal((n_sim, n)) * s * w
+    qw = _weighted_bases(jb, w)
+    return w, qw, _off_bases(qw, ew)
+
+
+def _weighted_bases(jb: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(N, n, p): an orthonormal basis of J whitened by each draw's weights w (N, n) — the
+    directions each draw's weighted refit of the base parameters takes up."""
     qj = _orthonormal_basis(jb)                    # same span as J, full column rank
     if qj.shape[1] == 0:
-        return w, np.zeros((n_sim, n, 0)), ew
+        return np.zeros((*w.shape, 0))
     qw, _ = np.linalg.qr(qj[None, :, :] * w[:, :, None])           # batched reduced QR
-    rw = ew - np.einsum("Nip,Np->Ni", qw, np.einsum("Nip,Ni->Np", qw, ew))
-    return w, qw, rw
+    return qw
+
+
+def _onto_bases(qw: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """x (N, n) with each draw's row projected onto its basis qw[N] (what the refit takes up)."""
+    return np.einsum("Nip,Np->Ni", qw, np.einsum("Nip,Ni->Np", qw, x))
+
+
+def _off_bases(qw: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """x (N, n) with each draw's row projected off its basis qw[N] (the refit's residual)."""
+    return x if qw.shape[2] == 0 else x - _onto_bases(qw, x)
 
 
 def _simulated_lof_p(chi2, noise, jb, seed, n_sim):
@@ -456,12 +472,9 @@ def _fresh_chain(noise: NoiseModel, jb: np.ndarray, fresh_variance: np.ndarray, 
     e_lab = rng.standard_normal((n_sim, n)) * np.sqrt(np.clip(s2 - v_model, 0.0, None))
     e_cal = rng.standard_normal((n_sim, n)) * np.sqrt(v_model)
     e_fresh = rng.standard_normal((n_sim, n)) * np.sqrt(fresh_variance)
-    qj = _orthonormal_basis(jb)
-    r_fresh = (e_lab - e_fresh) * w
-    if qj.shape[1]:
-        qw, _ = np.linalg.qr(qj[None, :, :] * w[:, :, None])
-        fit_data = (e_lab - e_cal) * w                    # what the calibration fitted
-        r_fresh = r_fresh - np.einsum("Nip,Np->Ni", qw, np.einsum("Nip,Ni->Np", qw, fit_data))
+    # the fresh residual w(e_L − e_F − J dθ*), J dθ* the refit of what the calibration fitted,
+    # w(e_L − e_C): its projection onto the basis
+    r_fresh = (e_lab - e_fresh) * w - _onto_bases(_weighted_bases(jb, w), (e_lab - e_cal) * w)
     return np.sum(r_fresh * r_fresh, axis=1)
 
 
@@ -529,7 +542,7 @@ def fresh_lack_of_fit(residual, sigma, n_free: int, *, noise: NoiseModel, fresh_
     sim = _fresh_chain(noise, jb, fv, model_row, np.random.default_rng(seed), n_sim)
     p = float((1 + np.sum(sim >= chi2 * (1 - 1e-12))) / (1 + n_sim))
     v_model = noise.variances[model_row]
-    expected = expected_fresh_chi2(s, np.clip(s ** 2 - v_model, 0.0, None), v_model, fv, jb if n_free else None)
+    expected = expected_fresh_chi2(s, np.clip(s ** 2 - v_model, 0.0, None), v_model, fv, jb)
     note = (f"the model at fresh seeds: chi2's expectation under the null {expected:.3g} "
             f"(not {dof}); p-value by a parametric bootstrap ({n_sim} draws)")
     return LackOfFit(chi2, dof, p, rms, z, r.size, int(n_free), note)
