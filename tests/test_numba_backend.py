@@ -524,16 +524,75 @@ def test_bad_reorder_settings_are_explained():
 def test_force_pass_compiled_for_the_model_gives_the_same_bits(monkeypatch):
     """refdem_numba.loop.specialised_contact_forces (the model's codes a constant of the
     compiled code; used from SPECIALISE_ABOVE particles) against the reference, here from 0
-    particles: the same trajectory to the bit, like the generic loop."""
+    particles: the same trajectory to the bit, like the generic loop — row by row at the first
+    step (no row touched before it), in passes from the second (PASSES_FROM_TOUCHING lowered
+    to let them; this loose bed never reaches the default share)."""
     monkeypatch.setattr(nb, "SPECIALISE_ABOVE", 0)
+    monkeypatch.setattr(nb, "PASSES_FROM_TOUCHING", 1e-9)   # passes once any row touches
     sim = _bed(model=TRAJECTORY_MODELS["epsd + sjkr, restore_length"], steps=300)
     ref = refdem.get_backend("numpy").run(sim)
     be = nb.NumbaBackend(serial_below=0)
     be.set_workers(1)
     got = be.run(sim)
-    assert tuple(int(v) for v in nb.encode_model(sim.model)) in nb._special   # it was used
+    codes = tuple(int(v) for v in nb.encode_model(sim.model))
+    assert (codes, True) in nb._special and (codes, False) in nb._special   # both forms were used
     assert got.info["compile_s"] >= got.info["specialise_s"] >= 0.0
     assert max(_compare(ref, got).values()) <= AXIS_ALIGNED_RTOL
+
+
+@needs_numba
+@pytest.mark.parametrize("label", ["cdt", "liggghts conventions", "jkr + epsd"])
+def test_force_pass_in_passes_gives_the_bits_of_the_rows_form(label, monkeypatch):
+    """refdem_numba.loop.contact_forces_in_passes (the specialised pass: the law evaluated in
+    vectorisable passes over blocks of rows) against the row-by-row contact_forces, called on
+    the same states of a run — CDT, EPSD with LIGGGHTS's options, a scalar-kernel cohesion
+    law (JKR; SJKR is in the test above, against the reference; each model costs ≈ 25 s to
+    compile on a cold cache, hence three of TRAJECTORY_MODELS), the bed's disc, plane
+    and a cylinder that turns and slides (a moving wall's surface velocity and spin), both the
+    one-thread scatter and the per-row output of the threaded step, with contact records and
+    energies: every output identical to the bit."""
+    import dataclasses
+
+    from refdem.kinematics import WallMotion
+
+    sim = _bed(model=TRAJECTORY_MODELS[label], steps=240)
+    moving = WallMotion(angular_velocity=40.0, velocity=(0.0, 0.0, 0.01))
+    walls = [dataclasses.replace(w, motion=moving) if w.name == "cylinder" else w for w in sim.walls]
+    sim = dataclasses.replace(sim, walls=walls)
+    key = tuple(int(v) for v in nb.encode_model(sim.model))
+    passes = nl.specialised_contact_forces(key, True)
+    rows = nl.PARALLEL.contact_forces
+    checked = []
+
+    def spy(*args):
+        n_rows = args[6].shape[0] + args[8].shape[0]
+        if len(checked) < 6 and n_rows and spy.calls % 40 == 20:
+            for scatter in (True, False):
+                got = []
+                for f in (rows, passes):
+                    a = [v.copy() if isinstance(v, np.ndarray) else v for v in args]
+                    a[20] = np.full((n_rows, nl.OUT_W), np.nan)       # out
+                    a[21] = np.full((n_rows, nl.REC_W), np.nan)       # rec
+                    a[22], a[23], a[24] = True, True, scatter        # want_rec, want_energy, scatter
+                    got.append((f(*a), a))
+                (n_a, a), (n_b, b) = got
+                assert n_a == n_b > 0
+                for k, (u, w) in enumerate(zip(a, b)):
+                    if isinstance(u, np.ndarray):
+                        assert np.array_equal(u, w, equal_nan=True), (label, scatter, k)
+            checked.append(spy.calls)
+        spy.calls += 1
+        return passes(*args)
+
+    spy.calls = 0
+    monkeypatch.setattr(nb, "SPECIALISE_ABOVE", 0)
+    monkeypatch.setitem(nb._special, (key, True), spy)
+    monkeypatch.setitem(nb._special, (key, False), spy)
+    be = nb.NumbaBackend(serial_below=0)
+    be.set_workers(1)
+    res = be.run(sim)
+    assert len(checked) == 6, checked
+    assert res.info["contacts"] > 0
 
 
 @needs_numba

@@ -62,25 +62,36 @@ SKIN_STEPS = 40
 SKIN_SHARE_CAP = 3.0
 
 #: particles from which the force pass is the one compiled for the run's contact model
-#: (refdem_numba.loop.specialised_contact_forces: ≈ 20 % faster, ≈ 6 s to compile once per
-#: model and machine; Numba caches it on disk), so that small runs, most of the test
-#: suite's among them, never wait for it; 1,000 = the default serial_below, so the 6 mm
-#: funnel (≈ 1,200 spheres) has it
+#: (refdem_numba.loop.specialised_contact_forces: ≈ 1.6× the generic pass on the bench bed,
+#: ≈ 6 s to compile once per model and machine; Numba caches it on disk), so that small
+#: runs, most of the test suite's among them, never wait for it; 1,000 = the default
+#: serial_below, so the 6 mm funnel (≈ 1,200 spheres) has it
 SPECIALISE_ABOVE = 1_000
 
-_special: dict = {}   # (opts codes) -> the specialised parallel force pass, per process
+#: the share of the Verlet rows touching at the last step from which the specialised pass
+#: runs with its law in vectorised passes (refdem_numba.loop.contact_forces_in_passes; the
+#: same bits either way).  Measured (scripts/force_pass_forms.py, one thread, best of 100
+#: calls on the same state): on the bench bed, every row touching, the passes take 0.85–0.87
+#: of the row-by-row time at 2,000–50,000 spheres; in the 6 mm drum at 20 rpm (36 % of its
+#: rows touching) and the 6 mm funnel's pour (27 %) they take 1.03 and 1.08 of it — there the
+#: rows that do not touch, not the law, are most of the pass.  Compiling the passes costs
+#: ≈ 25 s once per model and machine, so a run that never gets there never pays it.
+PASSES_FROM_TOUCHING = 0.5
+
+_special: dict = {}   # (opts codes, in passes) -> the specialised parallel force pass, per process
 
 
-def specialised(opts) -> tuple:
-    """The specialised force pass for the codes ``opts`` and the seconds it took to get
-    (compile or load from Numba's cache; 0 once this process has it)."""
+def specialised(opts, in_passes: bool = False) -> tuple:
+    """The specialised force pass for the codes ``opts`` (with its law in passes or row by
+    row) and the seconds it took to get (compile or load from Numba's cache; 0 once this
+    process has it)."""
     from refdem_numba import loop as L
 
-    key = tuple(int(v) for v in opts)
+    key = (tuple(int(v) for v in opts), bool(in_passes))
     if key in _special:
         return _special[key], 0.0
     t0 = time.perf_counter()
-    f = L.specialised_contact_forces(key, True)
+    f = L.specialised_contact_forces(key[0], True, in_passes=key[1])
     _special[key] = f
     return f, time.perf_counter() - t0
 
@@ -325,7 +336,7 @@ class NumbaEngine(StateHooks):
         self.reorder_every = max(1, int(reorder_every))
         self.reorders = 0
         self.specialise_s = 0.0
-        self._special = None   # the force pass compiled for this model, once needed (forces)
+        self._special = {}     # in passes? -> the force pass compiled for this model, once needed
         rec = sim.record
         self.want_rec = bool(rec.contacts or rec.energy_every)
         self.nlist = NumbaNeighbours(self.skin, self.want_rec, self.model["rolling"].name == "epsd")
@@ -430,10 +441,12 @@ class NumbaEngine(StateHooks):
         L = self._kernels()
         contact_forces = L.contact_forces
         if N >= SPECIALISE_ABOVE and L is loop.PARALLEL:   # compiled for this contact model
-            if self._special is None:
-                self._special, dt_compile = specialised(self.opts)
+            # its law in passes where most rows touch (PASSES_FROM_TOUCHING; the last step's count)
+            in_passes = nl.n_touch >= PASSES_FROM_TOUCHING * (nl.n_pairs + nl.ww.shape[0])
+            if in_passes not in self._special:
+                self._special[in_passes], dt_compile = specialised(self.opts, in_passes)
                 self.specialise_s += dt_compile
-            contact_forces = self._special
+            contact_forces = self._special[in_passes]
         # one thread (nl.fused): rows add straight into both particles; threads: per-row output
         nl.n_touch = contact_forces(
             s.x, s.v, s.omega, s.radius, s.mat, nl.rowc, nl.pi, nl.pj, nl.ww, nl.wp,

@@ -266,3 +266,192 @@ def _hashed(f):
 
 
 evaluate_batch = _hashed(evaluate_batch)
+
+
+# --------------------------------------------------------------------------- the law in passes
+# The same law as :func:`contact_law`, over a block of contacts stored by fields (one row of
+# ``bi`` per input, one row of ``bo`` per result), cut into passes of a few results each.
+# Why: LLVM vectorises a loop over contacts (8 square roots or divisions per instruction with
+# AVX-512, 4 with AVX2; exact IEEE operations, so the bits do not change) only when the loop
+# stores few arrays — the whole law in one loop, with its ten-odd results, stays scalar
+# (docs/speed/README.md, "A vectorised law").  Each pass is a loop over the block calling the
+# reference's own kernels (refdem.contact.pointwise, compiled) exactly as contact_law calls
+# them; Mindlin's spring is evaluated twice, once for the force and once for the new history,
+# which costs less than the scalar loop it replaces.  Only the loop compiled for one model
+# (refdem_numba.loop.specialised_contact_forces) uses it: there the option codes are
+# constants, so every branch below folds away before LLVM sees the loops.
+
+#: rows of the block's input buffer ``bi``
+BI_N, BI_DELTA, BI_DIST, BI_RI, BI_RJ, BI_RSTAR, BI_MSTAR, BI_IR = 0, 3, 4, 5, 6, 7, 8, 9
+BI_V, BI_WI, BI_WJ, BI_ARMI, BI_ARMJ, BI_WALL = 10, 13, 16, 19, 20, 21
+BI_E, BI_G, BI_BETA, BI_MU, BI_MUR, BI_ETA, BI_KC, BI_XI, BI_M = 22, 23, 24, 25, 26, 27, 28, 29, 32
+BI_D2, BI_RSUM = 35, 36   # a pair's |d|² and R_i + R_j, for the geometry pass (refdem_numba.loop)
+N_BI = 37
+#: rows of the block's output buffer ``bo``
+BO_FEL, BO_SN, BO_FN, BO_VN, BO_FCOH, BO_SHIFT, BO_ALAW, BO_FT, BO_SLIDE = 0, 1, 2, 3, 4, 5, 6, 7, 10
+BO_XI, BO_TI, BO_TJ, BO_M = 11, 14, 17, 20
+BO_F, BO_TQI, BO_TQJ = 23, 26, 29    # the contact's totals: force on i, torque on i, torque on j
+N_BO = 32
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def law_passes(opts, cnt, bi, bo, ex_all, pms, dt):
+    """:func:`contact_law` on the first ``cnt`` contacts of a block (inputs ``bi``, results
+    ``bo``, rows as :data:`BI_N` …, :data:`BO_FEL` …; ``ex_all[:, pm]`` the pair's extra
+    coefficients, ``pms`` each contact's material pair).  The same calls in the same order
+    on the same numbers as contact_law, so the same bits (tested)."""
+    n0, n1, n2 = bi[BI_N], bi[BI_N + 1], bi[BI_N + 2]
+    v0, v1, v2 = bi[BI_V], bi[BI_V + 1], bi[BI_V + 2]
+    delta, R_star, m_star, beta = bi[BI_DELTA], bi[BI_RSTAR], bi[BI_MSTAR], bi[BI_BETA]
+    F_el_o, S_n_o, F_n_o, v_n_o = bo[BO_FEL], bo[BO_SN], bo[BO_FN], bo[BO_VN]
+    E_star = bi[BI_E]
+    # ---- normal and damping (contact_law's first two blocks)
+    for c in range(cnt):
+        F_el = 0.0
+        S_n = 0.0
+        F_n = 0.0
+        if opts[0] == 1:
+            F_el, S_n = hertz(E_star[c], R_star[c], delta[c])
+            F_n = F_el
+        v_n = v_dot((v0[c], v1[c], v2[c]), (n0[c], n1[c], n2[c]))
+        if opts[1] == 1:
+            F_n = restitution_damping(F_n, beta[c], S_n, m_star[c], v_n, opts[2] == 1)
+        F_el_o[c] = F_el
+        S_n_o[c] = S_n
+        F_n_o[c] = F_n
+        v_n_o[c] = v_n
+    # ---- cohesion
+    F_coh_o, shift_o, a_o = bo[BO_FCOH], bo[BO_SHIFT], bo[BO_ALAW]
+    has_shift = opts[13] > COH_SJKR
+    if opts[13] == COH_SJKR:
+        dist, R_i, R_j, wall, k_c = bi[BI_DIST], bi[BI_RI], bi[BI_RJ], bi[BI_WALL], bi[BI_KC]
+        for c in range(cnt):
+            F_coh_o[c] = sjkr(delta[c], dist[c], R_i[c], R_j[c], wall[c] != 0.0, k_c[c])
+        bo[BO_SHIFT:BO_ALAW + 1, :cnt] = 0.0
+    elif has_shift:
+        dist, R_i, R_j, wall = bi[BI_DIST], bi[BI_RI], bi[BI_RJ], bi[BI_WALL]
+        for c in range(cnt):
+            F_coh, shift, a_law = cohesion_scalar(opts[13], opts, delta[c], dist[c], R_i[c], R_j[c],
+                                                  R_star[c], E_star[c], wall[c] != 0.0, F_el_o[c],
+                                                  ex_all[:, pms[c]])
+            F_coh_o[c] = F_coh
+            shift_o[c] = shift
+            a_o[c] = a_law
+    else:
+        bo[BO_FCOH:BO_ALAW + 1, :cnt] = 0.0
+    # ---- tangential: the force and the sliding flag in one pass, the new history in another
+    if opts[3] == 1:
+        f0, f1, f2, slide = bo[BO_FT], bo[BO_FT + 1], bo[BO_FT + 2], bo[BO_SLIDE]
+        h0, h1, h2 = bo[BO_XI], bo[BO_XI + 1], bo[BO_XI + 2]
+        G_star, mu = bi[BI_G], bi[BI_MU]
+        x0, x1, x2 = bi[BI_XI], bi[BI_XI + 1], bi[BI_XI + 2]
+        for c in range(cnt):
+            S_t, F_lim = _mindlin_inputs(opts, has_shift, G_star[c], R_star[c], delta[c], a_o[c],
+                                         F_n_o[c], F_el_o[c], shift_o[c])
+            F_t, xi, sliding = mindlin((v0[c], v1[c], v2[c]), (n0[c], n1[c], n2[c]), v_n_o[c],
+                                       (x0[c], x1[c], x2[c]), dt, S_t, beta[c], m_star[c], mu[c], F_lim,
+                                       opts[5] == 1, opts[6] == 1)
+            f0[c] = F_t[0]
+            f1[c] = F_t[1]
+            f2[c] = F_t[2]
+            slide[c] = 1.0 if sliding else 0.0
+        for c in range(cnt):
+            S_t, F_lim = _mindlin_inputs(opts, has_shift, G_star[c], R_star[c], delta[c], a_o[c],
+                                         F_n_o[c], F_el_o[c], shift_o[c])
+            F_t, xi, sliding = mindlin((v0[c], v1[c], v2[c]), (n0[c], n1[c], n2[c]), v_n_o[c],
+                                       (x0[c], x1[c], x2[c]), dt, S_t, beta[c], m_star[c], mu[c], F_lim,
+                                       opts[5] == 1, opts[6] == 1)
+            h0[c] = xi[0]
+            h1[c] = xi[1]
+            h2[c] = xi[2]
+    else:
+        bo[BO_FT:BO_SLIDE + 1, :cnt] = 0.0        # F_t and the sliding flag
+        bo[BO_XI:BO_XI + 3, :cnt] = 0.0
+    # ---- rolling resistance
+    ti0, ti1, ti2 = bo[BO_TI], bo[BO_TI + 1], bo[BO_TI + 2]
+    tj0, tj1, tj2 = bo[BO_TJ], bo[BO_TJ + 1], bo[BO_TJ + 2]
+    if opts[7] == ROLL_CDT:
+        a0, a1, a2 = bi[BI_WI], bi[BI_WI + 1], bi[BI_WI + 2]
+        b0, b1, b2 = bi[BI_WJ], bi[BI_WJ + 1], bi[BI_WJ + 2]
+        mu_r, arm_i, arm_j, wall = bi[BI_MUR], bi[BI_ARMI], bi[BI_ARMJ], bi[BI_WALL]
+        for c in range(cnt):
+            F_roll = F_el_o[c] + shift_o[c] if has_shift else F_el_o[c]
+            if opts[9] == 1:
+                F_roll = np.maximum(F_n_o[c] + shift_o[c] if has_shift else F_n_o[c], 0.0)
+            T_i, T_j = cdt((a0[c], a1[c], a2[c]), (b0[c], b1[c], b2[c]), (n0[c], n1[c], n2[c]), F_roll,
+                           mu_r[c], R_star[c], arm_i[c], arm_j[c], wall[c] != 0.0, opts[8] == 0,
+                           opts[10] == 0, opts[15] == 1, opts[16] == 1)
+            ti0[c] = T_i[0]
+            ti1[c] = T_i[1]
+            ti2[c] = T_i[2]
+            tj0[c] = T_j[0]
+            tj1[c] = T_j[1]
+            tj2[c] = T_j[2]
+        bo[BO_M:BO_M + 3, :cnt] = 0.0
+    elif opts[7] == ROLL_EPSD:
+        a0, a1, a2 = bi[BI_WI], bi[BI_WI + 1], bi[BI_WI + 2]
+        b0, b1, b2 = bi[BI_WJ], bi[BI_WJ + 1], bi[BI_WJ + 2]
+        q0, q1, q2 = bi[BI_M], bi[BI_M + 1], bi[BI_M + 2]
+        mu_r, I_r, eta_r = bi[BI_MUR], bi[BI_IR], bi[BI_ETA]
+        m0, m1, m2 = bo[BO_M], bo[BO_M + 1], bo[BO_M + 2]
+        for c in range(cnt):
+            F_cap_r = F_el_o[c] if opts[12] == 0 else F_n_o[c]
+            if has_shift:
+                F_cap_r = F_cap_r + shift_o[c]
+            T, M_new = epsd((a0[c], a1[c], a2[c]), (b0[c], b1[c], b2[c]), (n0[c], n1[c], n2[c]),
+                            (q0[c], q1[c], q2[c]), S_n_o[c], mu_r[c], R_star[c], I_r[c], eta_r[c], F_cap_r,
+                            dt, opts[11] == 1)
+            ti0[c] = T[0]
+            ti1[c] = T[1]
+            ti2[c] = T[2]
+            tj0[c] = -T[0]
+            tj1[c] = -T[1]
+            tj2[c] = -T[2]
+            m0[c] = M_new[0]
+            m1[c] = M_new[1]
+            m2[c] = M_new[2]
+    else:
+        bo[BO_TI:BO_M + 3, :cnt] = 0.0            # T_i, T_j and the EPSD torque
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _mindlin_inputs(opts, has_shift, G_star, R_star, delta, a_law, F_n, F_el, shift):
+    """(S_t, F_lim) of :func:`contact_law`'s tangential block."""
+    if has_shift:
+        S_t = 8.0 * G_star * a_law
+    else:
+        S_t = mindlin_stiffness(G_star, R_star, delta)
+    F_lim = F_n if opts[4] == 1 else F_el
+    if has_shift:
+        F_lim = F_lim + shift
+    return S_t, F_lim
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def total_passes(cnt, bi, bo):
+    """Each contact's totals from :func:`law_passes`' results, as contact_forces forms them:
+    the force on i, (F_n − F_c) n + F_t (ContactForces.force_on_i), and the torques about
+    each centre, T_i − arm_i (n × F_t) and T_j − arm_j (n × F_t) — in three passes of three
+    results, for the vectoriser."""
+    n0, n1, n2 = bi[BI_N], bi[BI_N + 1], bi[BI_N + 2]
+    f0, f1, f2 = bo[BO_FT], bo[BO_FT + 1], bo[BO_FT + 2]
+    F_n, F_c = bo[BO_FN], bo[BO_FCOH]
+    o0, o1, o2 = bo[BO_F], bo[BO_F + 1], bo[BO_F + 2]
+    for c in range(cnt):
+        fnet = F_n[c] - F_c[c]
+        o0[c] = fnet * n0[c] + f0[c]
+        o1[c] = fnet * n1[c] + f1[c]
+        o2[c] = fnet * n2[c] + f2[c]
+    for side in range(2):
+        arm = bi[BI_ARMI] if side == 0 else bi[BI_ARMJ]
+        T = BO_TI if side == 0 else BO_TJ
+        Q = BO_TQI if side == 0 else BO_TQJ
+        t0, t1, t2 = bo[T], bo[T + 1], bo[T + 2]
+        q0, q1, q2 = bo[Q], bo[Q + 1], bo[Q + 2]
+        for c in range(cnt):
+            nx0 = n1[c] * f2[c] - n2[c] * f1[c]
+            nx1 = n2[c] * f0[c] - n0[c] * f2[c]
+            nx2 = n0[c] * f1[c] - n1[c] * f0[c]
+            q0[c] = (0.0 + t0[c]) - arm[c] * nx0
+            q1[c] = (0.0 + t1[c]) - arm[c] * nx1
+            q2[c] = (0.0 + t2[c]) - arm[c] * nx2

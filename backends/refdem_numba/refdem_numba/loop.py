@@ -10,6 +10,11 @@ particles' force arrays would have threads writing the same particle at once.  I
 2. :func:`gather_and_kick` — ``prange`` over particles: each particle reads the rows it
    belongs to through a CSR index (``offsets``, ``entries``) and writes only its own force.
 
+From :data:`refdem_numba.backend.SPECIALISE_ABOVE` particles the force pass is the one compiled
+for the run's contact model, in passes (:func:`contact_forces_in_passes`): the rows in blocks,
+the law evaluated pass by pass over each block so that LLVM vectorises it — the same rows,
+the same outputs, the same bits.
+
 No two threads write the same memory, and every particle sums its contacts in a fixed order
 (the order the reference's ``np.bincount`` uses: the pairs where it is j, then the pairs
 where it is i, then its wall contacts), so the result does not depend on the thread count.
@@ -29,7 +34,13 @@ import numpy as np
 from numba import njit, prange
 
 from refdem_numba import kernels as _kernels
-from refdem_numba.kernels import N_TAB, OPT, contact_law, dot, hertz_energy, pair_constants
+from refdem_numba.kernels import (N_TAB, OPT, ROLL_EPSD, contact_law, dot, hertz_energy, law_passes,
+                                  pair_constants, total_passes)
+# the rows of the force pass's block buffers (refdem_numba.kernels: BI_* inputs, BO_* results)
+from refdem_numba.kernels import (BI_ARMI, BI_ARMJ, BI_BETA, BI_D2, BI_DELTA, BI_DIST, BI_E, BI_ETA, BI_G,
+                                  BI_IR, BI_KC, BI_M, BI_MSTAR, BI_MU, BI_MUR, BI_N, BI_RI, BI_RJ, BI_RSTAR,
+                                  BI_RSUM, BI_V, BI_WALL, BI_WI, BI_WJ, BI_XI, BO_F, BO_FCOH, BO_FN, BO_FT,
+                                  BO_M, BO_SLIDE, BO_TQI, BO_TQJ, BO_XI, N_BI, N_BO)
 
 _OPT_BEYOND, _OPT_COHESION = OPT["beyond_contact"], OPT["cohesion"]  # global ints (Numba constants)
 from refdem_numba.laws import LAW_HASH, reach_scalar
@@ -704,6 +715,231 @@ def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, 
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def pair_geometry_passes(cnt, bi):
+    """The rest of each contact's geometry, over a block (:func:`contact_forces_in_passes`),
+    as contact_forces computes it row by row: for a pair |d| = √(d·d), n = d/|d|,
+    δ = R_i + R_j − |d| (a wall's n, δ and |d| = R_i − δ came from its own geometry); the lever
+    arms R − δ/2 (a wall's 0); the contact point's relative velocity
+    v_i − v_j − (arm_i ω_i + arm_j ω_j) × n.  Loops over the block with few results each, so
+    that LLVM vectorises them (selects, not branches, between a pair and a wall)."""
+    wall, d2, rsum = bi[BI_WALL], bi[BI_D2], bi[BI_RSUM]
+    dist, delta, R_i, R_j = bi[BI_DIST], bi[BI_DELTA], bi[BI_RI], bi[BI_RJ]
+    arm_i, arm_j = bi[BI_ARMI], bi[BI_ARMJ]
+    for c in range(cnt):
+        w = wall[c] != 0.0
+        dp = math.sqrt(d2[c])
+        dl = rsum[c] - dp
+        dist[c] = dist[c] if w else dp
+        dl = delta[c] if w else dl
+        delta[c] = dl
+        arm_i[c] = R_i[c] - 0.5 * dl
+        arm_j[c] = 0.0 if w else R_j[c] - 0.5 * dl
+    n0, n1, n2 = bi[BI_N], bi[BI_N + 1], bi[BI_N + 2]
+    for c in range(cnt):
+        w = wall[c] != 0.0
+        dd = dist[c]
+        a0 = n0[c] / dd
+        a1 = n1[c] / dd
+        a2 = n2[c] / dd
+        n0[c] = n0[c] if w else a0
+        n1[c] = n1[c] if w else a1
+        n2[c] = n2[c] if w else a2
+    a0_, a1_, a2_ = bi[BI_WI], bi[BI_WI + 1], bi[BI_WI + 2]
+    b0, b1, b2 = bi[BI_WJ], bi[BI_WJ + 1], bi[BI_WJ + 2]
+    v0, v1, v2 = bi[BI_V], bi[BI_V + 1], bi[BI_V + 2]
+    for c in range(cnt):
+        ai = arm_i[c]
+        aj = arm_j[c]
+        l0 = ai * a0_[c] + aj * b0[c]
+        l1 = ai * a1_[c] + aj * b1[c]
+        l2 = ai * a2_[c] + aj * b2[c]
+        v0[c] = v0[c] - (l1 * n2[c] - l2 * n1[c])
+        v1[c] = v1[c] - (l2 * n0[c] - l0 * n2[c])
+        v2[c] = v2[c] - (l0 * n1[c] - l1 * n0[c])
+
+
+#: rows per block of the force pass in passes (:func:`contact_forces_in_passes`): its two
+#: buffers, (37 + 32) × 72 doubles = 40 kB, stay in the core's L1/L2 cache (measured on the
+#: bench bed at 10,000 spheres, one thread: 35–38 ns a row at 16–64 rows a block, 39 at 128,
+#: 42 at 256; the rows' form 43)
+BLOCK = 64
+#: blocks per chunk of work (and per allocation of the buffers): 2,048 rows
+CHUNK_BLOCKS = 32
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def contact_forces_in_passes(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, wall_mat, t,
+                             n_mat, pairtab, opts, dt_hist, hist, touch, out, rec, want_rec, want_energy,
+                             scatter, force, torque):
+    """:func:`contact_forces` with the contact law evaluated in passes over blocks of
+    :data:`BLOCK` rows (refdem_numba.kernels.law_passes): per block, the geometry of every
+    row as in contact_forces, the touching rows' inputs filed in order into a buffer by
+    fields; then the law, pass by pass, over the buffer (loops LLVM vectorises once the
+    model's codes are constants: only :func:`specialised_contact_forces` calls it); then each
+    touching row's force, torques, history and record, in row order.  The same operations on
+    the same numbers in the same order as contact_forces, so the same bits (tested); the
+    blocks run in parallel like contact_forces' rows, and in order on one thread
+    (``scatter``)."""
+    P = pi.shape[0]
+    R = P + ww.shape[0]
+    inf = np.inf
+    hw = hist.shape[1]
+    beyond = opts[_OPT_BEYOND] == 1
+    coh = opts[_OPT_COHESION]
+    if scatter:
+        force[:] = 0.0
+        torque[:] = 0.0
+    ex_all = pairtab[N_TAB:]
+    n_blocks = (R + BLOCK - 1) // BLOCK
+    # the blocks in chunks of CHUNK_BLOCKS, each chunk with its own buffers (allocated once
+    # per chunk, not per block), the chunks shared out over the threads; on one thread they
+    # run in order, and so do the rows.  (Not one chunk per thread: asking Numba for the
+    # thread count makes the function uncachable.)
+    n_chunks = max(1, (n_blocks + CHUNK_BLOCKS - 1) // CHUNK_BLOCKS)
+    counts = np.zeros(n_chunks, np.int64)   # touching rows per chunk (no parfor reduction over cnt)
+    for ch in prange(n_chunks):
+        bi = np.empty((N_BI, BLOCK + 8))   # rows one cache line longer than the block: a power-of-two
+        # row length would put every field of a contact in the same L1 cache set (measured: 63 against
+        # 38 ns a row at 128 rows a block)
+        bo = np.empty((N_BO, BLOCK + 8))
+        rows = np.empty(BLOCK, np.int64)
+        ii = np.empty(BLOCK, np.int64)
+        jj = np.empty(BLOCK, np.int64)
+        pms = np.empty(BLOCK, np.int64)
+        for b in range(ch * CHUNK_BLOCKS, min(n_blocks, (ch + 1) * CHUNK_BLOCKS)):
+            cnt = 0
+            for r in range(b * BLOCK, min(R, (b + 1) * BLOCK)):
+                # ---- geometry: contact_forces' first half, the square root and the divisions of a
+                #      pair left to the geometry pass (pair_geometry_passes).  Written out again
+                #      rather than shared: a helper inlined into a parallel loop trips Numba's parfor
+                #      array analysis on its tuples ("Dimension mismatch"), and one called instead
+                #      returned its tuples through memory (measured 2.5 → 16 ms a pass, the table above)
+                R_j = inf
+                v_j = (0.0, 0.0, 0.0)
+                w_j = (0.0, 0.0, 0.0)
+                mj = 0
+                j = -1
+                if r < P:
+                    i = pi[r]
+                    j = pj[r]
+                    d = (x[i, 0] - x[j, 0], x[i, 1] - x[j, 1], x[i, 2] - x[j, 2])
+                    d2 = dot(d, d)
+                    rsum = radius[i] + radius[j]
+                    ok = d2 < rsum * rsum
+                    if not ok and beyond and touch[r] == 1:   # a kept neck: δ > −reach
+                        pk = mat[i] * n_mat + mat[j]
+                        ok = rsum - math.sqrt(d2) > -reach_scalar(coh, opts, rowc[r, 0], pairtab[0, pk],
+                                                                  pairtab[N_TAB:, pk])
+                    if ok:
+                        R_j = radius[j]
+                        v_j = (v[j, 0], v[j, 1], v[j, 2])
+                        w_j = (omega[j, 0], omega[j, 1], omega[j, 2])
+                        mj = mat[j]
+                        for k in range(3):
+                            bi[BI_N + k, cnt] = d[k]      # n = d/|d| in the geometry pass
+                        bi[BI_D2, cnt] = d2
+                        bi[BI_RSUM, cnt] = rsum
+                        bi[BI_WALL, cnt] = 0.0
+                else:
+                    q = r - P
+                    i = wp[q]
+                    wq = ww[q]
+                    delta, n = wall_contact(wkind[wq], wpar[wq], x[i, 0], x[i, 1], x[i, 2], radius[i], t)
+                    ok = delta > 0.0
+                    dist = radius[i] - delta      # ContactBatch.dist of a wall contact: R_i − δ
+                    mj = wall_mat[wq]             # R_j = ∞, arm_j = 0; v_j = ω_j = 0 unless the wall moves
+                    if not ok and beyond and touch[r] == 1:
+                        pk = mat[i] * n_mat + mj
+                        ok = delta > -reach_scalar(coh, opts, radius[i], pairtab[0, pk], pairtab[N_TAB:, pk])
+                    if ok:
+                        if wpar[wq, W_MOVING] != 0.0:
+                            v_j, w_j = wall_motion_at(wkind[wq], wpar[wq], x[i, 0] - dist * n[0],
+                                                      x[i, 1] - dist * n[1], x[i, 2] - dist * n[2], t)
+                        for k in range(3):
+                            bi[BI_N + k, cnt] = n[k]
+                        bi[BI_DELTA, cnt] = delta
+                        bi[BI_DIST, cnt] = dist
+                        bi[BI_D2, cnt] = 1.0          # harmless numbers for the pair formulas the pass
+                        bi[BI_RSUM, cnt] = 0.0        # evaluates and then discards for a wall
+                        bi[BI_WALL, cnt] = 1.0
+                if not ok:
+                    touch[r] = 0
+                    for c in range(hw):
+                        hist[r, c] = 0.0
+                    continue
+                touch[r] = 1
+                pm = mat[i] * n_mat + mj
+                # ---- the rest of the law's inputs, filed by fields (only those the model reads:
+                #      the codes are constants of the specialised loop, so the tests fold away)
+                for k in range(3):
+                    bi[BI_V + k, cnt] = v[i, k] - v_j[k]     # v_rel = this − (lever × n) in the pass
+                    bi[BI_WI + k, cnt] = omega[i, k]
+                    bi[BI_WJ + k, cnt] = w_j[k]
+                bi[BI_RI, cnt] = radius[i]
+                bi[BI_RJ, cnt] = R_j
+                bi[BI_RSTAR, cnt] = rowc[r, 0]
+                bi[BI_MSTAR, cnt] = rowc[r, 1]
+                bi[BI_E, cnt] = pairtab[0, pm]
+                bi[BI_BETA, cnt] = pairtab[2, pm]
+                if coh != 0:
+                    bi[BI_KC, cnt] = pairtab[6, pm]
+                if opts[3] == 1:
+                    bi[BI_G, cnt] = pairtab[1, pm]
+                    bi[BI_MU, cnt] = pairtab[3, pm]
+                    for k in range(3):
+                        bi[BI_XI + k, cnt] = hist[r, k]
+                if opts[7] != 0:
+                    bi[BI_MUR, cnt] = pairtab[4, pm]
+                if opts[7] == ROLL_EPSD:
+                    bi[BI_IR, cnt] = rowc[r, 2]
+                    bi[BI_ETA, cnt] = pairtab[5, pm]
+                    for k in range(3):
+                        bi[BI_M + k, cnt] = hist[r, 3 + k] if hw == 6 else 0.0
+                rows[cnt] = r
+                ii[cnt] = i
+                jj[cnt] = j
+                pms[cnt] = pm
+                cnt += 1
+            pair_geometry_passes(cnt, bi)
+            law_passes(opts, cnt, bi, bo, ex_all, pms, dt_hist)
+            counts[ch] += cnt
+            total_passes(cnt, bi, bo)
+            for c in range(cnt):
+                # ---- contact_forces' second half: the totals added into both particles (or
+                #      written per row), the new history, the record
+                r = rows[c]
+                i = ii[c]
+                if scatter:
+                    for k in range(3):
+                        force[i, k] += bo[BO_F + k, c]
+                        torque[i, k] += bo[BO_TQI + k, c]
+                    j = jj[c]
+                    if j >= 0:                    # not a wall: j receives −F and its own torque
+                        for k in range(3):
+                            force[j, k] -= bo[BO_F + k, c]
+                            torque[j, k] += bo[BO_TQJ + k, c]
+                else:
+                    for k in range(3):
+                        out[r, k] = bo[BO_F + k, c]
+                        out[r, 3 + k] = bo[BO_TQI + k, c]
+                        out[r, 6 + k] = bo[BO_TQJ + k, c]
+                for k in range(3):
+                    hist[r, k] = bo[BO_XI + k, c]
+                    if hw == 6:
+                        hist[r, 3 + k] = bo[BO_M + k, c]
+                if want_rec:
+                    rec[r, 0] = bi[BI_DELTA, c]
+                    rec[r, 1] = bo[BO_FN, c] - bo[BO_FCOH, c]
+                    rec[r, 2] = bo[BO_FT, c]
+                    rec[r, 3] = bo[BO_FT + 1, c]
+                    rec[r, 4] = bo[BO_FT + 2, c]
+                    rec[r, 5] = bo[BO_SLIDE, c]
+                if want_energy:
+                    rec[r, 6] = hertz_energy(pairtab[0, pms[c]], bi[BI_RI, c], bi[BI_RJ, c], bi[BI_DELTA, c])
+    return counts.sum()
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _check_and_kick(p, m, inertia, force, torque, x, v, omega, half_dt, kick):
     """Particle p after its force sum: 1 if any of x, v, ω, F, T is not finite (then no
     kick), else 0 after (``kick``) the closing half-kick v += ½Δt F/m, ω += ½Δt T/I
@@ -853,18 +1089,22 @@ PARALLEL = SimpleNamespace(**{name: _twin(globals()[name], True) for name in PAR
 # the force pass as a body to paste into a specialised caller (njit inline="always" works on
 # Numba's untyped IR, so the caller's constant opts reach every branch of the law)
 _contact_forces_body = njit(error_model="numpy", inline="always")(contact_forces.py_func)
+_contact_forces_in_passes_body = njit(error_model="numpy", inline="always")(contact_forces_in_passes.py_func)
 
 
-def specialised_contact_forces(opts, parallel: bool):
-    """:func:`contact_forces` compiled for one contact model: the model's integer codes
-    ``opts`` (refdem_numba.backend.encode_model) are a constant of the compiled code instead
-    of an argument, so LLVM removes every branch of the law the model does not take.  The
-    same operations in the same order, so the same bits as the generic loop (tested); the
-    ``opts`` argument is ignored.  Measured on the bench bed (10,000 spheres, Hertz–Mindlin +
-    CDT, one thread): 2.17 against 2.72 ms per force pass.  Compiling costs ≈ 6 s per model
-    and kind (parallel or serial), once per machine: Numba caches it on disk, keyed by the
-    codes (a closure's variables are part of its cache key) and, through the function's
-    name, by the hash of the law's source (as :func:`_twin`)."""
+def specialised_contact_forces(opts, parallel: bool, in_passes: bool = True):
+    """The force pass compiled for one contact model: the model's integer codes ``opts``
+    (refdem_numba.backend.encode_model) are a constant of the compiled code instead of an
+    argument, so LLVM removes every branch of the law the model does not take.  With
+    ``in_passes`` (the default) it is :func:`contact_forces_in_passes`, whose law LLVM can then
+    vectorise; without, :func:`contact_forces` row by row.  The same operations in the same
+    order, so the same bits as the generic loop either way (tested); the ``opts`` argument is
+    ignored.  Measured on the bench bed (10,000 spheres, Hertz–Mindlin + CDT, one thread,
+    AMD EPYC with AVX-512, best of 30 calls on the same state): 2.72 ms per pass generic,
+    2.22 specialised row by row, 1.81 in passes (35 against 43 ns a row).  Compiling costs
+    ≈ 25 s per model and kind (parallel or serial; ≈ 6 s row by row), once per machine: Numba
+    caches it on disk, keyed by the codes (a closure's variables are part of its cache key)
+    and, through the function's name, by the hash of the law's source (as :func:`_twin`)."""
     OPTS = tuple(int(v) for v in opts)
 
     def contact_forces_special(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, wall_mat, t,
@@ -874,4 +1114,12 @@ def specialised_contact_forces(opts, parallel: bool):
                                     n_mat, pairtab, OPTS, dt_hist, hist, touch, out, rec, want_rec,
                                     want_energy, scatter, force, torque)
 
-    return _twin(types.SimpleNamespace(py_func=contact_forces_special), parallel)
+    def contact_forces_special_in_passes(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, wall_mat,
+                                         t, n_mat, pairtab, opts, dt_hist, hist, touch, out, rec, want_rec,
+                                         want_energy, scatter, force, torque):
+        return _contact_forces_in_passes_body(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar,
+                                              wall_mat, t, n_mat, pairtab, OPTS, dt_hist, hist, touch, out, rec,
+                                              want_rec, want_energy, scatter, force, torque)
+
+    f = contact_forces_special_in_passes if in_passes else contact_forces_special
+    return _twin(types.SimpleNamespace(py_func=f), parallel)
