@@ -412,6 +412,30 @@ def test_results_do_not_depend_on_the_thread_count():
 
 
 @needs_numba
+@pytest.mark.skipif(HAVE_NUMBA and numba.config.NUMBA_NUM_THREADS < 2, reason="needs ≥ 2 Numba threads")
+def test_force_pass_in_passes_does_not_depend_on_the_thread_count(monkeypatch):
+    """The force pass in passes (loop.contact_forces_in_passes) with its chunks of blocks
+    shared out over two threads — each chunk its own buffers, each row its own output slots,
+    then the per-particle gather — gives the bits of one thread's scatter and of the generic
+    serial pass."""
+    monkeypatch.setattr(nb, "SPECIALISE_ABOVE", 0)
+    monkeypatch.setattr(nb, "PASSES_FROM_TOUCHING", 1e-9)   # passes once any row touches
+    sim = _bed(model=TRAJECTORY_MODELS["epsd + sjkr, restore_length"], steps=300)
+    out = {}
+    for threads in (1, 2):
+        be = nb.NumbaBackend(serial_below=0)
+        be.set_workers(threads)
+        res = be.run(sim)
+        assert res.info["threads"] == threads
+        out[threads] = res.final
+    assert (tuple(int(v) for v in nb.encode_model(sim.model)), True) in nb._special
+    generic = nb.NumbaBackend(serial_below=10**9).run(sim).final   # the serial twins: never specialised
+    for k in ("x", "v", "omega", "force", "torque"):
+        np.testing.assert_array_equal(out[1][k], out[2][k], err_msg=k)
+        np.testing.assert_array_equal(out[1][k], generic[k], err_msg=k)
+
+
+@needs_numba
 def test_history_is_carried_to_the_rows_with_the_same_key():
     """refdem_numba.loop.carry_history against a dictionary: every new row whose key (pair
     id_i·2³² + id_j, or wall −(w+1)·2³² − id − 1) was a touching old row gets that row's
