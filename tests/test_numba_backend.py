@@ -393,11 +393,20 @@ def test_stop_callable_sees_the_state():
 
 @needs_numba
 @pytest.mark.skipif(HAVE_NUMBA and numba.config.NUMBA_NUM_THREADS < 2, reason="needs ≥ 2 Numba threads")
-def test_results_do_not_depend_on_the_thread_count():
+@pytest.mark.parametrize("form", ["generic", "in passes"])
+def test_results_do_not_depend_on_the_thread_count(form, monkeypatch):
     """Per-contact then per-particle passes, each particle summing in a fixed order: one and
-    two threads give the same bits.  (serial_below=0: the parallel kernels even for 100
-    particles, which would otherwise run on the serial ones.)"""
-    sim = _bed(model=ContactModel(rolling="epsd", cohesion="sjkr"), steps=300, record=Record())
+    two threads give the same bits, and those of the serial twins.  (serial_below=0: the
+    parallel kernels even for 100 particles, which would otherwise run on the serial ones.)
+    "in passes": the force pass compiled for the model with its law in passes
+    (loop.contact_forces_in_passes), its chunks of blocks shared out over the two threads —
+    each chunk its own buffers, each row its own output slots, then the per-particle gather."""
+    if form == "in passes":
+        monkeypatch.setattr(nb, "SPECIALISE_ABOVE", 0)
+        monkeypatch.setattr(nb, "PASSES_FROM_TOUCHING", 1e-9)   # passes once any row touches
+        sim = _bed(model=TRAJECTORY_MODELS["epsd + sjkr, restore_length"], steps=300)
+    else:
+        sim = _bed(model=ContactModel(rolling="epsd", cohesion="sjkr"), steps=300, record=Record())
     out = {}
     for threads in (1, 2):
         be = nb.NumbaBackend(serial_below=0)
@@ -405,34 +414,12 @@ def test_results_do_not_depend_on_the_thread_count():
         res = be.run(sim)
         assert res.info["threads"] == threads
         out[threads] = res.final
-    out["serial"] = nb.NumbaBackend(serial_below=10**9).run(sim).final  # the serial twins
+    if form == "in passes":
+        assert (tuple(int(v) for v in nb.encode_model(sim.model)), True) in nb._special
+    out["serial"] = nb.NumbaBackend(serial_below=10**9).run(sim).final  # the serial twins: never specialised
     for k in ("x", "v", "omega", "force", "torque"):
         np.testing.assert_array_equal(out[1][k], out[2][k], err_msg=k)
         np.testing.assert_array_equal(out[1][k], out["serial"][k], err_msg=k)
-
-
-@needs_numba
-@pytest.mark.skipif(HAVE_NUMBA and numba.config.NUMBA_NUM_THREADS < 2, reason="needs ≥ 2 Numba threads")
-def test_force_pass_in_passes_does_not_depend_on_the_thread_count(monkeypatch):
-    """The force pass in passes (loop.contact_forces_in_passes) with its chunks of blocks
-    shared out over two threads — each chunk its own buffers, each row its own output slots,
-    then the per-particle gather — gives the bits of one thread's scatter and of the generic
-    serial pass."""
-    monkeypatch.setattr(nb, "SPECIALISE_ABOVE", 0)
-    monkeypatch.setattr(nb, "PASSES_FROM_TOUCHING", 1e-9)   # passes once any row touches
-    sim = _bed(model=TRAJECTORY_MODELS["epsd + sjkr, restore_length"], steps=300)
-    out = {}
-    for threads in (1, 2):
-        be = nb.NumbaBackend(serial_below=0)
-        be.set_workers(threads)
-        res = be.run(sim)
-        assert res.info["threads"] == threads
-        out[threads] = res.final
-    assert (tuple(int(v) for v in nb.encode_model(sim.model)), True) in nb._special
-    generic = nb.NumbaBackend(serial_below=10**9).run(sim).final   # the serial twins: never specialised
-    for k in ("x", "v", "omega", "force", "torque"):
-        np.testing.assert_array_equal(out[1][k], out[2][k], err_msg=k)
-        np.testing.assert_array_equal(out[1][k], generic[k], err_msg=k)
 
 
 @needs_numba

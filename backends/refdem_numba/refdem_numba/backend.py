@@ -81,7 +81,7 @@ PASSES_FROM_TOUCHING = 0.5
 _special: dict = {}   # (opts codes, in passes) -> the specialised parallel force pass, per process
 
 
-def specialised(opts, in_passes: bool = False) -> tuple:
+def specialised(opts, in_passes: bool) -> tuple:
     """The specialised force pass for the codes ``opts`` (with its law in passes or row by
     row) and the seconds it took to get (compile or load from Numba's cache; 0 once this
     process has it)."""

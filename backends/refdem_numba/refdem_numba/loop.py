@@ -767,7 +767,9 @@ BLOCK = 64
 CHUNK_BLOCKS = 32
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+# a plain function: it only runs pasted into the pass compiled for one model
+# (specialised_contact_forces, through _contact_forces_in_passes_body), whose constant codes
+# are what let LLVM vectorise its loops
 def contact_forces_in_passes(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, wall_mat, t,
                              n_mat, pairtab, opts, dt_hist, hist, touch, out, rec, want_rec, want_energy,
                              scatter, force, torque):
@@ -1089,7 +1091,7 @@ PARALLEL = SimpleNamespace(**{name: _twin(globals()[name], True) for name in PAR
 # the force pass as a body to paste into a specialised caller (njit inline="always" works on
 # Numba's untyped IR, so the caller's constant opts reach every branch of the law)
 _contact_forces_body = njit(error_model="numpy", inline="always")(contact_forces.py_func)
-_contact_forces_in_passes_body = njit(error_model="numpy", inline="always")(contact_forces_in_passes.py_func)
+_contact_forces_in_passes_body = njit(error_model="numpy", inline="always")(contact_forces_in_passes)
 
 
 def specialised_contact_forces(opts, parallel: bool, in_passes: bool = True):
@@ -1100,8 +1102,9 @@ def specialised_contact_forces(opts, parallel: bool, in_passes: bool = True):
     vectorise; without, :func:`contact_forces` row by row.  The same operations in the same
     order, so the same bits as the generic loop either way (tested); the ``opts`` argument is
     ignored.  Measured on the bench bed (10,000 spheres, Hertz–Mindlin + CDT, one thread,
-    AMD EPYC with AVX-512, best of 30 calls on the same state): 2.72 ms per pass generic,
-    2.22 specialised row by row, 1.81 in passes (35 against 43 ns a row).  Compiling costs
+    AMD EPYC with AVX-512, best of 30 calls on the same state, ``scripts/force_pass_forms.py
+    bed 10000``): 3.57 ms per pass generic, 2.24 specialised row by row, 1.88 in passes (69,
+    43 and 36 ns a row).  Compiling costs
     ≈ 25 s per model and kind (parallel or serial; ≈ 6 s row by row), once per machine: Numba
     caches it on disk, keyed by the codes (a closure's variables are part of its cache key)
     and, through the function's name, by the hash of the law's source (as :func:`_twin`)."""
