@@ -8,8 +8,10 @@ A run is made with the row-by-row specialised pass; its last call's arguments ar
 each form — the generic pass (the model's codes an argument), the specialised pass row by
 row, and the specialised pass with its law in passes (refdem_numba.loop) — is called on
 fresh copies of them, interleaved, ``--reps`` times; the outputs of every form are checked
-equal to the bit.  Prints ns per Verlet row and per touching row (best and median).  One
-thread; the machine should be idle.
+equal to the bit.  Prints ns per Verlet row and per touching row (best and median), and
+what the rows' contact tests alone cost (the pair test |d|² < (R_i + R_j)² over every pair
+row, the wall geometry over every wall row): what a row that does not touch costs at least.
+One thread; the machine should be idle.
 """
 from __future__ import annotations
 
@@ -86,7 +88,52 @@ def main(argv=None) -> int:
         best, med = min(v), float(np.median(v))
         print(f"  {name:>8}: best {best * 1e3:7.3f} ms = {best / rows * 1e9:5.1f} ns a row, "
               f"{best / n_touch * 1e9:5.1f} ns a touching row; median {med * 1e3:7.3f} ms")
+    x, radius, pi, pj, ww, wp, wkind, wpar, t = (args[0], args[3], args[6], args[7], args[8], args[9],
+                                                 args[10], args[11], args[13])
+    pair_tests, wall_tests = _compiled_tests()
+    for name, f, fargs, n in (("pair test", pair_tests, (x, radius, pi, pj), pi.shape[0]),
+                              ("wall test", wall_tests, (x, radius, wp, ww, wkind, wpar, t), wp.shape[0])):
+        if n == 0:
+            continue
+        f(*fargs)
+        best = min(_timed(f, fargs) for _ in range(a.reps))
+        print(f"  {name}: {best * 1e6:7.1f} us over {n} rows = {best / n * 1e9:5.1f} ns a row")
     return 0
+
+
+def _timed(f, fargs):
+    t = time.perf_counter()
+    f(*fargs)
+    return time.perf_counter() - t
+
+
+def _compiled_tests():
+    from numba import njit
+
+    import refdem_numba.loop as L
+    from refdem_numba.kernels import dot
+
+    @njit(cache=False)
+    def pair_tests(x, radius, pi, pj):
+        n = 0
+        for r in range(pi.shape[0]):
+            i, j = pi[r], pj[r]
+            d = (x[i, 0] - x[j, 0], x[i, 1] - x[j, 1], x[i, 2] - x[j, 2])
+            rs = radius[i] + radius[j]
+            n += np.int64(dot(d, d) < rs * rs)
+        return n
+
+    @njit(cache=False)
+    def wall_tests(x, radius, wp, ww, wkind, wpar, t):
+        n = 0
+        for q in range(wp.shape[0]):
+            i, w = wp[q], ww[q]
+            delta, _ = L.wall_contact(wkind[w], wpar[w], x[i, 0], x[i, 1], x[i, 2], radius[i], t)
+            n += np.int64(delta > 0.0)
+        return n
+
+    return pair_tests, wall_tests
+
 
 
 if __name__ == "__main__":

@@ -400,11 +400,25 @@ def test_results_do_not_depend_on_the_thread_count(form, monkeypatch):
     parallel kernels even for 100 particles, which would otherwise run on the serial ones.)
     "in passes": the force pass compiled for the model with its law in passes
     (loop.contact_forces_in_passes), its chunks of blocks shared out over the two threads —
-    each chunk its own buffers, each row its own output slots, then the per-particle gather."""
+    each chunk its own buffers, each row its own output slots, then the per-particle gather —
+    on the bench's FCC bed of 3,000 spheres (≈ 15,000 rows, nearly all touching: several
+    chunks, so that the two threads run different ones, and full blocks; the loose bed of
+    100 spheres has one chunk of ≈ 250 rows, which one thread runs whatever the count)."""
+    rows = []
     if form == "in passes":
+        from refdem.app.bench import bed_simulation
+
         monkeypatch.setattr(nb, "SPECIALISE_ABOVE", 0)
         monkeypatch.setattr(nb, "PASSES_FROM_TOUCHING", 1e-9)   # passes once any row touches
-        sim = _bed(model=TRAJECTORY_MODELS["epsd + sjkr, restore_length"], steps=300)
+        sim = bed_simulation(3000, steps=60, model=TRAJECTORY_MODELS["epsd + sjkr, restore_length"])
+        key = tuple(int(v) for v in nb.encode_model(sim.model))
+        passes = nb.specialised(key, True)[0]
+
+        def spy(*args):
+            rows.append((args[6].shape[0] + args[8].shape[0], args[24]))   # (rows, scatter)
+            return passes(*args)
+
+        monkeypatch.setitem(nb._special, (key, True), spy)
     else:
         sim = _bed(model=ContactModel(rolling="epsd", cohesion="sjkr"), steps=300, record=Record())
     out = {}
@@ -414,8 +428,8 @@ def test_results_do_not_depend_on_the_thread_count(form, monkeypatch):
         res = be.run(sim)
         assert res.info["threads"] == threads
         out[threads] = res.final
-    if form == "in passes":
-        assert (tuple(int(v) for v in nb.encode_model(sim.model)), True) in nb._special
+    if form == "in passes":   # the threaded form (per-row output) ran over several chunks
+        assert any(not scatter and n > 2 * nl.CHUNK_BLOCKS * nl.BLOCK for n, scatter in rows), rows[:3]
     out["serial"] = nb.NumbaBackend(serial_below=10**9).run(sim).final  # the serial twins: never specialised
     for k in ("x", "v", "omega", "force", "torque"):
         np.testing.assert_array_equal(out[1][k], out[2][k], err_msg=k)
