@@ -46,14 +46,15 @@ def main(argv=None) -> int:
         ex, _ = make_experiment(a.scene, 0.006, 0.08, 20.0)
         sim, seed = _simulation(ex, be, 1, a.size), 1
     codes = tuple(int(v) for v in nb.encode_model(sim.model))
+    passes = L.specialised_contact_forces(codes, True, in_passes=True)
     forms = {"generic": L.PARALLEL.contact_forces,
              "rows": L.specialised_contact_forces(codes, True, in_passes=False),
-             "passes": L.specialised_contact_forces(codes, True, in_passes=True)}
+             "passes": lambda *args: passes(*args, 0, L.no_blocks())}   # phase 0: the rows in order
     kept = {}
 
     def spy(*args):
-        kept["args"] = args
-        return forms["rows"](*args)
+        kept["args"] = args[:27]          # the row form's arguments
+        return forms["rows"](*args[:27])
 
     for in_passes in (True, False):
         nb._special[(codes, in_passes)] = spy

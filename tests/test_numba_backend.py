@@ -393,47 +393,72 @@ def test_stop_callable_sees_the_state():
 
 @needs_numba
 @pytest.mark.skipif(HAVE_NUMBA and numba.config.NUMBA_NUM_THREADS < 2, reason="needs ≥ 2 Numba threads")
-@pytest.mark.parametrize("form", ["generic", "in passes"])
+@pytest.mark.parametrize("form", ["generic", "in passes", "in passes, reordered"])
 def test_results_do_not_depend_on_the_thread_count(form, monkeypatch):
-    """Per-contact then per-particle passes, each particle summing in a fixed order: one and
-    two threads give the same bits, and those of the serial twins.  (serial_below=0: the
-    parallel kernels even for 100 particles, which would otherwise run on the serial ones.)
-    "in passes": the force pass compiled for the model with its law in passes
-    (loop.contact_forces_in_passes), its chunks of blocks shared out over the two threads —
-    each chunk its own buffers, each row its own output slots, then the per-particle gather —
-    on the bench's FCC bed of 3,000 spheres (≈ 15,000 rows, nearly all touching: several
-    chunks, so that the two threads run different ones, and full blocks; the loose bed of
-    100 spheres has one chunk of ≈ 250 rows, which one thread runs whatever the count)."""
-    rows = []
-    if form == "in passes":
+    """Each particle sums its contacts in a fixed order: one and two threads give the same
+    bits, and those of the serial twins.  (serial_below=0: the parallel kernels even for 100
+    particles, which would otherwise run on the serial ones.)
+
+    "generic": per-row output, then the per-particle gather.  "in passes": the force pass
+    compiled for the model with its law in passes (loop.contact_forces_in_passes) — on one
+    thread its chunks of rows in order, on threads the blocked scatter (loop.build_blocks: the
+    crossing rows into a buffer, then each block into its own particles), with one block per
+    thread and with 7 blocks on the two threads — on the bench's FCC bed of 3,000 spheres
+    (≈ 15,000 rows, nearly all touching, about a fifth of them crossing between blocks in
+    index order; full blocks of the passes).  "reordered": the particles sorted along a Morton
+    curve at every build, so that a pair's smaller index is often its j (its near particle in
+    the block order)."""
+    calls = []
+    reorder = 0 if form.endswith("reordered") else None
+    if form.startswith("in passes"):
         from refdem.app.bench import bed_simulation
 
         monkeypatch.setattr(nb, "SPECIALISE_ABOVE", 0)
         monkeypatch.setattr(nb, "PASSES_FROM_TOUCHING", 1e-9)   # passes once any row touches
+        monkeypatch.setattr(nb, "BLOCKED_MAX_CROSSING", 1.0)    # the blocks however many rows cross
         sim = bed_simulation(3000, steps=60, model=TRAJECTORY_MODELS["epsd + sjkr, restore_length"])
         key = tuple(int(v) for v in nb.encode_model(sim.model))
         passes = nb.specialised(key, True)[0]
 
         def spy(*args):
-            rows.append((args[6].shape[0] + args[8].shape[0], args[24]))   # (rows, scatter)
+            pstart, cross = args[28][0], args[28][2]
+            calls.append((args[27], pstart.shape[0] - 1, cross.shape[0]))   # (phase, blocks, crossing rows)
             return passes(*args)
 
         monkeypatch.setitem(nb._special, (key, True), spy)
     else:
         sim = _bed(model=ContactModel(rolling="epsd", cohesion="sjkr"), steps=300, record=Record())
     out = {}
-    for threads in (1, 2):
-        be = nb.NumbaBackend(serial_below=0)
+    for threads, blocks in ((1, None), (2, None), (2, 7)):
+        if blocks is not None and not form.startswith("in passes"):
+            continue
+        if blocks is not None:
+            monkeypatch.setattr(nb.NumbaEngine, "_blocks", lambda self: blocks)
+        be = nb.NumbaBackend(serial_below=0, reorder_above=reorder)
         be.set_workers(threads)
         res = be.run(sim)
         assert res.info["threads"] == threads
-        out[threads] = res.final
-    if form == "in passes":   # the threaded form (per-row output) ran over several chunks
-        assert any(not scatter and n > 2 * nl.CHUNK_BLOCKS * nl.BLOCK for n, scatter in rows), rows[:3]
-    out["serial"] = nb.NumbaBackend(serial_below=10**9).run(sim).final  # the serial twins: never specialised
+        out[threads, blocks] = res.final
+    if form.startswith("in passes"):   # the blocked scatter ran, at 2 and at 7 blocks, with crossing rows
+        for nblk in (2, 7):
+            assert any(ph == 1 and n == nblk and c > 0 for ph, n, c in calls), (nblk, calls[:5])
+            assert any(ph == 2 and n == nblk for ph, n, c in calls), (nblk, calls[:5])
+    if form == "in passes":
+        # in index order a fifth of the rows cross: above the backend's bound, two threads
+        # run the two-pass form instead (per-row output and the gather) — the same bits
+        monkeypatch.undo()
+        monkeypatch.setattr(nb, "SPECIALISE_ABOVE", 0)
+        monkeypatch.setattr(nb, "PASSES_FROM_TOUCHING", 1e-9)
+        monkeypatch.setitem(nb._special, (key, True), spy)
+        del calls[:]
+        be = nb.NumbaBackend(serial_below=0)
+        be.set_workers(2)
+        out["two-pass"] = be.run(sim).final
+        assert calls and all(ph == 0 and n == 1 for ph, n, c in calls), calls[:5]
+    out["serial"] = nb.NumbaBackend(serial_below=10**9, reorder_above=reorder).run(sim).final  # never specialised
     for k in ("x", "v", "omega", "force", "torque"):
-        np.testing.assert_array_equal(out[1][k], out[2][k], err_msg=k)
-        np.testing.assert_array_equal(out[1][k], out["serial"][k], err_msg=k)
+        for run in out:
+            np.testing.assert_array_equal(out[1, None][k], out[run][k], err_msg=f"{k} {run}")
 
 
 @needs_numba
@@ -590,11 +615,12 @@ def test_force_pass_in_passes_gives_the_bits_of_the_rows_form(label, monkeypatch
     checked = []
 
     def spy(*args):
+        args = args[:27]                  # the row form's arguments (the passes' phase 0 needs no blocks)
         n_rows = args[6].shape[0] + args[8].shape[0]
         if len(checked) < 6 and n_rows and spy.calls % 40 == 20:
             for scatter in (True, False):
                 got = []
-                for f in (rows, passes):
+                for f in (rows, lambda *a: passes(*a, 0, nl.no_blocks())):
                     a = [v.copy() if isinstance(v, np.ndarray) else v for v in args]
                     a[20] = np.full((n_rows, nl.OUT_W), np.nan)       # out
                     a[21] = np.full((n_rows, nl.REC_W), np.nan)       # rec
@@ -607,7 +633,7 @@ def test_force_pass_in_passes_gives_the_bits_of_the_rows_form(label, monkeypatch
                         assert np.array_equal(u, w, equal_nan=True), (label, scatter, k)
             checked.append(spy.calls)
         spy.calls += 1
-        return passes(*args)
+        return passes(*args, 0, nl.no_blocks())
 
     spy.calls = 0
     monkeypatch.setattr(nb, "SPECIALISE_ABOVE", 0)

@@ -78,6 +78,16 @@ SPECIALISE_ABOVE = 1_000
 #: ≈ 25 s once per model and machine, so a run that never gets there never pays it.
 PASSES_FROM_TOUCHING = 0.5
 
+#: the threaded pass in passes as the blocked scatter (loop.build_blocks; no per-row output,
+#: no gather), instead of the two-pass form (per-row output, then the per-particle gather),
+#: when at most BLOCKED_MAX_CROSSING of the pair rows cross between blocks.  Measured on the
+#: bench bed, two threads (docs/speed/README.md, "The blocked scatter on the law in passes"):
+#: 50,000 spheres in Morton order (0.7 % crossing) 1.94–2.03 → 1.68–1.69 s; 10,000 in index
+#: order (layer by layer: 21 % crossing) 0.52–0.57 → 0.84–0.89 s.  The bound lies between
+#: the two; it is not tuned further.
+BLOCKED_SCATTER = True
+BLOCKED_MAX_CROSSING = 0.05
+
 _special: dict = {}   # (opts codes, in passes) -> the specialised parallel force pass, per process
 
 
@@ -217,7 +227,7 @@ class NumbaNeighbours:
     per-row buffers; the compiled counterpart of refdem.reference.neighbours.NeighbourList."""
 
     def __init__(self, skin: float, want_rec: bool, epsd: bool) -> None:
-        from refdem_numba.loop import HIST_W, OUT_W, REC_W
+        from refdem_numba.loop import HIST_W, OUT_W, REC_W, no_blocks
 
         self.skin = float(skin)
         self.margin = 0.0  # extra candidate reach for beyond-contact laws (engine.max_reach)
@@ -234,6 +244,12 @@ class NumbaNeighbours:
         self.rowc = np.zeros((0, 3))
         self.off = np.zeros(1, np.int64)
         self.ent = z
+        # the blocked scatter of the threaded pass in passes (loop.build_blocks), and the
+        # crossing rows' buffer; one empty block when the pass runs without
+        self.blocks = no_blocks()
+        self.buf = np.zeros((0, OUT_W))
+        self.n_particles = 0
+        self.two_pass_built = False
         self.x_ref = np.zeros((0, 3))
         self.lim2 = np.zeros(0)        # each sphere's share of the skin, squared (build)
         self.moving_walls: list = []             # (wall, its displacement at the last build)
@@ -250,12 +266,22 @@ class NumbaNeighbours:
     def active(self) -> np.ndarray:
         return self.touch.astype(bool)
 
+    def two_pass_arrays(self) -> None:
+        """The per-row output and the CSR gather index of the two-pass form (loop docstring),
+        for the rows of the last build (once per build)."""
+        from refdem_numba import loop as L
+
+        if not self.two_pass_built:
+            self.off, self.ent = L.build_csr(self.n_particles, self.pi, self.pj, self.wp)
+            self.out = np.zeros((self.keys.shape[0], self.widths[1]))
+            self.two_pass_built = True
+
     # the reference's rule for moving walls: rebuild once one moved more than skin/2
     walls_moved = NeighbourList.walls_moved
     remember_walls = NeighbourList.remember_walls
 
     def build(self, x, radius, mass, inertia, ids, wkind, wpar, k, walls=(), t=0.0, fused=False,
-              shares=None) -> None:
+              shares=None, blocks=1) -> None:
         """Rebuild with the kernels ``k`` (refdem_numba.loop.PARALLEL or .SERIAL), the
         walls where they are at time t; ``fused``: the force pass until the next build is the
         one-thread scatter form of :func:`refdem_numba.loop.contact_forces`, which needs neither the
@@ -263,7 +289,9 @@ class NumbaNeighbours:
         (NumbaEngine.skin_shares; default skin/2 for all): pairs are listed within
         R_i + R_j + h_i + h_j (+ the beyond-contact margin), wall contacts within h_p + skin/2
         (a moving wall's share, walls_moved), and the list holds until a sphere has moved
-        more than its own h — so no contact can form unlisted."""
+        more than its own h — so no contact can form unlisted.  ``blocks`` > 1: the particles
+        cut into that many blocks for the threaded pass in passes (:func:`refdem_numba.loop.build_blocks`;
+        the numbers do not depend on it)."""
         from refdem_numba import loop as L
 
         HIST_W, OUT_W, REC_W = self.widths
@@ -293,12 +321,22 @@ class NumbaNeighbours:
             k.carry_history(self.keys, self.touch, self.hist, keys, hist, touch)
         self.pi, self.pj, self.ww, self.wp, self.keys, self.hist, self.touch = pi, pj, ww, wp, keys, hist, touch
         self.fused = fused
-        if fused:
-            self.off, self.ent = np.zeros(1, np.int64), np.zeros(0, np.int64)
-            self.out = np.zeros((0, OUT_W))
-        else:
-            self.off, self.ent = L.build_csr(N, pi, pj, wp)
-            self.out = np.zeros((rows, OUT_W))
+        cut = L.build_blocks(N, pi, pj, wp, int(blocks)) if blocks > 1 and not fused else None
+        if cut is not None and cut[2].shape[0] <= BLOCKED_MAX_CROSSING * pi.shape[0]:
+            self.blocks = cut
+            self.buf = np.zeros((cut[2].shape[0], OUT_W))
+        else:                     # no blocks, or too many rows cross: the two-pass form
+            self.blocks = L.no_blocks()
+            self.buf = np.zeros((0, OUT_W))
+        # the two-pass form's per-row output and gather index: built now where the step runs on
+        # threads without blocks, else only if a step needs them (the row-by-row pass of a
+        # step where few rows touch: two_pass_arrays)
+        self.off, self.ent = np.zeros(1, np.int64), np.zeros(0, np.int64)
+        self.out = np.zeros((0, OUT_W))
+        self.n_particles = N
+        self.two_pass_built = False
+        if not fused and self.blocks[0].shape[0] <= 2:
+            self.two_pass_arrays()
         self.rowc = k.row_constants(radius, mass, inertia, pi, pj, wp)
         self.rec = np.zeros((rows if self.want_rec else 0, REC_W))
         self.x_ref = x.copy()
@@ -370,6 +408,16 @@ class NumbaEngine(StateHooks):
 
         return len(self.state) < self.serial_below or numba.get_num_threads() == 1
 
+    def _blocks(self) -> int:
+        """Blocks of the threaded pass in passes: one per thread where the step runs on
+        threads and the pass is compiled for the model (from SPECIALISE_ABOVE particles),
+        else 1 (none: the pass runs without)."""
+        import numba
+
+        if self._fused() or len(self.state) < SPECIALISE_ABOVE or not BLOCKED_SCATTER:
+            return 1
+        return numba.get_num_threads()
+
     def reorder(self) -> None:
         """Permute the particles along a Morton curve (:func:`refdem_numba.loop.morton_order`)
         so that neighbours in space are neighbours in memory.  Contact history survives: it
@@ -414,7 +462,7 @@ class NumbaEngine(StateHooks):
             self.reorder()
         s = self.state
         self.nlist.build(s.x, s.radius, s.mass, s.inertia, s.ids, self.wkind, self.wpar, self._kernels(),
-                         self.walls, self.t, fused=self._fused(), shares=self.skin_shares())
+                         self.walls, self.t, fused=self._fused(), shares=self.skin_shares(), blocks=self._blocks())
 
     def kick_drift(self, dt: float) -> bool:
         """Opening kick, drift and the Verlet-list test, in one compiled pass."""
@@ -425,8 +473,11 @@ class NumbaEngine(StateHooks):
         return bool(moved) or self.nlist.walls_moved((self.step + 1) * dt)
 
     def forces(self, dt_hist: float, kick: bool) -> None:
-        """Forces and torques at the current positions and half-step velocities, then with
-        ``kick`` the closing half-kick (fused into the per-particle gather)."""
+        """Forces and torques at the current positions and half-step velocities, then gravity
+        and with ``kick`` the closing half-kick: on one thread the rows add straight into both
+        particles; on threads either the blocked scatter (the pass in passes, few rows crossing
+        between the blocks: loop.contact_forces_in_passes phases 1 and 2) or the two-pass form
+        (per-row output, then the per-particle gather)."""
         s, nl, rec = self.state, self.nlist, self.sim.record
         N = len(s)
         self.elastic_energy = 0.0
@@ -447,13 +498,30 @@ class NumbaEngine(StateHooks):
                 self._special[in_passes], dt_compile = specialised(self.opts, in_passes)
                 self.specialise_s += dt_compile
             contact_forces = self._special[in_passes]
-        # one thread (nl.fused): rows add straight into both particles; threads: per-row output
-        nl.n_touch = contact_forces(
-            s.x, s.v, s.omega, s.radius, s.mat, nl.rowc, nl.pi, nl.pj, nl.ww, nl.wp,
-            self.wkind, self.wpar, self.wall_mat, float(self.t), self.tables.n, self.pairtab, self.opts,
-            float(dt_hist), nl.hist, nl.touch, nl.out, nl.rec, want_contacts, want_energy,
-            nl.fused, s.force, s.torque)
-        if nl.fused:   # then gravity and the kick
+        else:
+            in_passes = False
+        args = (s.x, s.v, s.omega, s.radius, s.mat, nl.rowc, nl.pi, nl.pj, nl.ww, nl.wp,
+                self.wkind, self.wpar, self.wall_mat, float(self.t), self.tables.n, self.pairtab, self.opts,
+                float(dt_hist), nl.hist, nl.touch)
+        rest = (nl.rec, want_contacts, want_energy)
+        blocked = in_passes and nl.blocks[0].shape[0] > 2   # threads, in passes, more than one block
+        if blocked:
+            # the blocked scatter (loop.contact_forces_in_passes): the crossing rows into nl.buf,
+            # then each block into its own particles; then gravity and the kick
+            n_touch = 0
+            if nl.buf.shape[0]:
+                n_touch = contact_forces(*args, nl.buf, *rest, False, s.force, s.torque, 1, nl.blocks)
+            nl.n_touch = n_touch + contact_forces(*args, nl.buf, *rest, False, s.force, s.torque, 2, nl.blocks)
+        elif in_passes:
+            if not nl.fused:
+                nl.two_pass_arrays()
+            nl.n_touch = contact_forces(*args, nl.out, *rest, nl.fused, s.force, s.torque, 0, nl.blocks)
+        else:
+            # one thread (nl.fused): rows add straight into both particles; threads: per-row output
+            if not nl.fused:
+                nl.two_pass_arrays()
+            nl.n_touch = contact_forces(*args, nl.out, *rest, nl.fused, s.force, s.torque)
+        if nl.fused or blocked:   # then gravity and the kick
             bad = L.finish_and_kick(s.mass, s.inertia, self.gravity, s.force, s.torque, s.x, s.v, s.omega,
                                     0.5 * self.dt, kick)
         else:          # then the per-particle gather and the kick (loop docstring)

@@ -13,7 +13,11 @@ particles' force arrays would have threads writing the same particle at once.  I
 From :data:`refdem_numba.backend.SPECIALISE_ABOVE` particles the force pass is the one compiled
 for the run's contact model, in passes (:func:`contact_forces_in_passes`): the rows in blocks,
 the law evaluated pass by pass over each block so that LLVM vectorises it — the same rows,
-the same outputs, the same bits.
+the same outputs, the same bits.  On threads it runs, where few rows cross between them, as
+the *blocked scatter* instead of the two passes above: the particles cut into one block of
+consecutive indices per thread (:func:`build_blocks`), the crossing rows evaluated first into
+a small buffer, then each block adding its own rows straight into its own particles, the
+buffered shares at their place — no per-row output and no gather pass.
 
 No two threads write the same memory, and every particle sums its contacts in a fixed order
 (the order the reference's ``np.bincount`` uses: the pairs where it is j, then the pairs
@@ -570,6 +574,169 @@ def build_csr(N, pi, pj, wp):
     return off, ent
 
 
+# --------------------------------------------------------------------------- blocks of the threaded pass
+@njit(cache=True, error_model="numpy")
+def _cuts(work, nblk):
+    """Block boundaries over consecutive particles: cut k at the first particle whose
+    preceding work (rows) reaches k/nblk of the total."""
+    N = work.shape[0]
+    total = 0
+    for p in range(N):
+        total += work[p]
+    pstart = np.empty(nblk + 1, np.int64)
+    pstart[0] = 0
+    k = 1
+    acc = 0
+    for p in range(N):
+        while k < nblk and acc * nblk >= k * total:
+            pstart[k] = p
+            k += 1
+        acc += work[p]
+    while k < nblk:
+        pstart[k] = N
+        k += 1
+    pstart[nblk] = N
+    return pstart
+
+
+@njit(cache=True, error_model="numpy")
+def build_blocks(N, pi, pj, wp, nblk):
+    """The particles cut into ``nblk`` blocks of consecutive indices, each owned by one task of
+    the threaded force pass in passes (:func:`contact_forces_in_passes`, phases 1 and 2), so
+    that every task adds forces only into
+    particles of its own block: no two threads write the same memory, and no per-row output
+    and gather pass is needed for the rows inside a block.
+
+    A pair row belongs to the block of its smaller particle index (its *near* particle).
+    Rows are sorted by (smaller index, larger index) (:func:`build_pairs`), so each block
+    owns a contiguous range of pair rows; the cuts are placed where the rows (pairs by their
+    near particle, wall candidates by their particle) split evenly.  A pair row whose larger
+    index lies in a later block *crosses*: it is evaluated first, in a pass of its own, into
+    a small buffer, and each side then adds its share at its place in the order.
+
+    The order is what keeps the bits: a particle sums its pair rows in row order, then its
+    walls (the order of one serial loop over the rows adding into both particles, and of the
+    reference's ``np.bincount`` without reordering).  For a particle of block k the rows where
+    it is the far particle of a crossing row have their near particle in an earlier block,
+    so they come before all its other rows: its block adds them first, in row order, then
+    runs its own rows in order.  So every thread count — and every block count — gives the
+    same sums.  (On a Morton-ordered system a block is a compact region of space, and the
+    crossing rows are those across its surface; see docs/speed/README.md.)
+
+    Returns (pstart, rstart, cross, cross_off, inc, inc_off, wrow, wrow_off):
+    block k holds particles pstart[k]:pstart[k+1] and pair rows rstart[k]:rstart[k+1]; its
+    crossing rows (ascending) are cross[cross_off[k]:cross_off[k+1]]; ``inc[inc_off[k]:
+    inc_off[k+1]]`` are the positions in ``cross`` (ascending) of the crossing rows whose far
+    particle is in block k; ``wrow[wrow_off[k]:wrow_off[k+1]]`` its wall rows (absolute row
+    numbers P + q, ascending)."""
+    P = pi.shape[0]
+    Q = wp.shape[0]
+    nblk = max(1, nblk)
+    work = np.zeros(N, np.int64)
+    last = -1
+    for r in range(P):
+        a = min(pi[r], pj[r])
+        if a < last:
+            raise ValueError("build_blocks: pair rows are not sorted by their smaller index")
+        last = a
+        work[a] += 1
+    for q in range(Q):
+        work[wp[q]] += 1
+    pstart = _cuts(work, nblk)
+    blk = np.empty(N, np.int64)
+    # the crossing rows are shared out evenly (phase 1), so what must balance is each block's
+    # own rows less its crossing ones: cut again by that work, twice (the crossing set moves
+    # with the cuts; measured on the 10,000-sphere bench bed in index order, 20 % of the rows
+    # crossing at two blocks, the cut by all rows left one block 1.6x the other's phase 2)
+    for it in range(3):
+        for b in range(nblk):
+            for p in range(pstart[b], pstart[b + 1]):
+                blk[p] = b
+        if it == 2 or nblk == 1:
+            break
+        own = work.copy()
+        for r in range(P):
+            a = min(pi[r], pj[r])
+            if blk[max(pi[r], pj[r])] != blk[a]:
+                own[a] -= 1
+        pstart = _cuts(own, nblk)
+    # pair-row ranges, and the crossing rows (grouped by near block because rows are sorted)
+    rstart = np.empty(nblk + 1, np.int64)
+    rstart[0] = 0
+    cross_off = np.zeros(nblk + 1, np.int64)
+    inc_off = np.zeros(nblk + 1, np.int64)
+    k = 1
+    n_cross = 0
+    for r in range(P):
+        a = min(pi[r], pj[r])
+        while k < nblk and a >= pstart[k]:
+            rstart[k] = r
+            k += 1
+        if blk[max(pi[r], pj[r])] != blk[a]:
+            n_cross += 1
+            cross_off[blk[a] + 1] += 1
+            inc_off[blk[max(pi[r], pj[r])] + 1] += 1
+    while k <= nblk:
+        rstart[k] = P
+        k += 1
+    for b in range(nblk):
+        cross_off[b + 1] += cross_off[b]
+        inc_off[b + 1] += inc_off[b]
+    cross = np.empty(n_cross, np.int64)
+    inc = np.empty(n_cross, np.int64)
+    fill = inc_off[:-1].copy()
+    c = 0
+    for r in range(P):
+        a = min(pi[r], pj[r])
+        fb = blk[max(pi[r], pj[r])]
+        if fb != blk[a]:
+            cross[c] = r
+            inc[fill[fb]] = c
+            fill[fb] += 1
+            c += 1
+    # wall rows by the block of their particle, each block's in row order
+    wrow_off = np.zeros(nblk + 1, np.int64)
+    for q in range(Q):
+        wrow_off[blk[wp[q]] + 1] += 1
+    for b in range(nblk):
+        wrow_off[b + 1] += wrow_off[b]
+    wrow = np.empty(Q, np.int64)
+    fill = wrow_off[:-1].copy()
+    for q in range(Q):
+        b = blk[wp[q]]
+        wrow[fill[b]] = P + q
+        fill[b] += 1
+    return pstart, rstart, cross, cross_off, inc, inc_off, wrow, wrow_off
+
+
+# --------------------------------------------------------------------------- forces
+def no_blocks():
+    """The ``blocks`` argument where there are none (:func:`build_blocks`'s form: one empty
+    block): phase 0 of :func:`contact_forces_in_passes` ignores it."""
+    z = np.zeros(0, np.int64)
+    two = np.zeros(2, np.int64)
+    return (two, two, z, two, z, two, z, two)
+
+
+@njit(cache=True, error_model="numpy")
+def _add_buffered(c, r, p0, p1, pi, pj, touch, buf, force, torque):
+    """Add the share of crossing row r (buffered at ``buf[c]`` by phase 1 of
+    :func:`contact_forces`) to whichever of its particles lies in the block p0:p1: i
+    receives F and its torque, j receives −F and its own torque."""
+    if touch[r]:
+        i = pi[r]
+        j = pj[r]
+        if p0 <= i < p1:
+            for a in range(3):
+                force[i, a] += buf[c, a]
+                torque[i, a] += buf[c, 3 + a]
+        if p0 <= j < p1:
+            for a in range(3):
+                force[j, a] -= buf[c, a]
+                torque[j, a] += buf[c, 6 + a]
+
+
+
 # --------------------------------------------------------------------------- forces
 @njit(cache=True, parallel=True, error_model="numpy")
 def contact_forces(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, wall_mat, t,
@@ -772,45 +939,117 @@ CHUNK_BLOCKS = 32
 # are what let LLVM vectorise its loops
 def contact_forces_in_passes(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, wall_mat, t,
                              n_mat, pairtab, opts, dt_hist, hist, touch, out, rec, want_rec, want_energy,
-                             scatter, force, torque):
+                             scatter, force, torque, phase, blocks):
     """:func:`contact_forces` with the contact law evaluated in passes over blocks of
     :data:`BLOCK` rows (refdem_numba.kernels.law_passes): per block, the geometry of every
     row as in contact_forces, the touching rows' inputs filed in order into a buffer by
     fields; then the law, pass by pass, over the buffer (loops LLVM vectorises once the
     model's codes are constants: only :func:`specialised_contact_forces` calls it); then each
     touching row's force, torques, history and record, in row order.  The same operations on
-    the same numbers in the same order as contact_forces, so the same bits (tested); the
-    blocks run in parallel like contact_forces' rows, and in order on one thread
-    (``scatter``)."""
+    the same numbers in the same order as contact_forces, so the same bits (tested).
+
+    ``phase`` 0: every row, the blocks of rows in parallel like contact_forces' rows (each
+    row's force and torques into ``out[r]``), or in order on one thread (``scatter``).
+    With threads, the blocked scatter instead (``blocks``, :func:`build_blocks`: the particles
+    cut into one block of consecutive indices per thread), which needs no per-row output and
+    no gather:
+
+    * ``phase`` 1: the rows that cross from one block into another, shared out evenly, each
+      into its own slot of the small buffer ``out`` (its position in ``cross``);
+    * ``phase`` 2: each block in parallel zeroes its particles' sums, adds the crossing rows
+      whose far particle it holds (from ``out``, in row order), then runs its own rows in
+      order — a pair row inside the block adds straight into both particles, a crossing row
+      adds its buffered share to its near particle at its place — and last its wall rows;
+      :func:`finish_and_kick` then adds gravity and kicks.
+
+    Every particle so sums its pair rows in row order, then its walls, whatever the number of
+    blocks or threads (build_blocks says why): the same bits as the one-thread scatter."""
     P = pi.shape[0]
     R = P + ww.shape[0]
     inf = np.inf
     hw = hist.shape[1]
     beyond = opts[_OPT_BEYOND] == 1
     coh = opts[_OPT_COHESION]
-    if scatter:
+    if scatter and phase == 0:
         force[:] = 0.0
         torque[:] = 0.0
     ex_all = pairtab[N_TAB:]
-    n_blocks = (R + BLOCK - 1) // BLOCK
-    # the blocks in chunks of CHUNK_BLOCKS, each chunk with its own buffers (allocated once
-    # per chunk, not per block), the chunks shared out over the threads; on one thread they
-    # run in order, and so do the rows.  (Not one chunk per thread: asking Numba for the
-    # thread count makes the function uncachable.)
-    n_chunks = max(1, (n_blocks + CHUNK_BLOCKS - 1) // CHUNK_BLOCKS)
-    counts = np.zeros(n_chunks, np.int64)   # touching rows per chunk (no parfor reduction over cnt)
-    for ch in prange(n_chunks):
+    pstart, rstart, cross, cross_off, inc, inc_off, wrow, wrow_off = blocks
+    # the tasks: phase 0, chunks of CHUNK_BLOCKS blocks of rows, each with its own buffers
+    # (allocated once per chunk, not per block), shared out over the threads — on one thread
+    # they run in order, and so do the rows (not one chunk per thread: asking Numba for the
+    # thread count makes the function uncachable); phase 1, chunks of the crossing rows;
+    # phase 2, the particles' blocks
+    chunk = CHUNK_BLOCKS * BLOCK
+    if phase == 0:
+        n_tasks = max(1, (R + chunk - 1) // chunk)
+    elif phase == 1:
+        n_tasks = max(1, (cross.shape[0] + chunk - 1) // chunk)
+    else:
+        n_tasks = pstart.shape[0] - 1
+    counts = np.zeros(n_tasks, np.int64)   # touching rows per task (no parfor reduction over cnt)
+    for task in prange(n_tasks):
         bi = np.empty((N_BI, BLOCK + 8))   # rows one cache line longer than the block: a power-of-two
         # row length would put every field of a contact in the same L1 cache set (measured: 63 against
         # 38 ns a row at 128 rows a block)
         bo = np.empty((N_BO, BLOCK + 8))
+        if phase == 2:
+            # a crossing row's slot is evaluated with whatever the slot held before and the
+            # result discarded: zeros (or an earlier contact's numbers) keep that harmless
+            bi[:, :] = 0.0
+            bo[:, :] = 0.0
         rows = np.empty(BLOCK, np.int64)
         ii = np.empty(BLOCK, np.int64)
         jj = np.empty(BLOCK, np.int64)
         pms = np.empty(BLOCK, np.int64)
-        for b in range(ch * CHUNK_BLOCKS, min(n_blocks, (ch + 1) * CHUNK_BLOCKS)):
+        slot = np.empty(BLOCK, np.int64)   # where a row's output goes: out[slot] (phases 0 and 1)
+        pre = np.empty(BLOCK, np.int64)    # phase 2: its buffer slot for a crossing row, else −1
+        p0 = 0
+        p1 = 0
+        r1 = 0
+        cc = 0
+        cc_end = 0
+        if phase == 0:
+            lo = task * chunk
+            hi = min(R, lo + chunk)
+        elif phase == 1:
+            lo = task * chunk
+            hi = min(cross.shape[0], lo + chunk)
+        else:
+            p0 = pstart[task]
+            p1 = pstart[task + 1]
+            for p in range(p0, p1):
+                for c in range(3):
+                    force[p, c] = 0.0
+                    torque[p, c] = 0.0
+            for m in range(inc_off[task], inc_off[task + 1]):   # crossing rows where we are far
+                _add_buffered(inc[m], cross[inc[m]], p0, p1, pi, pj, touch, out, force, torque)
+            lo = rstart[task]
+            r1 = rstart[task + 1]
+            hi = r1 + wrow_off[task + 1] - wrow_off[task]
+            cc = cross_off[task]          # the next crossing row of this block
+            cc_end = cross_off[task + 1]
+        for b0 in range(lo, hi, BLOCK):
             cnt = 0
-            for r in range(b * BLOCK, min(R, (b + 1) * BLOCK)):
+            n_pre = 0
+            for m in range(b0, min(hi, b0 + BLOCK)):
+                if phase == 1:
+                    r = cross[m]
+                elif phase == 2 and m >= r1:
+                    r = wrow[wrow_off[task] + m - r1]
+                else:
+                    r = m
+                if phase == 2 and cc < cc_end and cross[cc] == r:
+                    # evaluated in phase 1: its share is added at its place, in row order
+                    rows[cnt] = r
+                    pre[cnt] = cc
+                    pms[cnt] = 0
+                    cc += 1
+                    cnt += 1
+                    n_pre += 1
+                    continue
+                pre[cnt] = -1
+                slot[cnt] = m if phase == 1 else r
                 # ---- geometry: contact_forces' first half, the square root and the divisions of a
                 #      pair left to the geometry pass (pair_geometry_passes).  Written out again
                 #      rather than shared: a helper inlined into a parallel loop trips Numba's parfor
@@ -904,14 +1143,17 @@ def contact_forces_in_passes(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wki
                 cnt += 1
             pair_geometry_passes(cnt, bi)
             law_passes(opts, cnt, bi, bo, ex_all, pms, dt_hist)
-            counts[ch] += cnt
+            counts[task] += cnt - n_pre
             total_passes(cnt, bi, bo)
             for c in range(cnt):
                 # ---- contact_forces' second half: the totals added into both particles (or
                 #      written per row), the new history, the record
                 r = rows[c]
+                if pre[c] >= 0:                   # phase 2: a crossing row's share, at its place
+                    _add_buffered(pre[c], r, p0, p1, pi, pj, touch, out, force, torque)
+                    continue
                 i = ii[c]
-                if scatter:
+                if (scatter and phase == 0) or phase == 2:
                     for k in range(3):
                         force[i, k] += bo[BO_F + k, c]
                         torque[i, k] += bo[BO_TQI + k, c]
@@ -920,11 +1162,12 @@ def contact_forces_in_passes(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wki
                         for k in range(3):
                             force[j, k] -= bo[BO_F + k, c]
                             torque[j, k] += bo[BO_TQJ + k, c]
-                else:
+                else:                             # per row (phase 0) or per crossing row (1)
+                    o = slot[c]
                     for k in range(3):
-                        out[r, k] = bo[BO_F + k, c]
-                        out[r, 3 + k] = bo[BO_TQI + k, c]
-                        out[r, 6 + k] = bo[BO_TQJ + k, c]
+                        out[o, k] = bo[BO_F + k, c]
+                        out[o, 3 + k] = bo[BO_TQI + k, c]
+                        out[o, 6 + k] = bo[BO_TQJ + k, c]
                 for k in range(3):
                     hist[r, k] = bo[BO_XI + k, c]
                     if hw == 6:
@@ -1119,10 +1362,10 @@ def specialised_contact_forces(opts, parallel: bool, in_passes: bool = True):
 
     def contact_forces_special_in_passes(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar, wall_mat,
                                          t, n_mat, pairtab, opts, dt_hist, hist, touch, out, rec, want_rec,
-                                         want_energy, scatter, force, torque):
+                                         want_energy, scatter, force, torque, phase, blocks):
         return _contact_forces_in_passes_body(x, v, omega, radius, mat, rowc, pi, pj, ww, wp, wkind, wpar,
                                               wall_mat, t, n_mat, pairtab, OPTS, dt_hist, hist, touch, out, rec,
-                                              want_rec, want_energy, scatter, force, torque)
+                                              want_rec, want_energy, scatter, force, torque, phase, blocks)
 
     f = contact_forces_special_in_passes if in_passes else contact_forces_special
     return _twin(types.SimpleNamespace(py_func=f), parallel)
