@@ -393,7 +393,7 @@ def test_stop_callable_sees_the_state():
 
 @needs_numba
 @pytest.mark.skipif(HAVE_NUMBA and numba.config.NUMBA_NUM_THREADS < 2, reason="needs ≥ 2 Numba threads")
-@pytest.mark.parametrize("form", ["generic", "in passes", "in passes, reordered"])
+@pytest.mark.parametrize("form", ["generic", "in passes", "in passes, reordered", "mixed"])
 def test_results_do_not_depend_on_the_thread_count(form, monkeypatch):
     """Each particle sums its contacts in a fixed order: one and two threads give the same
     bits, and those of the serial twins.  (serial_below=0: the parallel kernels even for 100
@@ -407,7 +407,9 @@ def test_results_do_not_depend_on_the_thread_count(form, monkeypatch):
     (≈ 15,000 rows, nearly all touching, about a fifth of them crossing between blocks in
     index order; full blocks of the passes).  "reordered": the particles sorted along a Morton
     curve at every build, so that a pair's smaller index is often its j (its near particle in
-    the block order)."""
+    the block order).  "mixed": the loose bed, where few rows touch, compiled for the model:
+    its first step (no count of touching rows yet) in passes as the blocked scatter, the rest
+    row by row in the two-pass form, whose arrays are built on first need."""
     calls = []
     reorder = 0 if form.endswith("reordered") else None
     if form.startswith("in passes"):
@@ -426,6 +428,19 @@ def test_results_do_not_depend_on_the_thread_count(form, monkeypatch):
             return passes(*args)
 
         monkeypatch.setitem(nb._special, (key, True), spy)
+    elif form == "mixed":
+        monkeypatch.setattr(nb, "SPECIALISE_ABOVE", 0)
+        monkeypatch.setattr(nb, "BLOCKED_MAX_CROSSING", 1.0)
+        sim = _bed(model=TRAJECTORY_MODELS["epsd + sjkr, restore_length"], steps=300)
+        key = tuple(int(v) for v in nb.encode_model(sim.model))
+        for in_passes in (True, False):
+            f = nb.specialised(key, in_passes)[0]
+
+            def spy(*args, f=f, in_passes=in_passes):
+                calls.append((in_passes, args[27] if in_passes else 0))
+                return f(*args)
+
+            monkeypatch.setitem(nb._special, (key, in_passes), spy)
     else:
         sim = _bed(model=ContactModel(rolling="epsd", cohesion="sjkr"), steps=300, record=Record())
     out = {}
@@ -443,6 +458,8 @@ def test_results_do_not_depend_on_the_thread_count(form, monkeypatch):
         for nblk in (2, 7):
             assert any(ph == 1 and n == nblk and c > 0 for ph, n, c in calls), (nblk, calls[:5])
             assert any(ph == 2 and n == nblk for ph, n, c in calls), (nblk, calls[:5])
+    if form == "mixed":   # two threads: the blocked scatter first, then the two-pass rows
+        assert (True, 2) in calls and (False, 0) in calls, set(calls)
     if form == "in passes":
         # in index order a fifth of the rows cross: above the backend's bound, two threads
         # run the two-pass form instead (per-row output and the gather) — the same bits

@@ -255,6 +255,7 @@ class NumbaNeighbours:
         self.moving_walls: list = []             # (wall, its displacement at the last build)
         self.builds = 0
         self.n_touch = 0
+        self.counted = False     # n_touch counts an evaluated step (not before the first)
         self.fused = False
         self.reordered = False   # the particles were permuted in space (NumbaEngine.reorder)
 
@@ -493,7 +494,11 @@ class NumbaEngine(StateHooks):
         contact_forces = L.contact_forces
         if N >= SPECIALISE_ABOVE and L is loop.PARALLEL:   # compiled for this contact model
             # its law in passes where most rows touch (PASSES_FROM_TOUCHING; the last step's count)
-            in_passes = nl.n_touch >= PASSES_FROM_TOUCHING * (nl.n_pairs + nl.ww.shape[0])
+            # (before the first step no count exists: in passes where the blocked scatter is
+            # ready, so that the two-pass form's per-row output is never built for a bed that
+            # touches throughout; elsewhere row by row, which compiles in seconds)
+            in_passes = (nl.n_touch >= PASSES_FROM_TOUCHING * (nl.n_pairs + nl.ww.shape[0])
+                         or (not nl.counted and nl.blocks[0].shape[0] > 2))
             if in_passes not in self._special:
                 self._special[in_passes], dt_compile = specialised(self.opts, in_passes)
                 self.specialise_s += dt_compile
@@ -521,6 +526,7 @@ class NumbaEngine(StateHooks):
             if not nl.fused:
                 nl.two_pass_arrays()
             nl.n_touch = contact_forces(*args, nl.out, *rest, nl.fused, s.force, s.torque)
+        nl.counted = True
         if nl.fused or blocked:   # then gravity and the kick
             bad = L.finish_and_kick(s.mass, s.inertia, self.gravity, s.force, s.torque, s.x, s.v, s.omega,
                                     0.5 * self.dt, kick)
