@@ -267,6 +267,11 @@ class NumbaNeighbours:
     def active(self) -> np.ndarray:
         return self.touch.astype(bool)
 
+    @property
+    def blocked(self) -> bool:
+        """The last build cut the particles into blocks (the blocked scatter; build_blocks)."""
+        return self.blocks[0].shape[0] > 2
+
     def two_pass_arrays(self) -> None:
         """The per-row output and the CSR gather index of the two-pass form (loop docstring),
         for the rows of the last build (once per build)."""
@@ -329,15 +334,12 @@ class NumbaNeighbours:
         else:                     # no blocks, or too many rows cross: the two-pass form
             self.blocks = L.no_blocks()
             self.buf = np.zeros((0, OUT_W))
-        # the two-pass form's per-row output and gather index: built now where the step runs on
-        # threads without blocks, else only if a step needs them (the row-by-row pass of a
-        # step where few rows touch: two_pass_arrays)
+        # the two-pass form's per-row output and gather index: built by the first step that
+        # runs it (two_pass_arrays), never where every step is blocked or on one thread
         self.off, self.ent = np.zeros(1, np.int64), np.zeros(0, np.int64)
         self.out = np.zeros((0, OUT_W))
         self.n_particles = N
         self.two_pass_built = False
-        if not fused and self.blocks[0].shape[0] <= 2:
-            self.two_pass_arrays()
         self.rowc = k.row_constants(radius, mass, inertia, pi, pj, wp)
         self.rec = np.zeros((rows if self.want_rec else 0, REC_W))
         self.x_ref = x.copy()
@@ -498,7 +500,7 @@ class NumbaEngine(StateHooks):
             # ready, so that the two-pass form's per-row output is never built for a bed that
             # touches throughout; elsewhere row by row, which compiles in seconds)
             in_passes = (nl.n_touch >= PASSES_FROM_TOUCHING * (nl.n_pairs + nl.ww.shape[0])
-                         or (not nl.counted and nl.blocks[0].shape[0] > 2))
+                         or (not nl.counted and nl.blocked))
             if in_passes not in self._special:
                 self._special[in_passes], dt_compile = specialised(self.opts, in_passes)
                 self.specialise_s += dt_compile
@@ -509,7 +511,9 @@ class NumbaEngine(StateHooks):
                 self.wkind, self.wpar, self.wall_mat, float(self.t), self.tables.n, self.pairtab, self.opts,
                 float(dt_hist), nl.hist, nl.touch)
         rest = (nl.rec, want_contacts, want_energy)
-        blocked = in_passes and nl.blocks[0].shape[0] > 2   # threads, in passes, more than one block
+        blocked = in_passes and nl.blocked   # threads, in passes, more than one block
+        if not (nl.fused or blocked):
+            nl.two_pass_arrays()             # threads without blocks: per-row output, then the gather
         if blocked:
             # the blocked scatter (loop.contact_forces_in_passes): the crossing rows into nl.buf,
             # then each block into its own particles; then gravity and the kick
@@ -518,13 +522,9 @@ class NumbaEngine(StateHooks):
                 n_touch = contact_forces(*args, nl.buf, *rest, False, s.force, s.torque, 1, nl.blocks)
             nl.n_touch = n_touch + contact_forces(*args, nl.buf, *rest, False, s.force, s.torque, 2, nl.blocks)
         elif in_passes:
-            if not nl.fused:
-                nl.two_pass_arrays()
             nl.n_touch = contact_forces(*args, nl.out, *rest, nl.fused, s.force, s.torque, 0, nl.blocks)
         else:
             # one thread (nl.fused): rows add straight into both particles; threads: per-row output
-            if not nl.fused:
-                nl.two_pass_arrays()
             nl.n_touch = contact_forces(*args, nl.out, *rest, nl.fused, s.force, s.torque)
         nl.counted = True
         if nl.fused or blocked:   # then gravity and the kick

@@ -709,7 +709,6 @@ def build_blocks(N, pi, pj, wp, nblk):
     return pstart, rstart, cross, cross_off, inc, inc_off, wrow, wrow_off
 
 
-# --------------------------------------------------------------------------- forces
 def no_blocks():
     """The ``blocks`` argument where there are none (:func:`build_blocks`'s form: one empty
     block): phase 0 of :func:`contact_forces_in_passes` ignores it."""
@@ -721,7 +720,7 @@ def no_blocks():
 @njit(cache=True, error_model="numpy")
 def _add_buffered(c, r, p0, p1, pi, pj, touch, buf, force, torque):
     """Add the share of crossing row r (buffered at ``buf[c]`` by phase 1 of
-    :func:`contact_forces`) to whichever of its particles lies in the block p0:p1: i
+    :func:`contact_forces_in_passes`) to whichever of its particles lies in the block p0:p1: i
     receives F and its torque, j receives −F and its own torque."""
     if touch[r]:
         i = pi[r]
@@ -734,7 +733,6 @@ def _add_buffered(c, r, p0, p1, pi, pj, touch, buf, force, torque):
             for a in range(3):
                 force[j, a] -= buf[c, a]
                 torque[j, a] += buf[c, 6 + a]
-
 
 
 # --------------------------------------------------------------------------- forces
