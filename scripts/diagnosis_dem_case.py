@@ -117,7 +117,9 @@ def laboratory(case: str, store, executor: str, workers: int | None) -> Measurem
 
 
 def main(case: str, out: Path, executor: str, workers: int | None, store_path: Path | None,
-         max_steps: int, refit_max_iterations: int | None = None, replay: Path | None = None):
+         max_steps: int, refit_max_iterations: int | None = None, replay: Path | None = None,
+         noise_tol: float | None = None, max_iterations: int | None = None,
+         measurements_from: Path | None = None):
     """Run ``case`` into ``out``; returns the Investigation.  ``replay``: a case folder made
     before (its measurements.csv is read, no laboratory run) whose runs are all in the store:
     the model's Predictor then refuses to compute (``store_only``), so the loop takes seconds
@@ -127,8 +129,8 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
     base = ModelSpec.from_toml(ROOT / "docs" / "diagnosis" / "tutorial_model.toml")
     name, values, _, given = CASES[case]
     t0 = time.perf_counter()
-    if replay is not None:
-        meas = Measurements.from_csv(Path(replay) / "measurements.csv")
+    if replay is not None or measurements_from is not None:
+        meas = Measurements.from_csv(Path(replay or measurements_from) / "measurements.csv")
     else:
         meas = laboratory(case, store, executor, workers)
     keep = {(e, tuple(sorted(c.items())), o) for e, c, o in given}
@@ -140,8 +142,9 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
         # candidates=[]: no search for a separating test (its candidate runs, a lifted cylinder
         # at Dc = 120 mm or a drum at 10 rpm and d = 6 mm, cost 1-2 min each)
         inv = investigate(meas, base, predictor=pred, max_steps=max_steps, max_rejections=PATIENCE,
-                          candidates=[], max_iterations=MAX_ITERATIONS,
-                          refit_jacobian="broyden", refit_max_iterations=refit_max_iterations)
+                          candidates=[], max_iterations=max_iterations or MAX_ITERATIONS,
+                          refit_jacobian="broyden", refit_max_iterations=refit_max_iterations,
+                          noise_tol=noise_tol)
         runs = dict(pred.runs_used)
         keys = sorted(pred.keys_used)
         wall_by_label = dict(pred.wall_used)
@@ -154,7 +157,9 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
                                                 indent=1))
     summary = {"case": case, "hidden": name, "truth": values, "runs": runs, "wall_s": wall,
                "laboratory_s": t_lab, "wall_by_label_s": wall_by_label, "executor": executor,
-               "workers": workers, "stopped": inv.stopped_because}
+               "workers": workers, "stopped": inv.stopped_because, "noise_tol": noise_tol,
+               "max_iterations": max_iterations or MAX_ITERATIONS,
+               "loop_runs_by_experiment": run_time(store, keys)}
     # a second call, or a replay, computes nothing: keep the first call's cost (the
     # measurement), from this folder or from the replayed one
     old = (Path(replay) if replay is not None else out) / "summary.json"
@@ -165,6 +170,18 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
     print(inv.history().to_string(index=False))
     print(runs, f"{wall:.0f} s")
     return inv
+
+
+def run_time(store, keys) -> dict:
+    """Runs and run time (s, from each run's provenance) per experiment of the runs ``keys``
+    in ``store``: what the loop costs, whether its runs were computed now or found there."""
+    out: dict = {}
+    for key in keys:
+        run = store.get(key)
+        rec = out.setdefault(run["experiment"], {"runs": 0, "run_time_s": 0.0})
+        rec["runs"] += 1
+        rec["run_time_s"] += float((run["provenance"] or {}).get("wall_time", 0.0))
+    return out
 
 
 def export(dirs, store_path: Path, dst: Path) -> int:
@@ -204,8 +221,17 @@ if __name__ == "__main__":
     ap.add_argument("--refit-max-iterations", type=int, default=None,
                     help="the refits' iterations (default: the calibration's 3; the shipped "
                          "store, docs/diagnosis/dem_three_tests, was made with 6)")
+    ap.add_argument("--noise-tol", type=float, default=None,
+                    help="every calibration's stop within the noise (refdem.diagnosis.fit; default off, "
+                         "as the shipped cases were made)")
+    ap.add_argument("--max-iterations", type=int, default=None,
+                    help=f"Levenberg-Marquardt iterations per calibration (default {MAX_ITERATIONS})")
     ap.add_argument("--replay", default=None, metavar="CASE_DIR",
                     help="replay a case folder made before from --store, computing nothing")
+    ap.add_argument("--measurements-from", default=None, metavar="CASE_DIR",
+                    help="read the measurements of a case folder made before (no laboratory runs) "
+                         "and run the loop, computing what --store lacks (a loop with other settings "
+                         "on the same data)")
     ap.add_argument("--export", nargs="+", default=None, metavar="CASE_DIR",
                     help="instead of running: copy the runs these case folders used from "
                          "--store into the new store --out (the tutorial's shipped store)")
@@ -214,4 +240,5 @@ if __name__ == "__main__":
         print(export(a.export, Path(a.store), Path(a.out)), "runs exported to", a.out)
         raise SystemExit(0)
     main(a.case, Path(a.out), a.executor, a.workers, Path(a.store) if a.store else None, a.max_steps,
-         a.refit_max_iterations, Path(a.replay) if a.replay else None)
+         a.refit_max_iterations, Path(a.replay) if a.replay else None, a.noise_tol, a.max_iterations,
+         Path(a.measurements_from) if a.measurements_from else None)

@@ -208,3 +208,37 @@ def test_another_codes_measurements_get_no_wrong_effect(blind, case):
     # the smallest revealed shift is reported for every point (what the miss is measured by)
     shifts = np.asarray(diag.detectable, dtype=float)
     assert shifts.shape == (len(cmp.measurements),) and np.all(shifts > 0)
+
+
+def test_the_loop_stopped_within_the_noise_names_cohesion_with_fewer_runs(tmp_path):
+    """docs/diagnosis/study.md, "Stop within the noise": the shipped three-test DEM data
+    (cohesion hidden) run through the same loop with ``--noise-tol 0.5``, replayed from its
+    shipped store (computing nothing: a changed decision is a missing run).  Measured: the
+    first calibration stops after one step (mu_r 0.63 instead of 0.81: less of the cohesion
+    absorbed), the calibrated point's own test ranks cohesion first, its refit fits (chi2 290
+    -> 7.1, p 0.41, RMS z 5.39 -> 0.84), in 567 runs against the loop without the stop's 1,512."""
+    import importlib.util
+    import shutil
+
+    import pandas as pd
+
+    case = ROOT / "docs" / "diagnosis" / "study_noise_tol" / "dem_three_tests"
+    shutil.copy(case / "runs.sqlite", tmp_path / "runs.sqlite")   # opening a store writes to it
+    spec = importlib.util.spec_from_file_location("diagnosis_dem_case", ROOT / "scripts" / "diagnosis_dem_case.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    inv = mod.main("three_tests_cohesion", tmp_path / "out", "serial", None, tmp_path / "runs.sqlite", 1,
+                   refit_max_iterations=6, replay=case, noise_tol=0.5)
+    cmp0, diag0, _ = inv.steps[0]
+    assert cmp0.fit.stopped_because.startswith("converged within the noise")
+    assert diag0.top_missing() == "cohesion"
+    assert [a for _, _, a in inv.steps[1:]] == ["cohesion"]
+    h = inv.history()
+    assert h.p_value.iloc[0] < 0.05 < h.p_value.iloc[-1]
+    assert h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]
+    without = pd.read_csv(ROOT / "docs" / "diagnosis" / "dem_three_tests" / "investigate" / "history.csv")
+    assert h.dem_runs.iloc[-1] < 0.5 * without.dem_runs.iloc[-1]
+    truth = json.loads((ROOT / "docs" / "diagnosis" / "dem_three_tests" / "truth.json").read_text())
+    fitted = inv.final_spec.values()
+    for name, true in truth["values"].items():
+        assert abs(fitted[name] / true - 1) < 0.3, (name, fitted[name], true)

@@ -129,6 +129,30 @@ def test_patience_stops_a_calibration_that_only_chases_noise(tmp_path):
     assert fits[1].history == fits[None].history[:len(fits[1].history)]
 
 
+def test_noise_tol_stops_where_a_step_promises_less_than_the_comparisons_noise(tmp_path):
+    """``noise_tol``: the search ends before a trial whose promised drop is below F × the
+    comparison's seed noise — on the path the fit without it took (the same runs, fewer of
+    them), and it says why.  F = 0 can never stop a search (a promise below tol_chi2 already
+    does), so it must give the fit without the option exactly."""
+    truth = base_spec().with_values({"soil_soil.friction": 0.9, "soil_soil.rolling_friction": 0.40,
+                                     "soil_wall.rolling_friction": 0.25})
+    meas = synthetic(FUNNEL + CYLINDER + DRUM, truth)
+    fits = {}
+    for tol in (None, 0.0, 0.5):
+        (tmp_path / str(tol)).mkdir()
+        pred = predictor_for(meas, tmp_path / str(tol))
+        fits[tol] = compare(meas, base_spec(), predictor=pred, progress=None, noise_tol=tol).fit
+    assert fits[0.0].history == fits[None].history and fits[0.0].runs == fits[None].runs
+    assert fits[0.0].stopped_because == fits[None].stopped_because
+    stopped = fits[0.5]
+    assert stopped.stopped_because.startswith("converged within the noise")
+    assert stopped.runs < fits[None].runs
+    assert stopped.history == fits[None].history[:len(stopped.history)]
+    assert stopped.jacobian_fresh         # the diagnosis still gets finite differences at θ̂
+    with pytest.raises(InvalidParameterError, match="noise_tol"):
+        compare(meas, base_spec(), predictor=predictor_for(meas, tmp_path), progress=None, noise_tol=-1)
+
+
 def test_broyden_refits_cost_one_batch_per_iteration(tmp_path):
     """refit_jacobian="broyden" (the DEM case's choice, docs/diagnosis/dem_tutorial.py): the
     first calibration and the diagnosis as before, the refit seeded from them and updated by

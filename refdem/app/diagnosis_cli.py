@@ -36,12 +36,20 @@ def _common(p) -> None:
     p.add_argument("--patience", type=int, default=None, metavar="N",
                    help="stop a calibration after N rejected trials in a row whose step promises "
                         "less than the seed noise of the comparison (fewer DEM runs; default: off)")
+    _noise_tol(p)
     p.add_argument("--jacobian", default="auto", choices=JACOBIAN_CHOICES,
                    help="gauss-newton's Jacobian after an accepted step: new finite differences "
                         "or Broyden's update (fewer DEM runs); auto (default): finite "
                         "differences, investigate's refits seeded with the Jacobian already paid for")
     p.add_argument("--modules", default="",
                    help="comma-separated modules to import first (your own experiments or effects)")
+
+
+def _noise_tol(p) -> None:
+    p.add_argument("--noise-tol", type=float, default=None, metavar="F",
+                   help="stop a calibration when its next step promises less than F times the "
+                        "seed noise of the comparison that would judge it (fewer DEM runs, and no "
+                        "choosing among trials the noise cannot tell apart; default: off)")
 
 
 def add_subparser(sub) -> None:
@@ -95,6 +103,7 @@ def add_subparser(sub) -> None:
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--jacobian", default="auto", choices=JACOBIAN_CHOICES,
                    help="the calibrations' Jacobian update (see `refdem investigate --help`)")
+    _noise_tol(p)
     p.add_argument("--model-seeds", default="per-draw", choices=["per-draw", "fixed"],
                    help="per-draw (default): each draw its own three model seeds, so the draws vary "
                    "the model's seed error as well as the laboratory's noise; fixed: the model at "
@@ -144,7 +153,7 @@ def _cmd_compare(args) -> int:
     meas, spec, predictor = _setup(args)
     cmp = compare(meas, spec, predictor=predictor, calibrate=not args.no_calibrate,
                   method=args.method, jacobian=_jac(args), max_rejections=args.patience,
-                  fresh_seeds=_seeds(args.fresh_seeds))
+                  noise_tol=args.noise_tol, fresh_seeds=_seeds(args.fresh_seeds))
     out = cmp.write(args.out)
     print(cmp.summary())
     print(f"report: {out / 'report.md'}")
@@ -157,7 +166,7 @@ def _cmd_diagnose(args) -> int:
 
     meas, spec, predictor = _setup(args)
     cmp = compare(meas, spec, predictor=predictor, method=args.method, jacobian=_jac(args),
-                  max_rejections=args.patience)
+                  max_rejections=args.patience, noise_tol=args.noise_tol)
     diag = diagnose(cmp, predictor=predictor, effects=_effects(args), suggest=not args.no_suggest)
     out = Path(args.out)
     cmp.write(out / "compare")
@@ -178,7 +187,7 @@ def _cmd_investigate(args) -> int:
                       refit_jacobian=args.refit_jacobian, max_contenders=args.max_contenders,
                       refit_max_iterations=args.refit_max_iterations,
                       candidates=[] if args.no_suggest else None,
-                      fresh_seeds=_seeds(args.fresh_seeds))
+                      fresh_seeds=_seeds(args.fresh_seeds), noise_tol=args.noise_tol)
     out = inv.write(args.out)
     print(inv.history().to_string(index=False))
     print(f"stopped because {inv.stopped_because}")
@@ -194,7 +203,7 @@ def _cmd_add(args) -> int:
     meas, spec, predictor = _setup(args)
     new = add_effect(spec, get_effect(args.effect))
     cmp = compare(meas, new, predictor=predictor, method=args.method, jacobian=_jac(args),
-                  max_rejections=args.patience)
+                  max_rejections=args.patience, noise_tol=args.noise_tol)
     out = cmp.write(args.out)
     cmp.spec.to_toml(out / "MODEL.toml")
     print(cmp.summary())
@@ -233,7 +242,7 @@ def _cmd_study(args) -> int:
     summary = study.run_study(args.out, world=args.world, draws=args.draws, cases=cases,
                               backend=args.backend, executor=args.executor, workers=args.workers,
                               jacobian=args.jacobian, model_seeds=args.model_seeds,
-                              fresh=args.fresh)
+                              fresh=args.fresh, noise_tol=args.noise_tol)
     print(summary.to_string(index=False))
     return 0
 

@@ -34,6 +34,24 @@ Two methods, one result type:
   option (``--patience`` of the diagnosis commands), not the default.  Its last Jacobian is at
   the returned θ̂ exactly — the diagnosis needs it (the directions the base parameters absorb).
 
+  **Stop within the noise** (``noise_tol`` = F, ``--noise-tol`` of the diagnosis commands; off
+  by default): the search ends, before any trial is run, when the next step promises a drop
+  of χ² smaller than F times the seed noise of the comparison that would judge it
+  (:func:`comparison_noise`, with the difference variance the last finite differences
+  measured).  Such a trial is accepted or rejected mostly by chance, and every acceptance
+  keeps the trial whose noise happened to favour it: the calibrated χ² is then biased low
+  (measured on the DEM negative controls, docs/diagnosis/study.md: 3–4 standard errors below
+  what the measured noise predicts, the lack-of-fit p-values piled towards 1), and each trial
+  costs a batch of runs, an acceptance k more.  The price is the drop left on the table, at
+  most F times that noise: the stop is a gap to the least-squares optimum that the
+  lack-of-fit test does not know of.  Measured (docs/diagnosis/study.md, "Stop within the
+  noise"): on the 40 DEM negative-control draws F = 0.5 cut the first calibration's runs by
+  57 % and brought the p-values from piled towards 1 (KS p 1e-4) to uniform (KS p 0.2); on
+  the stand-ins, whose noise is half common to nearby parameter values (less selection to
+  remove), it cut a loop's runs by 22–29 % with the loop's decisions unchanged within their
+  sampling error, but the null p-values there pile towards 0 instead (6 of 60 below 0.05;
+  no false alarm, the refits still decide).  Hence an option, not yet the default.
+
   The Jacobian costs k batches of DEM runs, the trial point one.  With ``jacobian="broyden"``
   an accepted step does not pay for a new finite-difference Jacobian: the
   Jacobian is corrected by Broyden's rank-one update from the step just taken (Broyden 1965;
@@ -97,6 +115,7 @@ class FitResult:
     at_bound: list = field(default_factory=list)  # parameters that ended on a bound
     noise: object = None              # statistics.NoiseModel of sigma (its dofs: bootstrap p-values)
     jacobian_fresh: bool = True       # jacobian from finite differences at θ̂ (False: Broyden's estimate)
+    stopped_because: str = ""         # why the search ended (the report's calibration section)
 
 
 def pooled_tau(points, per_seed: np.ndarray) -> np.ndarray:
@@ -170,7 +189,8 @@ def _steps(names, bounds, values, rel_step):
 def fit(measurements, spec, predictor, *, method: str = "gauss-newton", seeds=None,
         max_iterations: int = 5, rel_step: float = 0.1, tol_chi2: float = 0.5,
         jacobian: str = "finite-difference", initial_jacobian=None, final_jacobian: bool = True,
-        max_rejections: int | None = None, progress=print, **bayes_options) -> FitResult:
+        max_rejections: int | None = None, noise_tol: float | None = None, progress=print,
+        **bayes_options) -> FitResult:
     """Fit ``spec``'s free parameters to ``measurements`` with DEM runs from ``predictor``
     (a :class:`~refdem.diagnosis.predict.Predictor` over the same points).  See the module
     docstring for Eq. (1), the methods and the Jacobian options (``jacobian``,
@@ -180,6 +200,9 @@ def fit(measurements, spec, predictor, *, method: str = "gauss-newton", seeds=No
         raise InvalidParameterError(f"unknown calibration method {method!r}; valid: {list(METHODS)}")
     if jacobian not in JACOBIANS:
         raise InvalidParameterError(f"unknown Jacobian update {jacobian!r}; valid: {list(JACOBIANS)}")
+    if noise_tol is not None and not (np.isfinite(noise_tol) and noise_tol >= 0):
+        raise InvalidParameterError(f"noise_tol must be None or a number >= 0 (a multiple of the "
+                                    f"comparison's seed noise); got {noise_tol!r}")
     names = list(spec.free_names())
     if initial_jacobian is not None:
         initial_jacobian = np.asarray(initial_jacobian, float)
@@ -194,7 +217,7 @@ def fit(measurements, spec, predictor, *, method: str = "gauss-newton", seeds=No
                              max_iterations=max_iterations, rel_step=rel_step,
                              tol_chi2=tol_chi2, update=jacobian, J0=initial_jacobian,
                              final_jacobian=final_jacobian, max_rejections=max_rejections,
-                             progress=progress)
+                             noise_tol=noise_tol, progress=progress)
 
 
 def broyden_update(J: np.ndarray, d: np.ndarray, dmu: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -317,7 +340,7 @@ def _chi2(measurements, mean, sigma):
 
 def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterations,
                       rel_step, tol_chi2, progress, update="finite-difference", J0=None,
-                      final_jacobian=True, max_rejections=None) -> FitResult:
+                      final_jacobian=True, max_rejections=None, noise_tol=None) -> FitResult:
     y = np.asarray(measurements.values, float)
     runs0 = predictor.runs_needed_total()
     bounds = np.asarray(spec.bounds(), float) if names else np.zeros((0, 2))
@@ -347,6 +370,7 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
     m = base.per_seed.shape[0]
     sigma_fit, _ = noise_sigma(measurements, tau, m)
     chi2 = _chi2(measurements, base.mean, sigma_fit)
+    stop = "no free parameters" if not names else f"max_iterations = {max_iterations} reached"
     for it in range(max_iterations + 1):
         vals = cur.values()
         history.append({"iteration": it, **{nm: vals[nm] for nm in names}, "chi2": chi2,
@@ -366,12 +390,23 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
             x_new = np.clip(x + delta, bounds[:, 0], bounds[:, 1])
             d = x_new - x
             predicted_drop = float(2 * g @ d - d @ A @ d)
-            if predicted_drop < tol_chi2:
+            within_noise = False
+            if noise_tol is not None and predicted_drop >= tol_chi2:
+                # a trial promising less than this cannot be judged by its own comparison
+                # (module docstring, "stop within the noise")
+                noise = comparison_noise(y - base.mean, sigma_fit, tau, m, dvar)
+                within_noise = predicted_drop < noise_tol * noise
+            if predicted_drop < tol_chi2 or within_noise:
                 if not fresh:
                     # converged by Broyden's model: confirmed (or not) by the true Jacobian
                     _say(progress, "  converged on the updated Jacobian; checking with finite differences")
                     relinearise()
                     continue
+                stop = (f"converged within the noise: the next step promised {predicted_drop:.2f}, "
+                        f"less than {noise_tol:g} × the comparison's seed noise {noise:.2f}"
+                        if within_noise else
+                        f"converged: the next step promised {predicted_drop:.2g} < tol_chi2 = {tol_chi2:g}")
+                _say(progress, "  " + stop)
                 break                       # converged: what is left is below the noise
             trial = cur.with_values(dict(zip(names, x_new)))
             # the trial point alone first; a new Jacobian only if the step is kept
@@ -400,9 +435,9 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
                 # (comparison_noise): after this many rejections in a row, with the step
                 # promising less than that noise, the improvement left cannot be told from
                 # chance, and every further trial is a full batch of DEM runs
-                _say(progress, f"  step rejected (chi2 {t_chi2:.2f} ≥ {chi2:.2f}); {rejected} in a "
-                     f"row, the step promising {predicted_drop:.1f} < the comparison's noise "
-                     f"{noise:.1f}: stopping")
+                stop = (f"patience: {rejected} rejected trials in a row, the step promising "
+                        f"{predicted_drop:.1f} < the comparison's noise {noise:.1f}")
+                _say(progress, f"  step rejected (chi2 {t_chi2:.2f} ≥ {chi2:.2f}); " + stop)
                 break
             if not fresh and rejected >= 2:
                 # the updated Jacobian mispredicted twice (once may be the seed noise of the
@@ -414,6 +449,8 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
             lam *= 10
             _say(progress, f"  step rejected (chi2 {t_chi2:.2f} ≥ {chi2:.2f}); damping λ = {lam:g}")
         if not accepted:
+            if lam >= 1e6:
+                stop = "no step lowered χ² (damping λ ≥ 1e6)"
             break
     if names and final_jacobian and not fresh:
         relinearise()
@@ -428,7 +465,7 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
                      chi2=_chi2(measurements, base.mean, sigma), history=history,
                      method="gauss-newton", runs=runs, notes=notes, at_bound=at_bound,
                      noise=noise_model(measurements, predictor.points, tau, m),
-                     jacobian_fresh=fresh or not names)
+                     jacobian_fresh=fresh or not names, stopped_because=stop)
 
 
 def refresh_jacobian(measurements, result: FitResult, predictor, *, rel_step: float = 0.1) -> FitResult:

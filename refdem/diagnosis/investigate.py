@@ -147,7 +147,7 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
                 max_iterations: int = 8, jacobian: str = "auto",
                 max_rejections: int | None = None, refit_jacobian: str | None = None,
                 max_contenders: int = 2, refit_max_iterations: int | None = None,
-                fresh_seeds=None) -> Investigation:
+                fresh_seeds=None, noise_tol: float | None = None) -> Investigation:
     """Run the loop from ``spec`` (default: the paper's model) on ``measurements``.
     ``jacobian``: how the calibrations update their Jacobian (:func:`refdem.diagnosis.fit.fit`):
     ``"auto"`` — finite differences at every accepted step, a refit's search seeded with the
@@ -168,6 +168,7 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
     ``refit_max_iterations``: the refits' iteration bound alone (default ``max_iterations``):
     a refit from far off may need more than the first calibration, and raising it leaves
     the calibration — and so the diagnosis it feeds — as it was.
+    ``noise_tol``: every calibration's stop within the noise (:func:`refdem.diagnosis.fit.fit`).
     ``fresh_seeds``: judge the final model also at these seeds, none of the calibrations'
     (:func:`refdem.diagnosis.compare.judge_fresh`; one batch of runs): a check that it fits
     because it fits, not because the search kept a lucky trial.  It decides nothing."""
@@ -199,7 +200,8 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
         else:
             cmp = compare(measurements, spec, predictor=predictor, method=method,
                           max_iterations=max_iterations, progress=progress,
-                          jacobian=jac_of(k), final_jacobian=True, label="calibration", max_rejections=max_rejections)
+                          jacobian=jac_of(k), final_jacobian=True, label="calibration",
+                          max_rejections=max_rejections, noise_tol=noise_tol)
         if progress:
             progress(cmp.summary())
         if cmp.lof.p_value > alpha:
@@ -250,7 +252,7 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
                             progress=progress, jacobian=jac_of(k + 1),
                             initial_jacobian=J0_c if (jacobian != "finite-difference" or jac_of(k + 1) == "broyden") else None,
                             final_jacobian=jac_of(k + 1) != "broyden", label="refit",
-                            max_rejections=max_rejections)
+                            max_rejections=max_rejections, noise_tol=noise_tol)
             trials.append((Trial(k, name, source, cmp_c, k_added,
                                  cmp.lof.chi2 - cmp_c.lof.chi2 - 2 * k_added,
                                  freed_at_start=freed, look_runs=look_runs), spec_c))

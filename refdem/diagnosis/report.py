@@ -48,6 +48,8 @@ def comparison_markdown(cmp) -> str:
     lines += ["## Calibrated model", "", _params(cmp.spec), ""]
     if fit.history:
         lines += ["## Calibration", "", md_table(pd.DataFrame(fit.history), index=False), ""]
+        if fit.stopped_because:
+            lines += [f"The search stopped: {fit.stopped_because}.", ""]
     lines += ["## Worst points", "", md_table(cmp.worst(5).round(4), index=False), "",
               "## Every point", "", md_table(cmp.table().round(4), index=False), "",
               "Pictures: `parity.png` (model against measurement, ±2σ), `residuals.png` "
