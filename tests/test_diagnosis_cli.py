@@ -34,7 +34,8 @@ def test_investigate_then_compare_the_final_model(tmp_path, capsys):
     # every run is in the store: the same investigation again computes nothing, and the final
     # model judged as it is (no recalibration) needs no new run either
     n = _done(store)
-    assert main(_args("investigate", tmp_path / "inv2", store)) == 0
+    # (--close-z 2 spelled out: the default, so the same loop)
+    assert main(_args("investigate", tmp_path / "inv2", store, "--close-z", "2")) == 0
     assert _done(store) == n
     h2 = pd.read_csv(tmp_path / "inv2" / "history.csv")
     # history.csv's dem_runs is what the loop needed, found in the store or computed: the same

@@ -215,8 +215,11 @@ def test_the_loop_stopped_within_the_noise_names_cohesion_with_fewer_runs(tmp_pa
     (cohesion hidden) run through the same loop with ``--noise-tol 0.5``, replayed from its
     shipped store (computing nothing: a changed decision is a missing run).  Measured: the
     first calibration stops after one step (mu_r 0.63 instead of 0.81: less of the cohesion
-    absorbed), the calibrated point's own test ranks cohesion first, its refit fits (chi2 290
-    -> 7.1, p 0.41, RMS z 5.39 -> 0.84), in 567 runs against the loop without the stop's 1,512."""
+    absorbed), the calibrated point's own test ranks cohesion first, the rolling law 0.76
+    standard errors of the noise behind it (study.md, "A runner-up close behind the leader"),
+    so both are refitted: the rolling law's ends at chi2 93, cohesion's fits (chi2 290 -> 7.1,
+    p 0.41, RMS z 5.39 -> 0.84) — in 861 runs (567 with cohesion's refit alone, before that
+    rule) against the loop without the stop's 1,512."""
     import importlib.util
     import shutil
 
@@ -232,12 +235,17 @@ def test_the_loop_stopped_within_the_noise_names_cohesion_with_fewer_runs(tmp_pa
     cmp0, diag0, _ = inv.steps[0]
     assert cmp0.fit.stopped_because.startswith("converged within the noise")
     assert diag0.top_missing() == "cohesion"
+    assert diag0.close_runners_up() == ["rolling_law"]
     assert [a for _, _, a in inv.steps[1:]] == ["cohesion"]
+    refits = {t.effect: t for t in inv.trials}
+    assert set(refits) == {"cohesion", "rolling_law"} and refits["cohesion"].chosen
+    assert refits["rolling_law"].comparison.lof.p_value < 0.05 < refits["cohesion"].comparison.lof.p_value
     h = inv.history()
     assert h.p_value.iloc[0] < 0.05 < h.p_value.iloc[-1]
     assert h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]
     without = pd.read_csv(ROOT / "docs" / "diagnosis" / "dem_three_tests" / "investigate" / "history.csv")
-    assert h.dem_runs.iloc[-1] < 0.5 * without.dem_runs.iloc[-1]
+    # measured: 861 runs, 0.57 of the 1,512
+    assert h.dem_runs.iloc[-1] < 0.6 * without.dem_runs.iloc[-1]
     truth = json.loads((ROOT / "docs" / "diagnosis" / "dem_three_tests" / "truth.json").read_text())
     fitted = inv.final_spec.values()
     for name, true in truth["values"].items():

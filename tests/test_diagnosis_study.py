@@ -168,3 +168,21 @@ def test_a_draw_judged_at_fresh_seeds(tmp_path):
     rows = pd.DataFrame([{**judged, "case": "control", "false_alarm": False}] * 5)
     s = summarise(rows, [control]).iloc[0]
     assert s.fresh_rejection_rate == float(judged["p0_fresh"] < 0.05)
+
+
+def test_a_close_runner_up_refitted_replaces_a_wrong_first_addition(tmp_path):
+    """docs/diagnosis/study.md, "A runner-up close behind the leader": the stand-ins' hidden
+    cohesion, draw 53 of the study.  Refitting the leader alone (``close_z=0``) the loop adds
+    wall friction first, then cohesion; with the rule (the default) the runner-up's refit is
+    run beside it at step 0 and cohesion alone is added — in fewer model runs."""
+    import refdem.diagnosis.standins  # noqa: F401
+    from refdem.campaign import RunStore
+    from refdem.diagnosis import study
+
+    case = next(c for c in study.standin_cases() if c.name == "cohesion")
+    store = RunStore(tmp_path / "runs.sqlite", durable=False)
+    alone = study.run_case(case, 53, store=store, close_z=0)
+    rule = study.run_case(case, 53, store=store)
+    assert alone["added"] == "wall_friction,cohesion"
+    assert rule["added"] == "cohesion" and rule["p_final"] > 0.05
+    assert rule["dem_runs"] < alone["dem_runs"]

@@ -52,6 +52,13 @@ def _noise_tol(p) -> None:
                         "choosing among trials the noise cannot tell apart; default: off)")
 
 
+def _close_z(p) -> None:
+    p.add_argument("--close-z", type=float, default=None, metavar="Z",
+                   help="also refit a 'likely missing' runner-up whose evidence is fewer than Z "
+                        "standard errors of the noise behind the leader's, while --max-contenders "
+                        "leaves a place (default 2; 0: never)")
+
+
 def add_subparser(sub) -> None:
     p = sub.add_parser("compare", help="calibrate the model to measurements and compare point by point")
     _common(p)
@@ -83,6 +90,7 @@ def add_subparser(sub) -> None:
                    help="effects refitted on the DEM per step, the one lowering Akaike's "
                         "criterion most added (default 2: the calibrated point's leader and "
                         "the best nominated from the start point)")
+    _close_z(p)
     p.set_defaults(func=_cmd_investigate)
     p = sub.add_parser("add", help="add one effect to the model, recalibrate and compare")
     p.add_argument("effect", help="effect name (see `refdem effects`)")
@@ -104,6 +112,7 @@ def add_subparser(sub) -> None:
     p.add_argument("--jacobian", default="auto", choices=JACOBIAN_CHOICES,
                    help="the calibrations' Jacobian update (see `refdem investigate --help`)")
     _noise_tol(p)
+    _close_z(p)
     p.add_argument("--model-seeds", default="per-draw", choices=["per-draw", "fixed"],
                    help="per-draw (default): each draw its own three model seeds, so the draws vary "
                    "the model's seed error as well as the laboratory's noise; fixed: the model at "
@@ -187,7 +196,8 @@ def _cmd_investigate(args) -> int:
                       refit_jacobian=args.refit_jacobian, max_contenders=args.max_contenders,
                       refit_max_iterations=args.refit_max_iterations,
                       candidates=[] if args.no_suggest else None,
-                      fresh_seeds=_seeds(args.fresh_seeds), noise_tol=args.noise_tol)
+                      fresh_seeds=_seeds(args.fresh_seeds), noise_tol=args.noise_tol,
+                      close_z=args.close_z)
     out = inv.write(args.out)
     print(inv.history().to_string(index=False))
     print(f"stopped because {inv.stopped_because}")
@@ -242,7 +252,8 @@ def _cmd_study(args) -> int:
     summary = study.run_study(args.out, world=args.world, draws=args.draws, cases=cases,
                               backend=args.backend, executor=args.executor, workers=args.workers,
                               jacobian=args.jacobian, model_seeds=args.model_seeds,
-                              fresh=args.fresh, noise_tol=args.noise_tol)
+                              fresh=args.fresh, noise_tol=args.noise_tol,
+                              close_z=args.close_z)
     print(summary.to_string(index=False))
     return 0
 

@@ -327,21 +327,63 @@ class Diagnosis:
             return ranked[0].effect
         return None
 
-    def contenders(self, limit: int = 2) -> list:
+    def close_runners_up(self, z_max: float | None = None) -> list:
+        """The ``likely missing`` effects of another kind than the leader (:meth:`top_missing`)
+        whose evidence is within ``z_max`` (default :data:`CLOSE_Z`) standard errors of the
+        measurement noise of the leader's (:func:`refdem.diagnosis.statistics.order_z`), the
+        closest first: another draw of the laboratory's noise could have ranked them first,
+        so the order between them is no finding and a refit must decide.  Measured
+        (docs/diagnosis/study.md, "A runner-up close behind the leader"): on the DEM cohesion
+        led the rolling law 242 to 228 at z 0.76, its refit alone deciding before this rule;
+        on the stand-ins the rule acted in 13 of 300 loops and replaced a wrong first
+        addition by the right one in 2.  ``z_max`` ≤ 0: none."""
+        from refdem.diagnosis.effects import get_effect
+
+        z_max = CLOSE_Z if z_max is None else z_max
+        top = self.top_missing()
+        if top is None or self.similarity is None or z_max <= 0:
+            return []
+        kind = get_effect(top).kind
+        close = []
+        for s in self.scores:
+            if (s.effect == top or self.verdicts.get(s.effect) != LIKELY or s.effect in self.unseen
+                    or get_effect(s.effect).kind == kind):
+                continue
+            z = self.behind_the_leader(s.effect)
+            if z < z_max:
+                close.append((z, s.effect))
+        return [e for _, e in sorted(close)]
+
+    def behind_the_leader(self, effect: str) -> float:
+        """:func:`~refdem.diagnosis.statistics.order_z` of the leader (:meth:`top_missing`)
+        over ``effect``: how many standard errors of the noise the leader's evidence is ahead
+        (negative: ``effect``'s statistic is the larger, the leader ranked first by its
+        bounded refit).  NaN when there is no leader."""
+        top = self.top_missing()
+        if top is None or self.similarity is None:
+            return float("nan")
+        stat = {s.effect: s.statistic for s in self.scores}
+        return statistics.order_z(stat[top], stat[effect], self.similarity.loc[top, effect])
+
+    def contenders(self, limit: int = 2, close_z: float | None = None) -> list:
         """The effects worth a full refit on the DEM, best first: the ``likely missing`` effect
         of the calibrated point (:meth:`top_missing`), then the best physical effect the second
         look from the user's start point indicates among those the calibrated point could not
         judge (:class:`SecondLook`) — every form of it the look indicates (SJKR and JKR
-        cohesion: :attr:`~refdem.diagnosis.effects.Effect.kind`).  ``limit`` counts physical
-        effects, not forms.  A refit, not this linear test, decides between them
-        (:func:`refdem.diagnosis.investigate.investigate`)."""
+        cohesion: :attr:`~refdem.diagnosis.effects.Effect.kind`) — then, while places are
+        left, the ``likely missing`` effects whose evidence the noise could have put ahead of
+        the leader's (:meth:`close_runners_up` with ``close_z``; every close form of one).
+        ``limit`` counts physical effects, not forms.  A refit, not this linear test, decides
+        between them (:func:`refdem.diagnosis.investigate.investigate`)."""
         from refdem.diagnosis.effects import get_effect
 
         top = self.top_missing()
         out = [top] if top else []
         top_kind = get_effect(top).kind if top else None
-        nominated = []                             # the physical effects the look adds
-        for e in (self.second_look.ranked() if self.second_look is not None else []):
+        nominated = []                             # the physical effects added after the leader
+        candidates = list(self.second_look.ranked() if self.second_look is not None else [])
+        candidates += self.close_runners_up(close_z)
+        for e in candidates:
             kind = get_effect(e).kind
             if e in out or kind == top_kind:
                 continue
@@ -424,6 +466,9 @@ class Diagnosis:
 #: be told apart by the data (Burnham & Anderson, *Model Selection and Multimodel Inference*,
 #: 2nd ed., §2.6: ΔAIC ≤ 2, "substantial support" for both)
 RIVAL_DELTA_AIC = 2.0
+#: a runner-up whose evidence is fewer than this many standard errors of the noise behind the
+#: leader's is refitted too (Diagnosis.close_runners_up; statistics.order_z)
+CLOSE_Z = 2.0
 
 
 def rival_explanations(scores, verdicts: dict, refit_aic: dict, *, alpha: float = 0.05,

@@ -8,8 +8,12 @@ each other, or after ``max_steps``.
 
 The diagnosis's linear tests nominate at most ``max_contenders`` effects
 (:meth:`~refdem.diagnosis.diagnose.Diagnosis.contenders`): its ``likely missing`` leader at
-the calibrated point, and the best one its second look from the user's start point indicates
-among the effects the calibrated point could not judge.  Each is added and every free
+the calibrated point, the best one its second look from the user's start point indicates
+among the effects the calibrated point could not judge, and — while a place is left — a
+``likely missing`` runner-up whose evidence is within ``close_z`` standard errors of the
+noise of the leader's (:meth:`~refdem.diagnosis.diagnose.Diagnosis.close_runners_up`: an
+order that another draw of the laboratory's noise could swap is no reason to refit the
+leader alone).  Each is added and every free
 parameter recalibrated on the DEM, starting from the user's values with the effect at its
 estimate; the refits' χ² decide (ΔAIC = χ²_before − χ²_refit − 2k).  Why both: a calibration
 can absorb a missing effect into a base parameter pushed far from where it started, and there
@@ -59,7 +63,8 @@ class Trial:
     """One contender refitted on the DEM at a step (:meth:`Diagnosis.contenders`)."""
     step: int
     effect: str
-    source: str                  # "calibrated point" or "start point" (the SecondLook)
+    source: str                  # "calibrated point" (its leader, or a runner-up close behind
+                                 # it: "calibrated point, z … behind …") or "start point" (SecondLook)
     comparison: object           # its refit's comparison
     parameters_added: int        # k: its freed parameters (a discrete choice counts as one)
     delta_aic: float             # χ²(step's model) − χ²(refit) − 2k: > 0 is a lower AIC
@@ -147,7 +152,8 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
                 max_iterations: int = 8, jacobian: str = "auto",
                 max_rejections: int | None = None, refit_jacobian: str | None = None,
                 max_contenders: int = 2, refit_max_iterations: int | None = None,
-                fresh_seeds=None, noise_tol: float | None = None) -> Investigation:
+                fresh_seeds=None, noise_tol: float | None = None,
+                close_z: float | None = None) -> Investigation:
     """Run the loop from ``spec`` (default: the paper's model) on ``measurements``.
     ``jacobian``: how the calibrations update their Jacobian (:func:`refdem.diagnosis.fit.fit`):
     ``"auto"`` — finite differences at every accepted step, a refit's search seeded with the
@@ -169,6 +175,10 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
     a refit from far off may need more than the first calibration, and raising it leaves
     the calibration — and so the diagnosis it feeds — as it was.
     ``noise_tol``: every calibration's stop within the noise (:func:`refdem.diagnosis.fit.fit`).
+    ``close_z``: a ``likely missing`` runner-up fewer than this many standard errors of the
+    noise behind the leader is refitted too, while ``max_contenders`` leaves a place
+    (default :data:`~refdem.diagnosis.diagnose.CLOSE_Z`; 0 or less: never;
+    :meth:`~refdem.diagnosis.diagnose.Diagnosis.close_runners_up`).
     ``fresh_seeds``: judge the final model also at these seeds, none of the calibrations'
     (:func:`refdem.diagnosis.compare.judge_fresh`; one batch of runs): a check that it fits
     because it fits, not because the search kept a lucky trial.  It decides nothing."""
@@ -228,7 +238,7 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
         diag = diagnose(cmp, predictor=predictor, effects=remaining, candidates=candidates,
                         alpha=alpha, progress=progress, step=k)
         inv.steps.append((cmp, diag, added_names[-1] if k else None))
-        names = diag.contenders(limit=max_contenders)
+        names = diag.contenders(limit=max_contenders, close_z=close_z)
         if not names:
             undecided = [e for e, v in diag.verdicts.items() if v.startswith("cannot")]
             inv.stopped_because = ("no effect is likely missing" + (
@@ -304,6 +314,11 @@ def _contender(spec, cmp, diag, name):
     look = diag.second_look
     from_start = name != diag.top_missing() and look is not None and name in look.indicated
     eff = get_effect(name)
+    if name != diag.top_missing() and not from_start:
+        z = diag.behind_the_leader(name)
+        source = f"calibrated point, {z:.2f} standard errors of the noise behind {diag.top_missing()}"
+    else:
+        source = "start point" if from_start else "calibrated point"
     if from_start:
         seen = next(p.names for p in look.probes if p.effect.name == name)
         new = add_effect(start, eff, look.estimates.get(name), only=seen)
@@ -313,7 +328,7 @@ def _contender(spec, cmp, diag, name):
         new = add_effect(start, eff, diag.estimates.get(name), only=seen)
         J0 = seed_jacobian(new, cmp, diag, name)
     k_added = 1 if eff.discrete else len(seen or [p.name for p in eff.parameters])
-    return new, J0, k_added, "start point" if from_start else "calibrated point"
+    return new, J0, k_added, source
 
 
 def _seed_from(spec, cmp, S, names):

@@ -1082,6 +1082,30 @@ def similarity_matrix(scores: Sequence[EffectScore]) -> pd.DataFrame:
     return pd.DataFrame(m, index=names, columns=names)
 
 
+def order_z(statistic_a: float, statistic_b: float, similarity: float) -> float:
+    """How many standard errors of the measurement noise put effect a's evidence ahead of b's.
+
+    For a one-parameter effect the score statistic (5) is S = (uᵀr)², u the unit vector of
+    its whitened projected fingerprint and r the whitened residual, whose noise has unit
+    variance in every direction.  Two effects' evidence then differ by |uᵀr| − |vᵀr|, and
+    the noise part of uᵀr − vᵀr (v signed to point the way u does) has variance
+    |u − v|² = 2(1 − |cos(u, v)|).  So
+
+        z = (√S_a − √S_b) / √(2 (1 − |cos|)),
+
+    cos the effects' similarity (:func:`similarity_matrix`).  z < 2: another draw of the
+    same laboratory's noise could well have ranked b first — the order is not a finding.
+    Fingerprints alike (|cos| → 1) make the difference exact, not noisy, but such twins are
+    "cannot tell" by :func:`verdicts` already.  For k > 1 parameters, √S is the length of
+    r's projection on the effect's column space and cos the largest canonical correlation:
+    the same formula, as an approximation."""
+    d = np.sqrt(max(float(statistic_a), 0.0)) - np.sqrt(max(float(statistic_b), 0.0))
+    var = 2.0 * (1.0 - min(abs(float(similarity)), 1.0))
+    if var <= 0.0:
+        return float(np.copysign(np.inf, d)) if d else 0.0
+    return float(d / np.sqrt(var))
+
+
 # --------------------------------------------------------------------------- verdicts
 def verdicts(scores: Sequence[EffectScore], similarity: pd.DataFrame | None, lof: LackOfFit, *,
              alpha: float = 0.05, absorbed_max: float = 0.9, similar_max: float = 0.95) -> list[str]:
