@@ -89,7 +89,8 @@ def add_subparser(sub) -> None:
     p.add_argument("--max-contenders", type=int, default=2,
                    help="effects refitted on the DEM per step, the one lowering Akaike's "
                         "criterion most added (default 2: the calibrated point's leader and "
-                        "the best nominated from the start point)")
+                        "the best nominated from the start point, or else a runner-up close "
+                        "behind the leader, --close-z)")
     _close_z(p)
     p.set_defaults(func=_cmd_investigate)
     p = sub.add_parser("add", help="add one effect to the model, recalibrate and compare")

@@ -245,8 +245,11 @@ def investigation_markdown(inv) -> str:
         t = inv.trials_table()
         lines += ["## The contenders refitted on the DEM", "",
                   "At each step the diagnosis nominates its leading effect at the calibrated "
-                  "point and, when the calibration moved far, the best one seen from the start "
-                  "point; each is added and every free parameter refitted on the DEM.  "
+                  "point, when the calibration moved far the best one seen from the start "
+                  "point, and a `likely missing` runner-up whose evidence is within `close_z` "
+                  "(default 2) standard errors of the noise of the leader's (another draw of "
+                  "the laboratory's noise could have ranked it first); each is added and every "
+                  "free parameter refitted on the DEM.  "
                   "ΔAIC = χ²(the step's model) − χ²(refit) − 2k (k: the parameters it adds; "
                   "Akaike 1974): the one with the largest positive ΔAIC is added; none if no "
                   "refit lowers the criterion, none if two different effects end within 2 of "
