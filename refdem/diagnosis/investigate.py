@@ -312,13 +312,16 @@ def _contender(spec, cmp, diag, name):
 
     start = spec.with_values({k: v for k, v in cmp.spec.values().items() if k not in spec.free_names()})
     look = diag.second_look
-    from_start = name != diag.top_missing() and look is not None and name in look.indicated
+    top = diag.top_missing()
+    from_start = name != top and look is not None and name in look.indicated
     eff = get_effect(name)
-    if name != diag.top_missing() and not from_start:
-        z = diag.behind_the_leader(name)
-        source = f"calibrated point, {z:.2f} standard errors of the noise behind {diag.top_missing()}"
-    else:
-        source = "start point" if from_start else "calibrated point"
+    if from_start:
+        source = "start point"
+    elif name == top:
+        source = "calibrated point"
+    else:                                   # Diagnosis.close_runners_up
+        source = (f"calibrated point, {diag.behind_the_leader(name):.2f} standard errors of "
+                  f"the noise behind {top}")
     if from_start:
         seen = next(p.names for p in look.probes if p.effect.name == name)
         new = add_effect(start, eff, look.estimates.get(name), only=seen)
