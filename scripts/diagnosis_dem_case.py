@@ -119,7 +119,8 @@ def laboratory(case: str, store, executor: str, workers: int | None) -> Measurem
 def main(case: str, out: Path, executor: str, workers: int | None, store_path: Path | None,
          max_steps: int, refit_max_iterations: int | None = None, replay: Path | None = None,
          noise_tol: float | None = None, max_iterations: int | None = None,
-         measurements_from: Path | None = None, close_z: float | None = None):
+         measurements_from: Path | None = None, close_z: float | None = None,
+         race_z: float | None = None):
     """Run ``case`` into ``out``; returns the Investigation.  ``replay``: a case folder made
     before (its measurements.csv is read, no laboratory run) whose runs are all in the store:
     the model's Predictor then refuses to compute (``store_only``), so the loop takes seconds
@@ -144,7 +145,7 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
         inv = investigate(meas, base, predictor=pred, max_steps=max_steps, max_rejections=PATIENCE,
                           candidates=[], max_iterations=max_iterations or MAX_ITERATIONS,
                           refit_jacobian="broyden", refit_max_iterations=refit_max_iterations,
-                          noise_tol=noise_tol, close_z=close_z)
+                          noise_tol=noise_tol, close_z=close_z, race_z=race_z)
         runs = dict(pred.runs_used)
         keys = sorted(pred.keys_used)
         wall_by_label = dict(pred.wall_used)
@@ -158,6 +159,7 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
     summary = {"case": case, "hidden": name, "truth": values, "runs": runs, "wall_s": wall,
                "laboratory_s": t_lab, "wall_by_label_s": wall_by_label, "executor": executor,
                "workers": workers, "stopped": inv.stopped_because, "noise_tol": noise_tol, "close_z": close_z,
+               "race_z": race_z,
                "max_iterations": max_iterations or MAX_ITERATIONS,
                "loop_runs_by_experiment": run_time(store, keys)}
     # a second call, or a replay, computes nothing: keep the first call's cost (the
@@ -227,6 +229,9 @@ if __name__ == "__main__":
     ap.add_argument("--close-z", type=float, default=None,
                     help="refit a likely-missing runner-up this close to the leader too "
                          "(standard errors of the noise; default refdem's CLOSE_Z; 0: never)")
+    ap.add_argument("--race-z", type=float, default=None,
+                    help="race the contenders after the first (refdem's RACE_Z by default; "
+                         "negative: never, as the shipped cases before 25 Dec 2026 were made)")
     ap.add_argument("--max-iterations", type=int, default=None,
                     help=f"Levenberg-Marquardt iterations per calibration (default {MAX_ITERATIONS})")
     ap.add_argument("--replay", default=None, metavar="CASE_DIR",
@@ -244,4 +249,4 @@ if __name__ == "__main__":
         raise SystemExit(0)
     main(a.case, Path(a.out), a.executor, a.workers, Path(a.store) if a.store else None, a.max_steps,
          a.refit_max_iterations, Path(a.replay) if a.replay else None, a.noise_tol, a.max_iterations,
-         Path(a.measurements_from) if a.measurements_from else None, a.close_z)
+         Path(a.measurements_from) if a.measurements_from else None, a.close_z, a.race_z)

@@ -40,6 +40,11 @@ def test_investigate_then_compare_the_final_model(tmp_path, capsys):
     h2 = pd.read_csv(tmp_path / "inv2" / "history.csv")
     # history.csv's dem_runs is what the loop needed, found in the store or computed: the same
     assert h2.equals(h) and h.dem_runs.iloc[-1] > 0
+    # without the race between contenders (--race-z -1) the same models, never fewer runs
+    assert main(_args("investigate", tmp_path / "inv3", store, "--race-z", "-1")) == 0
+    h3 = pd.read_csv(tmp_path / "inv3" / "history.csv")
+    assert h3.model.equals(h.model) and h3.chi2.equals(h.chi2) and (h3.dem_runs >= h.dem_runs).all()
+    n = _done(store)
     out = tmp_path / "again"
     assert main([a if a != MODEL else str(tmp_path / "inv" / "MODEL.toml")
                  for a in _args("compare", out, store, "--no-calibrate")]) == 0

@@ -92,7 +92,8 @@ def test_dem_loop_adds_the_hidden_effect_and_rejects_the_local_leader(dem_tutori
     (the calibration absorbed the cohesion into mu_r 0.81, where its step is below its noise);
     the second look from the start point nominates cohesion in both forms; the DEM refits
     decide (measured, docs/diagnosis/dem_three_tests/README.md: chi2 127.2 -> rolling law
-    116.1, JKR 27.4, SJKR 4.6)."""
+    116.1, JKR 27.4, SJKR 4.6; with the race between contenders the rolling law's refit stops
+    at its start, chi2 179, since it cannot come near SJKR's)."""
     s = dem_tutorial
     assert s["top"] == "rolling_law"                 # the local test alone is wrong here
     assert "cohesion" in s["nominated_from_start"] and "cohesion_jkr" in s["nominated_from_start"]
@@ -104,6 +105,11 @@ def test_dem_loop_adds_the_hidden_effect_and_rejects_the_local_leader(dem_tutori
     assert chosen[0]["delta_aic"] - trials["rolling_law"]["delta_aic"] > 10 * 2
     # the refit freed the soil-soil energy density at its start (noise at the null value)
     assert chosen[0]["freed_at_start"] == ["soil_soil.cohesion_energy_density"]
+    # refitted first by its promise at the start, SJKR outruns the rolling law after that
+    # refit's first 63 runs (study.md, "The race between contenders"; 231 without the race)
+    assert s["trials"][0]["effect"] == "cohesion"
+    assert trials["rolling_law"]["stopped_because"].startswith("outrun by cohesion's refit")
+    assert trials["rolling_law"]["runs"] == 63
 
 
 def test_dem_tutorial_names_the_hidden_cohesion_and_the_error_falls(dem_tutorial):
@@ -217,9 +223,11 @@ def test_the_loop_stopped_within_the_noise_names_cohesion_with_fewer_runs(tmp_pa
     first calibration stops after one step (mu_r 0.63 instead of 0.81: less of the cohesion
     absorbed), the calibrated point's own test ranks cohesion first, the rolling law 0.76
     standard errors of the noise behind it (study.md, "A runner-up close behind the leader"),
-    so both are refitted: the rolling law's ends at chi2 93, cohesion's fits (chi2 290 -> 7.1,
-    p 0.41, RMS z 5.39 -> 0.84) — in 861 runs (567 with cohesion's refit alone, before that
-    rule) against the loop without the stop's 1,512."""
+    so both are refitted: cohesion's first, by their promise at the start (study.md, "The race
+    between contenders"), and it fits (chi2 290 -> 7.1, p 0.41, RMS z 5.39 -> 0.84); the
+    rolling law's, raced against it, gives up after its first 63 runs (its linearised optimum
+    chi2 99) — in 630 runs (861 without the race, 567 with cohesion's refit alone) against the
+    loop without the stop's 1,512."""
     import importlib.util
     import shutil
 
@@ -240,12 +248,15 @@ def test_the_loop_stopped_within_the_noise_names_cohesion_with_fewer_runs(tmp_pa
     refits = {t.effect: t for t in inv.trials}
     assert set(refits) == {"cohesion", "rolling_law"} and refits["cohesion"].chosen
     assert refits["rolling_law"].comparison.lof.p_value < 0.05 < refits["cohesion"].comparison.lof.p_value
+    assert [t.effect for t in inv.trials] == ["cohesion", "rolling_law"]
+    assert refits["rolling_law"].comparison.fit.stopped_because.startswith("outrun by cohesion's refit")
+    assert refits["rolling_law"].runs == 63            # its start and one Jacobian: 3 x 21
     h = inv.history()
     assert h.p_value.iloc[0] < 0.05 < h.p_value.iloc[-1]
     assert h.rms_z.iloc[-1] <= 0.5 * h.rms_z.iloc[0]
     without = pd.read_csv(ROOT / "docs" / "diagnosis" / "dem_three_tests" / "investigate" / "history.csv")
-    # measured: 861 runs, 0.57 of the 1,512
-    assert h.dem_runs.iloc[-1] < 0.6 * without.dem_runs.iloc[-1]
+    # measured: 630 runs, 0.42 of the 1,512 (861, 0.57, without the race)
+    assert h.dem_runs.iloc[-1] < 0.45 * without.dem_runs.iloc[-1]
     truth = json.loads((ROOT / "docs" / "diagnosis" / "dem_three_tests" / "truth.json").read_text())
     fitted = inv.final_spec.values()
     for name, true in truth["values"].items():

@@ -157,7 +157,13 @@ def test_broyden_refits_cost_one_batch_per_iteration(tmp_path):
     """refit_jacobian="broyden" (the DEM case's choice, docs/diagnosis/dem_tutorial.py): the
     first calibration and the diagnosis as before, the refit seeded from them and updated by
     Broyden — fewer runs than the default refit, the hidden effect still added and the error
-    still falling by more than half."""
+    still falling by more than half.
+
+    Without the race between contenders (``race_z=-1``): both refits go to their end, so that
+    the runs compare the two Jacobian updates.  With the race (the default) the losing
+    polydispersity refit stops after its first finite differences either way (135 runs), and
+    what is left is cohesion's refit, 351 runs with finite differences against 378 with
+    Broyden's update on this draw (refits 486 against 513 in all; 1,242 against 675 without)."""
     truth = hidden("cohesion", {"soil_soil.cohesion_energy_density": 2.0e4,
                                 "soil_wall.cohesion_energy_density": 2.0e4})
     meas = synthetic(FUNNEL + CYLINDER, truth)
@@ -165,7 +171,8 @@ def test_broyden_refits_cost_one_batch_per_iteration(tmp_path):
     for name, kw in (("auto", {}), ("broyden", {"refit_jacobian": "broyden"})):
         (tmp_path / name).mkdir()
         pred = predictor_for(meas, tmp_path / name)
-        invs[name] = investigate(meas, base_spec(), predictor=pred, max_steps=1, progress=None, **kw)
+        invs[name] = investigate(meas, base_spec(), predictor=pred, max_steps=1, progress=None,
+                                 race_z=-1, **kw)
         runs[name] = dict(pred.runs_used)
     assert runs["broyden"]["calibration"] == runs["auto"]["calibration"]
     assert runs["broyden"]["sensitivities"] == runs["auto"]["sensitivities"]

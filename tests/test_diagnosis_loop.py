@@ -349,13 +349,15 @@ def test_reports_written(tmp_path):
 
 def test_refit_iteration_bound_leaves_the_calibration_as_it_was(tmp_path):
     """``refit_max_iterations`` bounds the refits alone: the step-0 calibration (which the
-    diagnosis and a shipped store's replay depend on) is the same with or without it."""
+    diagnosis and a shipped store's replay depend on) is the same with or without it.  (Without
+    the race between contenders, which would stop the losing refit before its bound.)"""
     truth = cohesion_truth()
     meas = synthetic(FUNNEL + CYLINDER, truth)
     pred = predictor_for(meas, tmp_path)
-    a = investigate(meas, base_spec(), predictor=pred, max_steps=1, max_iterations=2, progress=None)
+    a = investigate(meas, base_spec(), predictor=pred, max_steps=1, max_iterations=2, progress=None,
+                    race_z=-1)
     b = investigate(meas, base_spec(), predictor=pred, max_steps=1, max_iterations=2,
-                    refit_max_iterations=1, progress=None)
+                    refit_max_iterations=1, progress=None, race_z=-1)
     assert a.steps[0][0].lof.chi2 == b.steps[0][0].lof.chi2
     assert a.steps[0][0].fit.history == b.steps[0][0].fit.history
     assert b.trials and all(len(t.comparison.fit.history) <= 2 for t in b.trials)

@@ -184,7 +184,11 @@ def main(out: Path) -> dict:
         say("into the seed noise.  Another effect that does move these heaps there led instead.")
     kind = get_effect(added).kind if added else None
     trial = {t.effect: t for t in inv.trials}
-    others = "; ".join(f"{t.effect} chi2 {t.comparison.lof.chi2:.1f} (dAIC {t.delta_aic:.1f})"
+    # a refit raced against a better one stops where it can no longer change the decision
+    # (study.md, "The race between contenders"): its chi2 is where it stopped
+    others = "; ".join(f"{t.effect} chi2 {t.comparison.lof.chi2:.1f} (dAIC {t.delta_aic:.1f}"
+                       + (f"; outrun after {t.runs} runs" if t.comparison.fit.stopped_because.startswith("outrun")
+                          else "") + ")"
                        for t in inv.trials if not t.chosen)
     if added == truth["hidden"]:
         say(f"The loop added {added}, the hidden effect, in the laboratory's own form: its refit")
@@ -232,7 +236,8 @@ def main(out: Path) -> dict:
            "added_kind": kind, "hidden_kind": get_effect(truth["hidden"]).kind,
            "nominated_from_start": list(look.indicated) if look is not None else [],
            "trials": [{"effect": t.effect, "source": t.source, "chi2": t.comparison.lof.chi2,
-                       "delta_aic": t.delta_aic, "chosen": t.chosen,
+                       "delta_aic": t.delta_aic, "chosen": t.chosen, "runs": t.runs,
+                       "stopped_because": t.comparison.fit.stopped_because,
                        "freed_at_start": list(t.freed_at_start)} for t in inv.trials],
            "fitted": fitted, "truth_values": truth["values"],
             "hidden": truth["hidden"], "rms_z": list(h.rms_z), "p": list(h.p_value),

@@ -59,6 +59,14 @@ def _close_z(p) -> None:
                         "leaves a place (default 2; 0: never)")
 
 
+def _race_z(p) -> None:
+    p.add_argument("--race-z", type=float, default=None, metavar="Z",
+                   help="race every contender after the first against the best refit so far: "
+                        "its search gives up once its linearised optimum, less Z standard errors "
+                        "of the comparison's seed noise, cannot change the step's decision "
+                        "(default 2; a negative value: never race)")
+
+
 def add_subparser(sub) -> None:
     p = sub.add_parser("compare", help="calibrate the model to measurements and compare point by point")
     _common(p)
@@ -92,6 +100,7 @@ def add_subparser(sub) -> None:
                         "the best nominated from the start point, or else a runner-up close "
                         "behind the leader, --close-z)")
     _close_z(p)
+    _race_z(p)
     p.set_defaults(func=_cmd_investigate)
     p = sub.add_parser("add", help="add one effect to the model, recalibrate and compare")
     p.add_argument("effect", help="effect name (see `refdem effects`)")
@@ -114,6 +123,7 @@ def add_subparser(sub) -> None:
                    help="the calibrations' Jacobian update (see `refdem investigate --help`)")
     _noise_tol(p)
     _close_z(p)
+    _race_z(p)
     p.add_argument("--model-seeds", default="per-draw", choices=["per-draw", "fixed"],
                    help="per-draw (default): each draw its own three model seeds, so the draws vary "
                    "the model's seed error as well as the laboratory's noise; fixed: the model at "
@@ -198,7 +208,7 @@ def _cmd_investigate(args) -> int:
                       refit_max_iterations=args.refit_max_iterations,
                       candidates=[] if args.no_suggest else None,
                       fresh_seeds=_seeds(args.fresh_seeds), noise_tol=args.noise_tol,
-                      close_z=args.close_z)
+                      close_z=args.close_z, race_z=args.race_z)
     out = inv.write(args.out)
     print(inv.history().to_string(index=False))
     print(f"stopped because {inv.stopped_because}")
@@ -254,7 +264,7 @@ def _cmd_study(args) -> int:
                               backend=args.backend, executor=args.executor, workers=args.workers,
                               jacobian=args.jacobian, model_seeds=args.model_seeds,
                               fresh=args.fresh, noise_tol=args.noise_tol,
-                              close_z=args.close_z)
+                              close_z=args.close_z, race_z=args.race_z)
     print(summary.to_string(index=False))
     return 0
 

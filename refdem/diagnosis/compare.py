@@ -122,7 +122,8 @@ def compare(measurements, spec=None, *, predictor=None, backend: str = "numba",
             calibrate: bool = True, method: str = "gauss-newton", max_iterations: int = 8,
             jacobian: str = "finite-difference", initial_jacobian=None, final_jacobian: bool = True,
             label: str = "calibration", max_rejections: int | None = None,
-            noise_tol: float | None = None, fresh_seeds=None, progress=print) -> Comparison:
+            noise_tol: float | None = None, fresh_seeds=None, race=None,
+            progress=print) -> Comparison:
     """Calibrate ``spec``'s free parameters to ``measurements`` and compare point by point.
 
     ``spec`` defaults to :meth:`ModelSpec.default` (the paper's calibrated model);
@@ -133,7 +134,8 @@ def compare(measurements, spec=None, *, predictor=None, backend: str = "numba",
     a comparison made with ``final_jacobian=False`` is brought up to date for a diagnosis by
     :func:`refresh`.  ``label``: the name its DEM runs are counted under (``"refit"`` in
     investigate's later steps).  ``max_rejections``: the calibration's patience (fit's);
-    ``noise_tol``: its stop within the noise (fit's).
+    ``noise_tol``: its stop within the noise (fit's); ``race``: a refit's bound to beat
+    (:class:`refdem.diagnosis.fit.Race`).
     ``fresh_seeds``: also judge the calibrated point at these seeds (none of the calibration's;
     :class:`FreshJudgement`, the module docstring)."""
     from refdem.diagnosis.model_spec import ModelSpec
@@ -148,7 +150,8 @@ def compare(measurements, spec=None, *, predictor=None, backend: str = "numba",
         result = fit(measurements, spec, predictor, method=method,
                      max_iterations=max_iterations, jacobian=jacobian,
                      initial_jacobian=initial_jacobian, final_jacobian=final_jacobian,
-                     max_rejections=max_rejections, noise_tol=noise_tol, progress=progress)
+                     max_rejections=max_rejections, noise_tol=noise_tol, race=race,
+                     progress=progress)
     else:
         result = fit(measurements, spec, predictor, method="gauss-newton", max_iterations=0,
                      progress=progress)

@@ -73,6 +73,17 @@ Two methods, one result type:
   noisy objective (χ² 20.5 against 9.7 in one of the 8), so a calibration that the diagnosis
   will judge uses finite differences; a refit after an effect was added (investigate) starts
   from the Jacobian already paid for and uses Broyden's update.
+  **The linearised optimum.**  At every finite-difference Jacobian the search also records
+  the χ² the local linear model reaches within the bounds (:func:`linearised_optimum`:
+  bounded linear least squares; ``chi2_linearised`` and ``comparison_noise`` per iteration of
+  ``history``, and ``FitResult.chi2_linearised`` at θ̂): how much lower the least-squares
+  optimum lies by that model — after a stop within the noise, the gap the stop left.  A
+  refit raced against a better one (``race``, :class:`Race`; investigate's contenders after
+  the first) gives up when that χ², less z times the comparison's seed noise, stays above
+  the χ² it must beat to change the loop's decision; only a finite-difference Jacobian
+  judges, never Broyden's estimate or a seeded one.  Measured (docs/diagnosis/study.md,
+  "The race between contenders"): how far the searches on the stand-ins end below their
+  linearised optimum, in units of that noise, bounds the race's wrong give-ups.
 * ``"bayes"`` — the sequential Gaussian-process calibration of :mod:`refdem.calibration`
   (fewer DEM runs for more parameters); the Jacobian at θ̂ is then computed by the same
   common-random-number differences, so that both methods hand the diagnosis the same thing.
@@ -93,6 +104,18 @@ from refdem.errors import InvalidParameterError
 
 METHODS = ("gauss-newton", "bayes")
 JACOBIANS = ("broyden", "finite-difference")
+
+
+@dataclass(frozen=True)
+class Race:
+    """A refit raced against a better one already made (investigate's contenders after the
+    first): the search gives up as soon as even its linearised optimum, less ``z`` times the
+    comparison's seed noise, stays above ``chi2`` — the χ² it must beat to change the loop's
+    decision (:func:`refdem.diagnosis.investigate.race_bound`).  Judged only on a
+    finite-difference Jacobian, never on Broyden's estimate."""
+    chi2: float                       # the bound: a final χ² above it changes nothing
+    against: str                      # what set it, for the report ("cohesion's refit")
+    z: float = 2.0                    # the margin, in standard errors of the comparison's noise
 
 
 @dataclass
@@ -116,6 +139,10 @@ class FitResult:
     noise: object = None              # statistics.NoiseModel of sigma (its dofs: bootstrap p-values)
     jacobian_fresh: bool = True       # jacobian from finite differences at θ̂ (False: Broyden's estimate)
     stopped_because: str = ""         # why the search ended (the report's calibration section)
+    #: χ² at the linearised optimum from the last finite-difference Jacobian of the search
+    #: (:func:`linearised_optimum`): how far below ``chi2`` the least-squares optimum lies by
+    #: the local linear model, e.g. what a stop within the noise left; None if never fresh
+    chi2_linearised: float | None = None
 
 
 def pooled_tau(points, per_seed: np.ndarray) -> np.ndarray:
@@ -189,13 +216,14 @@ def _steps(names, bounds, values, rel_step):
 def fit(measurements, spec, predictor, *, method: str = "gauss-newton", seeds=None,
         max_iterations: int = 5, rel_step: float = 0.1, tol_chi2: float = 0.5,
         jacobian: str = "finite-difference", initial_jacobian=None, final_jacobian: bool = True,
-        max_rejections: int | None = None, noise_tol: float | None = None, progress=print,
-        **bayes_options) -> FitResult:
+        max_rejections: int | None = None, noise_tol: float | None = None,
+        race: Race | None = None, progress=print, **bayes_options) -> FitResult:
     """Fit ``spec``'s free parameters to ``measurements`` with DEM runs from ``predictor``
     (a :class:`~refdem.diagnosis.predict.Predictor` over the same points).  See the module
     docstring for Eq. (1), the methods and the Jacobian options (``jacobian``,
     ``initial_jacobian`` (n_points, k) in the order of ``spec.free_names()``,
-    ``final_jacobian``); ``seeds`` default to the predictor's."""
+    ``final_jacobian``); ``seeds`` default to the predictor's.  ``race``: give up once the
+    refit cannot beat a bound (:class:`Race`; Gauss–Newton only)."""
     if method not in METHODS:
         raise InvalidParameterError(f"unknown calibration method {method!r}; valid: {list(METHODS)}")
     if jacobian not in JACOBIANS:
@@ -217,7 +245,53 @@ def fit(measurements, spec, predictor, *, method: str = "gauss-newton", seeds=No
                              max_iterations=max_iterations, rel_step=rel_step,
                              tol_chi2=tol_chi2, update=jacobian, J0=initial_jacobian,
                              final_jacobian=final_jacobian, max_rejections=max_rejections,
-                             noise_tol=noise_tol, progress=progress)
+                             noise_tol=noise_tol, race=race, progress=progress)
+
+
+def linearised_optimum(J, sigma, residual, x, bounds) -> tuple[float, np.ndarray]:
+    """(drop, step): the largest drop of χ² the local linear model μ(θ + δ) ≈ μ(θ) + J δ
+    allows within the bounds, and the step δ that gives it: the bounded linear least-squares
+    problem min ‖W^½ (r − J δ)‖² with lo − x ≤ δ ≤ hi − x, W = diag(1/σ²), solved by
+    bounded-variable least squares (Stark & Parker 1995, scipy.optimize.lsq_linear).  χ² − drop
+    is the χ² at the linearised optimum: where the search would end if the model were linear
+    and the Jacobian exact.  On a noisy, curved DEM response it is an estimate, not a bound."""
+    from scipy.optimize import lsq_linear
+
+    Jw = np.asarray(J, float) / sigma[:, None]
+    rw = np.asarray(residual, float) / sigma
+    lo, hi = bounds[:, 0] - x, bounds[:, 1] - x
+    # a parameter on its bound has lo = 0 or hi = 0 there; lsq_linear wants lo < hi
+    hi = np.maximum(hi, lo + 1e-300)
+    d = lsq_linear(Jw, rw, bounds=(lo, hi), method="bvls", tol=1e-12).x
+    chi2_now = float(rw @ rw)
+    rest = rw - Jw @ d
+    return float(max(chi2_now - rest @ rest, 0.0)), d
+
+
+def start_promise(measurements, spec, predictor, *, initial_jacobian=None, seeds=None,
+                  rel_step: float = 0.1) -> float:
+    """χ² at the linearised optimum of a fit started at ``spec`` (:func:`linearised_optimum`),
+    from the runs that fit makes first: the start point alone when ``initial_jacobian`` seeds
+    its search, the start point and its finite differences otherwise (:func:`fit` asks for the
+    same runs, so they are not run twice).  What a refit promises before it has taken a step;
+    investigate orders its contenders by it, so that the race has the best one to run against."""
+    names = list(spec.free_names())
+    y = np.asarray(measurements.values, float)
+    if initial_jacobian is not None or not names:
+        base = predictor.predict_many([spec], seeds=seeds)[0]
+        J = (np.asarray(initial_jacobian, float) if initial_jacobian is not None
+             else np.zeros((len(y), 0)))
+        tau = pooled_tau(predictor.points, base.per_seed)
+    else:
+        base, J, _, tau, _ = _linearise(measurements, spec, predictor, names, seeds=seeds,
+                                        rel_step=rel_step)
+    sigma, _ = noise_sigma(measurements, tau, base.per_seed.shape[0])
+    chi2 = _chi2(measurements, base.mean, sigma)
+    if not names:
+        return chi2
+    vals = spec.values()
+    x = np.array([vals[nm] for nm in names])
+    return chi2 - linearised_optimum(J, sigma, y - base.mean, x, np.asarray(spec.bounds(), float))[0]
 
 
 def broyden_update(J: np.ndarray, d: np.ndarray, dmu: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -340,7 +414,8 @@ def _chi2(measurements, mean, sigma):
 
 def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterations,
                       rel_step, tol_chi2, progress, update="finite-difference", J0=None,
-                      final_jacobian=True, max_rejections=None, noise_tol=None) -> FitResult:
+                      final_jacobian=True, max_rejections=None, noise_tol=None,
+                      race=None) -> FitResult:
     y = np.asarray(measurements.values, float)
     runs0 = predictor.runs_needed_total()
     bounds = np.asarray(spec.bounds(), float) if names else np.zeros((0, 2))
@@ -371,6 +446,7 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
     sigma_fit, _ = noise_sigma(measurements, tau, m)
     chi2 = _chi2(measurements, base.mean, sigma_fit)
     stop = "no free parameters" if not names else f"max_iterations = {max_iterations} reached"
+    raced_out = False
     for it in range(max_iterations + 1):
         vals = cur.values()
         history.append({"iteration": it, **{nm: vals[nm] for nm in names}, "chi2": chi2,
@@ -382,6 +458,22 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
         x = np.array([vals[nm] for nm in names])
         accepted, rejected = False, 0
         while lam < 1e6:
+            if fresh:
+                drop_lin, _ = linearised_optimum(J, sigma_fit, y - base.mean, x, bounds)
+                chi2_lin = chi2 - drop_lin
+                noise = comparison_noise(y - base.mean, sigma_fit, tau, m, dvar)
+                # per iteration, from its last fresh Jacobian (scripts/race_premise.py reads them)
+                history[-1].update(chi2_linearised=chi2_lin, comparison_noise=noise)
+                if race is not None:
+                    if chi2_lin - race.z * noise > race.chi2:
+                        # even the linear model's best, less z noise, cannot beat the bound:
+                        # every further batch of runs would be spent on a refit that loses
+                        stop = (f"outrun by {race.against}: the linearised optimum χ² "
+                                f"{chi2_lin:.1f}, less {race.z:g} × the comparison's seed noise "
+                                f"{noise:.1f}, stays above {race.chi2:.1f}")
+                        _say(progress, "  " + stop)
+                        raced_out = True
+                        break
             Jw = J / sigma_fit[:, None]
             rw = (y - base.mean) / sigma_fit
             A = Jw.T @ Jw
@@ -449,7 +541,7 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
             lam *= 10
             _say(progress, f"  step rejected (chi2 {t_chi2:.2f} ≥ {chi2:.2f}); damping λ = {lam:g}")
         if not accepted:
-            if lam >= 1e6:
+            if lam >= 1e6 and not raced_out:
                 stop = "no step lowered χ² (damping λ ≥ 1e6)"
             break
     if names and final_jacobian and not fresh:
@@ -460,12 +552,19 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
     at_bound = [nm for j, nm in enumerate(names)
                 if np.isclose(vals[nm], bounds[j, 0]) or np.isclose(vals[nm], bounds[j, 1])]
     runs = predictor.runs_needed_total() - runs0
+    chi2_final = _chi2(measurements, base.mean, sigma)
+    chi2_lin = None
+    if names and fresh:
+        # the lack of fit at the linearised optimum, under the σ the comparison judges with
+        x = np.array([vals[nm] for nm in names])
+        chi2_lin = chi2_final - linearised_optimum(J, sigma, y - base.mean, x, bounds)[0]
     return FitResult(spec=cur, names=names, values={nm: vals[nm] for nm in names},
                      prediction=base, sigma=sigma, tau=tau, jacobian=J, steps=steps,
-                     chi2=_chi2(measurements, base.mean, sigma), history=history,
+                     chi2=chi2_final, history=history,
                      method="gauss-newton", runs=runs, notes=notes, at_bound=at_bound,
                      noise=noise_model(measurements, predictor.points, tau, m),
-                     jacobian_fresh=fresh or not names, stopped_because=stop)
+                     jacobian_fresh=fresh or not names, stopped_because=stop,
+                     chi2_linearised=chi2_lin)
 
 
 def refresh_jacobian(measurements, result: FitResult, predictor, *, rel_step: float = 0.1) -> FitResult:
@@ -481,8 +580,13 @@ def refresh_jacobian(measurements, result: FitResult, predictor, *, rel_step: fl
                                      base_prediction=result.prediction, rel_step=rel_step)
     m = base.per_seed.shape[0]
     sigma, notes = noise_sigma(measurements, tau, m)
+    chi2 = _chi2(measurements, base.mean, sigma)
+    vals = result.spec.values()
+    x = np.array([vals[nm] for nm in result.names])
+    drop = linearised_optimum(J, sigma, np.asarray(measurements.values, float) - base.mean, x,
+                              np.asarray(result.spec.bounds(), float))[0]
     return replace(result, jacobian=J, steps=steps, tau=tau, sigma=sigma,
-                   chi2=_chi2(measurements, base.mean, sigma), notes=notes,
+                   chi2=chi2, chi2_linearised=chi2 - drop, notes=notes,
                    noise=noise_model(measurements, predictor.points, tau, m),
                    runs=result.runs + predictor.runs_needed_total() - runs0, jacobian_fresh=True)
 

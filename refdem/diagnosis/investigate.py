@@ -21,6 +21,19 @@ a local test cannot see the effect (cohesion into a rolling friction raised from
 measured on the DEM: docs/diagnosis/dem_three_tests); the local leader can then be an effect
 that does not fit once refitted.  The error history (χ², RMS z, DEM runs, per step and per
 test) is what the user watches fall; every refit, chosen or not, is in ``refits.csv``.
+
+**The race** (``race_z``, default :data:`RACE_Z`): with more than one contender, each
+refit's first runs are made first — its start point, and its finite differences where no
+seed Jacobian is known — and the contenders are refitted in the order of the χ² their
+linearised optimum promises there (plus 2k, Akaike's penalty).  Every refit after the first
+races against the best so far (:func:`race_bound`, :class:`~refdem.diagnosis.fit.Race`): it
+gives up at a finite-difference Jacobian whose linearised optimum, less ``race_z`` standard
+errors of the comparison's seed noise, cannot bring it within ``RIVAL_DELTA_AIC`` of the
+best's ΔAIC — a refit the loop would neither add nor call a rival.  The first contender's
+search is the one it would be without the race, and a raced one walks the same path until it
+stops, so a store made without the race replays with it.  Measured on the DEM three-test loops
+(docs/diagnosis/study.md, "The race between contenders"): the rolling law's refit stops after
+its first 63 runs instead of 231–294.
 """
 from __future__ import annotations
 
@@ -70,7 +83,9 @@ class Trial:
     delta_aic: float             # χ²(step's model) − χ²(refit) − 2k: > 0 is a lower AIC
     chosen: bool = False
     freed_at_start: list = field(default_factory=list)   # parameters freed by the refit's own look
-    look_runs: int = 0           # DEM runs of that look (before the refit)
+    look_runs: int = 0           # DEM runs before its search: that look, and the start's runs
+                                 # that ordered the contenders (the search reuses them)
+    start_promise: float | None = None   # χ² at its linearised optimum from the start's runs
 
     @property
     def runs(self) -> int:
@@ -117,7 +132,9 @@ class Investigation:
                               "p_value": t.comparison.lof.p_value, "rms_z": t.comparison.lof.rms_z,
                               "parameters_added": t.parameters_added, "delta_aic": t.delta_aic,
                               "freed_at_start": " ".join(t.freed_at_start),
-                              "dem_runs": t.runs, "chosen": t.chosen}
+                              "dem_runs": t.runs, "chosen": t.chosen,
+                              "chi2_promised_at_start": t.start_promise,
+                              "stopped_because": t.comparison.fit.stopped_because}
                              for t in self.trials])
 
     def write(self, out) -> Path:
@@ -153,7 +170,7 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
                 max_rejections: int | None = None, refit_jacobian: str | None = None,
                 max_contenders: int = 2, refit_max_iterations: int | None = None,
                 fresh_seeds=None, noise_tol: float | None = None,
-                close_z: float | None = None) -> Investigation:
+                close_z: float | None = None, race_z: float | None = None) -> Investigation:
     """Run the loop from ``spec`` (default: the paper's model) on ``measurements``.
     ``jacobian``: how the calibrations update their Jacobian (:func:`refdem.diagnosis.fit.fit`):
     ``"auto"`` — finite differences at every accepted step, a refit's search seeded with the
@@ -179,13 +196,17 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
     noise behind the leader is refitted too, while ``max_contenders`` leaves a place
     (default :data:`~refdem.diagnosis.diagnose.CLOSE_Z`; 0 or less: never;
     :meth:`~refdem.diagnosis.diagnose.Diagnosis.close_runners_up`).
+    ``race_z``: every contender after the first is raced against the best refit so far
+    (:func:`race_bound`, :class:`~refdem.diagnosis.fit.Race`): its search gives up once its
+    linearised optimum, less ``race_z`` standard errors of the comparison's seed noise,
+    cannot change the step's decision (default :data:`RACE_Z`; a negative value: never).
     ``fresh_seeds``: judge the final model also at these seeds, none of the calibrations'
     (:func:`refdem.diagnosis.compare.judge_fresh`; one batch of runs): a check that it fits
     because it fits, not because the search kept a lucky trial.  It decides nothing."""
     from refdem.diagnosis.compare import compare, refresh
     from refdem.diagnosis.diagnose import RIVAL_DELTA_AIC, diagnose
     from refdem.diagnosis.effects import get_effect
-    from refdem.diagnosis.fit import JACOBIANS
+    from refdem.diagnosis.fit import JACOBIANS, Race, start_promise
     from refdem.diagnosis.model_spec import ModelSpec
 
     spec = ModelSpec.default() if spec is None else spec
@@ -248,24 +269,49 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
         # tests nominate, the refits' χ² decide (a local test cannot see an effect that the
         # calibration absorbed far from where it started; docs/diagnosis/dem_three_tests)
         trials = []
+        rz = RACE_Z if race_z is None else race_z
+        # the race needs Levenberg–Marquardt's finite-difference Jacobians (fit.Race)
+        racing = rz >= 0 and method == "gauss-newton"
+        starts = []
         for name in names:
             spec_c, J0_c, k_added, source = _contender(spec, cmp, diag, name)
             if progress:
-                progress(f"--- refit with {name} (nominated at the {source})")
+                progress(f"--- {name} (nominated at the {source}): its refit's start")
             runs0 = predictor.runs_needed_total()
             spec_c, J0_c, freed = look_at_refit_start(spec_c, J0_c, get_effect(name), predictor,
                                                       progress=progress)
-            look_runs = predictor.runs_needed_total() - runs0
-            k_added += len(freed)
-            cmp_c = compare(measurements, spec_c, predictor=predictor, method=method,
+            seed = J0_c if (jacobian != "finite-difference" or jac_of(k + 1) == "broyden") else None
+            promise = None
+            if racing and len(names) > 1:
+                # the runs its refit makes first, and what they promise: the race needs the
+                # best contender refitted first to stop the others early
+                predictor.label = "refit"
+                promise = start_promise(measurements, spec_c, predictor, initial_jacobian=seed)
+            starts.append(dict(name=name, spec=spec_c, seed=seed, k=k_added + len(freed),
+                               source=source, freed=freed, promise=promise,
+                               look_runs=predictor.runs_needed_total() - runs0))
+        if racing and len(names) > 1:
+            # Akaike's order (a promise without a value, last); the sort is stable
+            starts.sort(key=lambda c: c["promise"] + 2 * c["k"] if np.isfinite(c["promise"]) else np.inf)
+            if progress:
+                progress("contenders by their refit's linearised optimum at its start: " + ", ".join(
+                    f"{c['name']} (χ² {c['promise']:.1f}, k = {c['k']})" for c in starts))
+        for c in starts:
+            if progress:
+                progress(f"--- refit with {c['name']} (nominated at the {c['source']})")
+            race = None
+            if trials and racing:
+                lead = max((t for t, _ in trials), key=lambda t: t.delta_aic)
+                race = Race(race_bound(lead, c["k"]), f"{lead.effect}'s refit", rz)
+            cmp_c = compare(measurements, c["spec"], predictor=predictor, method=method,
                             max_iterations=max_iterations if refit_max_iterations is None else refit_max_iterations,
-                            progress=progress, jacobian=jac_of(k + 1),
-                            initial_jacobian=J0_c if (jacobian != "finite-difference" or jac_of(k + 1) == "broyden") else None,
+                            progress=progress, jacobian=jac_of(k + 1), initial_jacobian=c["seed"],
                             final_jacobian=jac_of(k + 1) != "broyden", label="refit",
-                            max_rejections=max_rejections, noise_tol=noise_tol)
-            trials.append((Trial(k, name, source, cmp_c, k_added,
-                                 cmp.lof.chi2 - cmp_c.lof.chi2 - 2 * k_added,
-                                 freed_at_start=freed, look_runs=look_runs), spec_c))
+                            max_rejections=max_rejections, noise_tol=noise_tol, race=race)
+            trials.append((Trial(k, c["name"], c["source"], cmp_c, c["k"],
+                                 cmp.lof.chi2 - cmp_c.lof.chi2 - 2 * c["k"],
+                                 freed_at_start=c["freed"], look_runs=c["look_runs"],
+                                 start_promise=c["promise"]), c["spec"]))
         inv.trials += [t for t, _ in trials]
         best, spec_best = max(trials, key=lambda t: t[0].delta_aic)
         close = [t for t, _ in trials if t is not best and t.delta_aic > 0
@@ -299,6 +345,26 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
         if progress:
             progress(inv.steps[-1][0].fresh.summary())
     return inv
+
+
+#: the race's margin (investigate's ``race_z``), in standard errors of the comparison's
+#: seed noise: a refit gives up only when its linearised optimum lies this far beyond the bound
+RACE_Z = 2.0
+
+
+def race_bound(lead: Trial, k_added: int) -> float:
+    """The χ² a refit adding ``k_added`` parameters must end below to change the step's
+    decision, given the best refit so far, ``lead``.  The loop adds the refit with the largest
+    ΔAIC = χ²_before − χ²_refit − 2k and calls two within ``RIVAL_DELTA_AIC`` of each other
+    rivals it cannot tell apart (Akaike 1974; Burnham & Anderson, *Model Selection and
+    Multimodel Inference*, §2.6); a refit ending at χ² ≥ χ²_lead + 2(k_lead − k_added) +
+    RIVAL_DELTA_AIC is neither — its ΔAIC is at least RIVAL_DELTA_AIC below the lead's.
+    Racing candidates against the best so far and dropping one once it cannot win is
+    Maron & Moore's "racing" of model selection (NIPS 1993)."""
+    from refdem.diagnosis.diagnose import RIVAL_DELTA_AIC
+
+    return float(lead.comparison.lof.chi2 + 2 * (lead.parameters_added - k_added)
+                 + RIVAL_DELTA_AIC)
 
 
 def _contender(spec, cmp, diag, name):

@@ -50,6 +50,13 @@ def comparison_markdown(cmp) -> str:
         lines += ["## Calibration", "", md_table(pd.DataFrame(fit.history), index=False), ""]
         if fit.stopped_because:
             lines += [f"The search stopped: {fit.stopped_because}.", ""]
+        if fit.chi2_linearised is not None:
+            lines += [f"At the linearised optimum (the local linear model's best within the "
+                      f"bounds, from the last finite-difference Jacobian) χ² would be "
+                      f"{fit.chi2_linearised:.3g}, {fit.chi2 - fit.chi2_linearised:.2g} below the "
+                      f"calibrated {fit.chi2:.3g}: the improvement left by where the search "
+                      "stopped, as far as that model can tell (columns `chi2_linearised` and "
+                      "`comparison_noise` above, per iteration).", ""]
     lines += ["## Worst points", "", md_table(cmp.worst(5).round(4), index=False), "",
               "## Every point", "", md_table(cmp.table().round(4), index=False), "",
               "Pictures: `parity.png` (model against measurement, ±2σ), `residuals.png` "
@@ -258,7 +265,14 @@ def investigation_markdown(inv) -> str:
                   "the diagnosis had left fixed (its fingerprint at the null value was noise) "
                   "gets one finite difference at the refit's start, and is freed when that "
                   "rises above its noise (`freed_at_start`; the parameters of an effect can "
-                  "act together).  `dem_runs`: the runs each refit needed, found in the store "
+                  "act together).  With more than one contender they are refitted in the "
+                  "order of the χ² their linearised optimum promises at the start "
+                  "(`chi2_promised_at_start`, plus 2k), and each after the first races the "
+                  "best so far: it gives up (`stopped_because`: \"outrun by …\") once even "
+                  "its linearised optimum, less `race_z` (default 2) standard errors of the "
+                  "comparison's seed noise, cannot bring it within ΔAIC 2 of the best — its "
+                  "χ² and ΔAIC are then where it stopped, not where it would have ended.  "
+                  "`dem_runs`: the runs each refit needed, found in the store "
                   "or computed.", "",
                   md_table(t.round(4), index=False), ""]
         lines += [f"* {n}" for n in inv.notes] + ([""] if inv.notes else [])

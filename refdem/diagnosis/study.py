@@ -210,7 +210,7 @@ def fresh_seeds_for(draw: int, model_seeds="per-draw", m: int = 3) -> tuple:
 
 def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="per-draw",
              store=None, executor="serial", workers=None, max_steps=2, jacobian="auto",
-             fresh: bool = False, noise_tol=None, close_z=None):
+             fresh: bool = False, noise_tol=None, close_z=None, race_z=None):
     from refdem.diagnosis.investigate import investigate
     from refdem.diagnosis.model_spec import ModelSpec
     from refdem.diagnosis.predict import Predictor
@@ -226,7 +226,7 @@ def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="per
     pred = Predictor(meas, backend=backend, seeds=tuple(model_seeds), progress=False, **kw)
     t0 = time.perf_counter()
     inv = investigate(meas, base, predictor=pred, max_steps=max_steps, progress=None,
-                      jacobian=jacobian, noise_tol=noise_tol, close_z=close_z)
+                      jacobian=jacobian, noise_tol=noise_tol, close_z=close_z, race_z=race_z)
     h = inv.history()
     cmp0, diag0, _ = inv.steps[0]
     first = diag0.ranked()[0].effect if diag0 is not None and diag0.scores else None
@@ -255,6 +255,9 @@ def run_case(case, draw: int, *, backend="numpy", replicates=5, model_seeds="per
             "false_alarm": bool([a for _, _, a in inv.steps[1:] if a]) if case.effect is None else None,
             "added": ",".join(added), "p_final": h.p_value.iloc[-1],
             "rms_z_final": h.rms_z.iloc[-1], "dem_runs": int(h.dem_runs.iloc[-1]),
+            # the contenders refitted, and how many of them gave up outrun (investigate's race)
+            "refits": len(inv.trials),
+            "outrun": sum(t.comparison.fit.stopped_because.startswith("outrun") for t in inv.trials),
             "wall_s": time.perf_counter() - t0, **judged}
 
 
@@ -313,7 +316,7 @@ def summarise(rows: pd.DataFrame, cases) -> pd.DataFrame:
 def run_study(out, *, world="standin", draws=20, cases=None, backend=None, store=None,
               executor="serial", workers=None, progress=print,
               jacobian="auto", model_seeds="per-draw", fresh: bool = False,
-              noise_tol=None, close_z=None) -> pd.DataFrame:
+              noise_tol=None, close_z=None, race_z=None) -> pd.DataFrame:
     """Every case × ``draws``; writes ``runs.csv`` and ``summary.csv``/``summary.md`` in ``out``.
     ``fresh``: also judge each draw's first and last calibrated points at fresh seeds
     (:func:`fresh_seeds_for`; columns ``p0_fresh``, ``p_final_fresh``)."""
@@ -342,7 +345,7 @@ def run_study(out, *, world="standin", draws=20, cases=None, backend=None, store
         for j in range(draws):
             r = run_case(case, j, backend=backend, store=store, executor=executor, workers=workers,
                          jacobian=jacobian, model_seeds=model_seeds, fresh=fresh,
-                         noise_tol=noise_tol, close_z=close_z)
+                         noise_tol=noise_tol, close_z=close_z, race_z=race_z)
             rows.append(r)
             if progress:
                 progress(f"{case.name} draw {j}: first {r['first']}, verdict {r['verdict']}, "
