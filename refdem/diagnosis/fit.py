@@ -77,7 +77,10 @@ Two methods, one result type:
   the χ² the local linear model reaches within the bounds (:func:`linearised_optimum`:
   bounded linear least squares; ``chi2_linearised`` and ``comparison_noise`` per iteration of
   ``history``, and ``FitResult.chi2_linearised`` at θ̂): how much lower the least-squares
-  optimum lies by that model — after a stop within the noise, the gap the stop left.  A
+  optimum lies by that model — after a stop within the noise, the gap the stop left.  It is
+  not made a test: judged there, the lack-of-fit p-values of the DEM negative controls piled
+  towards 1 (the finite differences share the base runs' noise, which the projection then
+  takes for misfit; scripts/lack_of_fit_projected.py, docs/diagnosis/study.md).  A
   refit raced against a better one (``race``, :class:`Race`; investigate's contenders after
   the first) gives up when that χ², less z times the comparison's seed noise, stays above
   the χ² it must beat to change the loop's decision; only a finite-difference Jacobian

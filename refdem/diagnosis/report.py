@@ -56,7 +56,10 @@ def comparison_markdown(cmp) -> str:
                       f"{fit.chi2_linearised:.3g}, {fit.chi2 - fit.chi2_linearised:.2g} below the "
                       f"calibrated {fit.chi2:.3g}: the improvement left by where the search "
                       "stopped, as far as that model can tell (columns `chi2_linearised` and "
-                      "`comparison_noise` above, per iteration).", ""]
+                      "`comparison_noise` above, per iteration).  Not a test: on a chaotic flow the "
+                      "finite differences share the base runs' seed noise, and the linear model "
+                      "takes some of that noise for misfit (docs/diagnosis/study.md, \"Stop within "
+                      "the noise\").", ""]
     lines += ["## Worst points", "", md_table(cmp.worst(5).round(4), index=False), "",
               "## Every point", "", md_table(cmp.table().round(4), index=False), "",
               "Pictures: `parity.png` (model against measurement, ±2σ), `residuals.png` "
