@@ -115,7 +115,7 @@ class Race:
     first): the search gives up as soon as even its linearised optimum, less ``z`` times the
     comparison's seed noise, stays above ``chi2`` — the χ² it must beat to change the loop's
     decision (:func:`refdem.diagnosis.investigate.race_bound`).  Judged only on a
-    finite-difference Jacobian, never on Broyden's estimate."""
+    finite-difference Jacobian of the search itself, never on Broyden's estimate or a seed."""
     chi2: float                       # the bound: a final χ² above it changes nothing
     against: str                      # what set it, for the report ("cohesion's refit")
     z: float = 2.0                    # the margin, in standard errors of the comparison's noise
