@@ -174,6 +174,27 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
     return inv
 
 
+#: the shipped three-test loops (label, folder under docs/diagnosis, the noise_tol they ran with)
+SHIPPED_LOOPS = [("three tests", "dem_three_tests", None),
+                 ("three tests, --noise-tol 0.5", "study_noise_tol/dem_three_tests", 0.5)]
+
+
+def replay_shipped(folder: str, noise_tol, *, race_z=None, quiet: bool = True):
+    """One of :data:`SHIPPED_LOOPS` replayed from a copy of its store (replaying writes to a
+    store; the shipped one stays as it is), computing nothing; returns the Investigation."""
+    import contextlib
+    import io
+    import shutil
+    import tempfile
+
+    case_dir = ROOT / "docs" / "diagnosis" / folder
+    tmp = Path(tempfile.mkdtemp(prefix="refdem-replay-"))
+    shutil.copy(case_dir / "runs.sqlite", tmp / "runs.sqlite")
+    with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
+        return main("three_tests_cohesion", tmp / "out", "serial", 1, tmp / "runs.sqlite", 1, 6,
+                    replay=case_dir, noise_tol=noise_tol, race_z=race_z)
+
+
 def run_time(store, keys) -> dict:
     """Runs and run time (s, from each run's provenance) per experiment of the runs ``keys``
     in ``store``: what the loop costs, whether its runs were computed now or found there."""

@@ -15,14 +15,10 @@ sharing the machine at times, so all three figures are upper bounds of an idle m
 from __future__ import annotations
 
 import argparse
-import contextlib
 import heapq
 import importlib.util
-import io
 import json
-import shutil
 import sqlite3
-import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,11 +43,7 @@ def main(argv=None) -> list:
     from refdem.diagnosis.predict import Predictor
 
     out = []
-    for label, folder, tol in [("three tests", "dem_three_tests", None),
-                               ("three tests, --noise-tol 0.5", "study_noise_tol/dem_three_tests", 0.5)]:
-        case_dir = ROOT / "docs" / "diagnosis" / folder
-        tmp = Path(tempfile.mkdtemp(prefix="loop-wall-"))
-        shutil.copy(case_dir / "runs.sqlite", tmp / "runs.sqlite")
+    for label, folder, tol in dem_case.SHIPPED_LOOPS:
         batches, seen = [], set()
         orig = Predictor.predict_many
 
@@ -65,12 +57,12 @@ def main(argv=None) -> list:
 
         Predictor.predict_many = spy
         try:
-            with contextlib.redirect_stdout(io.StringIO()):
-                dem_case.main("three_tests_cohesion", tmp / "out", "serial", 1, tmp / "runs.sqlite",
-                              1, 6, replay=case_dir, noise_tol=tol, race_z=a.race_z)
+            dem_case.replay_shipped(folder, tol, race_z=a.race_z)
         finally:
             Predictor.predict_many = orig
-        con = sqlite3.connect(tmp / "runs.sqlite")
+        # immutable: the shipped store is read, never written
+        store = ROOT / "docs" / "diagnosis" / folder / "runs.sqlite"
+        con = sqlite3.connect(f"file:{store}?mode=ro&immutable=1", uri=True)
         wall = {k: json.loads(p)["wall_time"] for k, p in
                 con.execute("SELECT key, provenance FROM runs WHERE state IN ('done', 'failed')")}
         con.close()

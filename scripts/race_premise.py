@@ -48,11 +48,7 @@ def _fit_rows(inv, **labels) -> list:
 
 
 def dem_rows() -> list:
-    import contextlib
     import importlib.util
-    import io
-    import shutil
-    import tempfile
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
@@ -60,15 +56,8 @@ def dem_rows() -> list:
     dem_case = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(dem_case)
     rows = []
-    for label, folder, tol in [("three tests", "dem_three_tests", None),
-                               ("three tests, noise_tol 0.5", "study_noise_tol/dem_three_tests", 0.5)]:
-        case_dir = root / "docs" / "diagnosis" / folder
-        tmp = Path(tempfile.mkdtemp(prefix="race-premise-dem-"))
-        shutil.copy(case_dir / "runs.sqlite", tmp / "runs.sqlite")   # replaying writes to it
-        with contextlib.redirect_stdout(io.StringIO()):
-            inv = dem_case.main("three_tests_cohesion", tmp / "out", "serial", 1, tmp / "runs.sqlite",
-                                1, 6, replay=case_dir, noise_tol=tol, race_z=-1)
-        rows += _fit_rows(inv, case=label, draw=0)
+    for label, folder, tol in dem_case.SHIPPED_LOOPS:
+        rows += _fit_rows(dem_case.replay_shipped(folder, tol, race_z=-1), case=label, draw=0)
     return rows
 
 
