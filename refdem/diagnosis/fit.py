@@ -279,22 +279,36 @@ def start_promise(measurements, spec, predictor, *, initial_jacobian=None, seeds
     same runs, so they are not run twice).  What a refit promises before it has taken a step;
     investigate orders its contenders by it, so that the race has the best one to run against."""
     names = list(spec.free_names())
-    y = np.asarray(measurements.values, float)
-    if initial_jacobian is not None or not names:
-        base = predictor.predict_many([spec], seeds=seeds)[0]
-        J = (np.asarray(initial_jacobian, float) if initial_jacobian is not None
-             else np.zeros((len(y), 0)))
-        tau = pooled_tau(predictor.points, base.per_seed)
-    else:
-        base, J, _, tau, _ = _linearise(measurements, spec, predictor, names, seeds=seeds,
-                                        rel_step=rel_step)
+    base, J, _, tau, _, _ = _start(measurements, spec, predictor, names, seeds=seeds,
+                                   rel_step=rel_step, J0=initial_jacobian)
     sigma, _ = noise_sigma(measurements, tau, base.per_seed.shape[0])
-    chi2 = _chi2(measurements, base.mean, sigma)
     if not names:
-        return chi2
+        return _chi2(measurements, base.mean, sigma)
+    return _linearised_chi2(measurements, spec, names, J, sigma, base.mean)
+
+
+def _linearised_chi2(measurements, spec, names, J, sigma, mean) -> float:
+    """χ² at ``spec`` less the drop its linearised optimum promises (:func:`linearised_optimum`)."""
     vals = spec.values()
     x = np.array([vals[nm] for nm in names])
-    return chi2 - linearised_optimum(J, sigma, y - base.mean, x, np.asarray(spec.bounds(), float))[0]
+    r = np.asarray(measurements.values, float) - mean
+    return _chi2(measurements, mean, sigma) - linearised_optimum(
+        J, sigma, r, x, np.asarray(spec.bounds(), float))[0]
+
+
+def _start(measurements, spec, predictor, names, *, seeds, rel_step, J0=None):
+    """(base, J, steps, tau, fresh, dvar): the runs a Gauss–Newton search makes first — the
+    starting point alone when a known Jacobian ``J0`` seeds it, the point and its finite
+    differences otherwise (:func:`_linearise`).  One function, so that
+    :func:`start_promise` asks for exactly the runs the search will reuse."""
+    if J0 is not None and names:
+        base = predictor.predict_many([spec], seeds=seeds)[0]
+        bounds = np.asarray(spec.bounds(), float)
+        return (base, np.array(J0, float), _steps(names, bounds, spec.values(), rel_step),
+                pooled_tau(predictor.points, base.per_seed), False, None)
+    base, J, steps, tau, dvar = _linearise(measurements, spec, predictor, names, seeds=seeds,
+                                           rel_step=rel_step)
+    return base, J, steps, tau, True, dvar
 
 
 def broyden_update(J: np.ndarray, d: np.ndarray, dmu: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -425,15 +439,9 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
     lam = 1e-3
     history = []
     cur = spec
-    if J0 is not None and names:
-        # a known Jacobian seeds the search: only the starting point is run
-        base = predictor.predict_many([cur], seeds=seeds)[0]
-        J, steps = np.array(J0, float), _steps(names, bounds, cur.values(), rel_step)
-        tau, fresh, dvar = pooled_tau(predictor.points, base.per_seed), False, None
-    else:
-        base, J, steps, tau, dvar = _linearise(measurements, cur, predictor, names, seeds=seeds,
-                                               rel_step=rel_step)
-        fresh = True
+    # a known Jacobian seeds the search (only the starting point is run), else finite differences
+    base, J, steps, tau, fresh, dvar = _start(measurements, cur, predictor, names, seeds=seeds,
+                                              rel_step=rel_step, J0=J0)
 
     def relinearise():
         # the finite-difference Jacobian at the current point (its base runs reused)
@@ -555,15 +563,12 @@ def _fit_gauss_newton(measurements, spec, predictor, names, *, seeds, max_iterat
     at_bound = [nm for j, nm in enumerate(names)
                 if np.isclose(vals[nm], bounds[j, 0]) or np.isclose(vals[nm], bounds[j, 1])]
     runs = predictor.runs_needed_total() - runs0
-    chi2_final = _chi2(measurements, base.mean, sigma)
-    chi2_lin = None
-    if names and fresh:
-        # the lack of fit at the linearised optimum, under the σ the comparison judges with
-        x = np.array([vals[nm] for nm in names])
-        chi2_lin = chi2_final - linearised_optimum(J, sigma, y - base.mean, x, bounds)[0]
+    # the lack of fit at the linearised optimum, under the σ the comparison judges with
+    chi2_lin = (_linearised_chi2(measurements, cur, names, J, sigma, base.mean)
+                if names and fresh else None)
     return FitResult(spec=cur, names=names, values={nm: vals[nm] for nm in names},
                      prediction=base, sigma=sigma, tau=tau, jacobian=J, steps=steps,
-                     chi2=chi2_final, history=history,
+                     chi2=_chi2(measurements, base.mean, sigma), history=history,
                      method="gauss-newton", runs=runs, notes=notes, at_bound=at_bound,
                      noise=noise_model(measurements, predictor.points, tau, m),
                      jacobian_fresh=fresh or not names, stopped_because=stop,
@@ -583,13 +588,10 @@ def refresh_jacobian(measurements, result: FitResult, predictor, *, rel_step: fl
                                      base_prediction=result.prediction, rel_step=rel_step)
     m = base.per_seed.shape[0]
     sigma, notes = noise_sigma(measurements, tau, m)
-    chi2 = _chi2(measurements, base.mean, sigma)
-    vals = result.spec.values()
-    x = np.array([vals[nm] for nm in result.names])
-    drop = linearised_optimum(J, sigma, np.asarray(measurements.values, float) - base.mean, x,
-                              np.asarray(result.spec.bounds(), float))[0]
     return replace(result, jacobian=J, steps=steps, tau=tau, sigma=sigma,
-                   chi2=chi2, chi2_linearised=chi2 - drop, notes=notes,
+                   chi2=_chi2(measurements, base.mean, sigma), notes=notes,
+                   chi2_linearised=_linearised_chi2(measurements, result.spec, result.names, J,
+                                                    sigma, base.mean),
                    noise=noise_model(measurements, predictor.points, tau, m),
                    runs=result.runs + predictor.runs_needed_total() - runs0, jacobian_fresh=True)
 

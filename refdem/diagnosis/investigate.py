@@ -272,6 +272,7 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
         rz = RACE_Z if race_z is None else race_z
         # the race needs Levenberg–Marquardt's finite-difference Jacobians (fit.Race)
         racing = rz >= 0 and method == "gauss-newton"
+        ordered = racing and len(names) > 1          # nothing to order or race with one
         starts = []
         for name in names:
             spec_c, J0_c, k_added, source = _contender(spec, cmp, diag, name)
@@ -282,7 +283,7 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
                                                       progress=progress)
             seed = J0_c if (jacobian != "finite-difference" or jac_of(k + 1) == "broyden") else None
             promise = None
-            if racing and len(names) > 1:
+            if ordered:
                 # the runs its refit makes first, and what they promise: the race needs the
                 # best contender refitted first to stop the others early
                 predictor.label = "refit"
@@ -290,7 +291,7 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
             starts.append(dict(name=name, spec=spec_c, seed=seed, k=k_added + len(freed),
                                source=source, freed=freed, promise=promise,
                                look_runs=predictor.runs_needed_total() - runs0))
-        if racing and len(names) > 1:
+        if ordered:
             # Akaike's order (a promise without a value, last); the sort is stable
             starts.sort(key=lambda c: c["promise"] + 2 * c["k"] if np.isfinite(c["promise"]) else np.inf)
             if progress:
@@ -300,7 +301,7 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
             if progress:
                 progress(f"--- refit with {c['name']} (nominated at the {c['source']})")
             race = None
-            if trials and racing:
+            if trials and ordered:
                 lead = max((t for t, _ in trials), key=lambda t: t.delta_aic)
                 race = Race(race_bound(lead, c["k"]), f"{lead.effect}'s refit", rz)
             cmp_c = compare(measurements, c["spec"], predictor=predictor, method=method,
