@@ -26,28 +26,23 @@ import pandas as pd
 from scipy import stats
 
 
-def projected_chi2(cmp) -> float:
-    """χ²_P of a Comparison: its whitened residual projected off its free Jacobian."""
+def projected(cmp):
+    """The whitened residual of a Comparison projected off its whitened free Jacobian."""
     from refdem.diagnosis.statistics import _orthonormal_basis, _project_off
 
     z = cmp.residual / cmp.sigma
     J = cmp.jacobian_free if cmp.jacobian_free is not None else np.zeros((z.size, 0))
-    q = _orthonormal_basis(J / cmp.sigma[:, None])
-    e = _project_off(q, z)
-    return float(e @ e)
+    return _project_off(_orthonormal_basis(J / cmp.sigma[:, None]), z)
 
 
-def projected_p(cmp, chi2_p: float) -> float:
-    """The p-value of χ²_P under the test's own bootstrap (statistics.lack_of_fit's)."""
+def projected_p(cmp, e) -> float:
+    """The test's own bootstrap p-value (statistics.lack_of_fit) for the residual σ·e, whose
+    χ² is χ²_P: the null depends on the noise and J, the statistic on the residual alone."""
     from refdem.diagnosis.statistics import lack_of_fit
 
-    # lack_of_fit on a residual whose χ² is χ²_P: the test's statistic is Σ z², so a residual
-    # scaled to that χ² along the observed one gives the same null and the asked-for value
-    z = cmp.residual / cmp.sigma
-    scale = np.sqrt(chi2_p / float(z @ z)) if float(z @ z) > 0 else 0.0
     J = cmp.jacobian_free
     n_free = 0 if J is None else J.shape[1]
-    return lack_of_fit(cmp.residual * scale, cmp.sigma, n_free, noise=cmp.fit.noise,
+    return lack_of_fit(e * cmp.sigma, cmp.sigma, n_free, noise=cmp.fit.noise,
                        J_base=J if n_free else None).p_value
 
 
@@ -94,10 +89,10 @@ def main(argv=None) -> pd.DataFrame:
                              progress=False, **kw)
             cmp = compare(meas, base, predictor=pred, max_iterations=a.max_iterations, progress=None,
                           noise_tol=tol)
-            chi2_p = projected_chi2(cmp)
-            rows.append({"draw": draw, "noise_tol": tol, "chi2": cmp.lof.chi2, "chi2_projected": chi2_p,
+            e = projected(cmp)
+            rows.append({"draw": draw, "noise_tol": tol, "chi2": cmp.lof.chi2, "chi2_projected": float(e @ e),
                          "chi2_linearised": cmp.fit.chi2_linearised, "dof": cmp.lof.dof,
-                         "p_value": cmp.lof.p_value, "p_projected": projected_p(cmp, chi2_p),
+                         "p_value": cmp.lof.p_value, "p_projected": projected_p(cmp, e),
                          "runs": cmp.fit.runs, "stopped_because": cmp.fit.stopped_because})
         print(f"draw {draw}: " + "; ".join(f"tol {r['noise_tol']}: p {r['p_value']:.3f} / "
                                             f"projected {r['p_projected']:.3f}"
