@@ -214,7 +214,9 @@ def _material(body: dict):
                  poisson_ratio=from_jsonable(body["poisson_ratio"]),
                  youngs_modulus=from_jsonable(body["youngs_modulus"]))
     if G is not None:
-        if not math.isclose(G, m.shear_modulus, rel_tol=1e-12):
+        # 1e-9: E, ν and G each rounded to KEY_DIGITS (10) digits, as Experiment.as_keyed
+        # rounds a description, agree to ~1e-10; a G that belongs to another E does not
+        if not math.isclose(G, m.shear_modulus, rel_tol=1e-9):
             raise InvalidParameterError(
                 f"Material {body['name']!r}: shear_modulus {G} is not E/(2(1+ν)) = {m.shear_modulus}")
         object.__setattr__(m, "shear_modulus", float(G))
@@ -255,8 +257,10 @@ def content_key(data) -> str:
     is useless for a replay on the second.  Ten digits is far finer than any physical input is
     known (a friction coefficient to 1e-10) and far coarser than those last-bit differences
     (~1e-16 relative); a value straddling a rounding boundary — the only way the two machines
-    still disagree — has a chance of about 1e-6 per value.  The price: two experiments whose
-    inputs agree to ten digits share one stored result, which for a DEM run (whose trajectory
-    is chaotic in its inputs) is one sample of the same statistical answer.
+    still disagree — has a chance of about 1e-6 per value.  Two experiments whose inputs
+    agree to ten digits therefore share one key, and a DEM run is chaotic in its inputs' last
+    bits, so :meth:`refdem.experiments.Experiment.run` computes the experiment with its
+    arguments rounded the same way (``Experiment.as_keyed``): the result stored under a key
+    is then the key's own, not that of whichever spelling asked first.
     """
     return hashlib.sha256(canonical_json(key_rounded(to_jsonable(data))).encode("utf-8")).hexdigest()

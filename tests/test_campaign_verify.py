@@ -65,6 +65,32 @@ def test_a_stored_result_the_code_no_longer_makes_is_found_and_the_command_fails
     assert "5 of 6 reruns identical" in out
 
 
+def test_a_run_is_verified_at_the_arguments_it_was_computed_at(tmp_path):
+    """Experiment.run computes its arguments as the key rounds them (Experiment.as_keyed), and
+    the store's task holds them as the caller gave them.  verify reruns what was computed (the
+    stored observables' info["experiment"], verify.computed_arguments), not the task's floats:
+    here v_n = cos 30 deg, which differs from its key's in the 11th digit, and the impact's
+    numbers follow it in their last bits."""
+    from refdem.campaign.runner import run_tasks
+    from refdem.campaign.task import Task, execute
+    from refdem.campaign.verify import compare_values, computed_arguments
+    from refdem.experiments import BinaryImpact
+    from refdem.materials import BLACK_SOIL
+
+    exp = BinaryImpact(0.005, BLACK_SOIL, 1.0, angle_deg=30.0)
+    assert exp.as_keyed() != exp
+    task = Task(key=exp.key("numpy", 0), arguments=exp.to_dict(), backend="numpy", seed=0)
+    with RunStore(tmp_path / "runs.sqlite") as s:
+        run_tasks([task], s, "serial", name="impact", progress=False)
+        v = verify_store(s, per_condition=1, executor="serial", progress=None, warmup=False)
+        row = s.rows(state="done")[0]
+    assert len(v.reruns) == 1 and v.reproduced, v.summary()
+    assert computed_arguments(row) == exp.as_keyed().to_dict() != row["arguments"]
+    # the same run at the task's own floats is another run, to the last bits
+    at_given = execute(Task(key=task.key, arguments=row["arguments"], backend="numpy", seed=0, as_given=True))
+    assert not compare_values(at_given["observables"]["values"], row["observables"]["values"])[0]
+
+
 def test_compare_values_ignores_the_run_time_and_names_what_moved():
     assert compare_values({"a": 1.0, "wall_time": 3.0}, {"a": 1.0, "wall_time": 9.0}) == (True, "", 0.0)
     assert compare_values({"a": float("nan")}, {"a": float("nan")})[0]

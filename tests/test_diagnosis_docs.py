@@ -142,15 +142,26 @@ def test_dem_negative_control_adds_nothing(dem_tutorial):
 
 @pytest.mark.parametrize("case", ["dem_three_tests", "liggghts_blind"])
 def test_the_shipped_dem_store_is_what_the_code_computes(case):
-    """One stored run of a shipped store computed again, here, with the same inputs: the
-    store is only worth replaying while the engine still gives its numbers.  If this fails,
-    the engine's numbers changed: make the store again (dem_tutorial.py's docstring, or
-    liggghts_blind/README.md)."""
+    """Stored runs of a shipped store computed again, here: the store is only worth replaying
+    while the engine still gives its numbers.  If this fails, the engine's numbers changed:
+    make the store again (dem_tutorial.py's docstring, or liggghts_blind/README.md).
+
+    Two runs, the cheapest lifted cylinder of each kind (a few seconds):
+
+    * one whose stored arguments are already what its key rounds them to, through
+      ``Experiment.run``, the path every new run takes;
+    * the cheapest of all, on the engine at its stored arguments as they are.  These stores
+      were made before ``Experiment.run`` computed the key's own arguments
+      (``Experiment.as_keyed``, 25 Dec 2026), and most of their runs (1,800 of the 1,950 of
+      dem_three_tests, whose calibration proposed them) were computed at floats that differ
+      from their key's in the last bits: for those, ``run`` now computes another sample of the
+      same key (a DEM run is chaotic in its inputs' last bits), and the engine's own numbers
+      are checked at the floats that made them."""
     import sqlite3
 
     from refdem.campaign import api
     from refdem.campaign.task import backend_for
-    from refdem.serialize import from_jsonable
+    from refdem.serialize import from_jsonable, key_rounded
 
     # immutable: the stores are in WAL mode, and a plain read-only open would still write
     # its -shm file beside the tracked store
@@ -160,16 +171,26 @@ def test_the_shipped_dem_store_is_what_the_code_computes(case):
                        "FROM runs WHERE state = 'done' AND experiment = 'LiftedCylinder'").fetchall()
     con.close()
     assert rows, "the shipped store holds no lifted-cylinder run"
-    # the cheapest one (a few seconds)
-    key, args, modules, backend, seed, obs, prov = min(rows, key=lambda r: json.loads(r[6])["wall_time"])
-    exp = api.from_dict(json.loads(args), json.loads(modules))
-    assert exp.key(backend, seed) == key
-    # as a campaign worker runs it: one thread (tests/test_numba_backend.py: the same numbers
-    # at every thread count; one thread is what the store was made with)
-    ran = exp.run(backend=backend_for(backend, True), seed=seed)
-    stored = from_jsonable(json.loads(obs)["values"])
-    for name in ("angle_height_deg", "spread_radius", "heap_height", "particles_on_disc"):
-        assert ran[name] == stored[name], (name, ran[name], stored[name])
+
+    def cheapest(rs):
+        return min(rs, key=lambda r: json.loads(r[6])["wall_time"])
+
+    keyed = [r for r in rows if key_rounded(json.loads(r[1])) == json.loads(r[1])]
+    assert keyed, "the shipped store holds no lifted-cylinder run at its key's own arguments"
+    for row, through_run in ((cheapest(keyed), True), (cheapest(rows), False)):
+        key, args, modules, backend, seed, obs, prov = row
+        exp = api.from_dict(json.loads(args), json.loads(modules))
+        assert exp.key(backend, seed) == key
+        # as a campaign worker runs it: one thread (tests/test_numba_backend.py: the same numbers
+        # at every thread count; one thread is what the store was made with)
+        be = backend_for(backend, True)
+        if through_run:
+            ran = exp.run(backend=be, seed=seed)
+        else:
+            ran = exp.observables(be.run(exp.simulation_for(be), seed=seed))
+        stored = from_jsonable(json.loads(obs)["values"])
+        for name in ("angle_height_deg", "spread_radius", "heap_height", "particles_on_disc"):
+            assert ran[name] == stored[name], (through_run, name, ran[name], stored[name])
 
 
 # ------------------------------------------- measurements from another DEM code (item 8)

@@ -185,6 +185,40 @@ def test_the_key_ignores_what_does_not_change_the_observables():
     assert c.key("numpy", 0) == d.key("numpy", 0)  # two spellings of v_n, v_t
 
 
+def test_as_keyed_rounds_the_arguments_as_the_key_does():
+    """Experiment.as_keyed: the experiment a key names (floats to 10 digits); itself when
+    nothing rounds, and the same key either way."""
+    exact = FunnelRepose(0.010)
+    assert exact.as_keyed() is exact
+    off = FunnelRepose(0.010 * (1 + 3e-16), rate=40.0 + 1e-13)
+    keyed = off.as_keyed()
+    assert keyed is not off and keyed.particle_diameter == 0.010 and keyed.rate == 40.0
+    assert keyed.key("numpy", 3) == off.key("numpy", 3) == exact.key("numpy", 3)
+    assert keyed.as_keyed() is keyed
+
+
+def test_two_spellings_of_one_key_give_the_keys_own_run():
+    """A DEM run is chaotic in its inputs' last bits, and a key rounds them to 10 digits, so
+    Experiment.run computes the key's own arguments (as_keyed).  Measured by hand before the
+    fix (25 Dec 2026): this lifted cylinder (the tutorial model, d = 10 mm, Dc = 50 mm, seed
+    1001) gave a heap angle of 25.9 deg at soil-soil mu_s = 1.045 and 30.9 deg at
+    1.0450000000000002, one key.  Now both spellings give one result, to the bit."""
+    pytest.importorskip("refdem_numba")
+    from pathlib import Path
+
+    from refdem.diagnosis import ModelSpec
+
+    spec = ModelSpec.from_toml(Path(__file__).resolve().parents[1] / "docs" / "diagnosis" / "tutorial_model.toml")
+    cond = {"particle_diameter": 0.010, "cylinder_diameter": 0.05}
+    a = spec.with_values({"soil_soil.friction": 1.045}).experiment("LiftedCylinder", cond)
+    b = spec.with_values({"soil_soil.friction": 1.0450000000000002}).experiment("LiftedCylinder", cond)
+    assert a.to_dict() != b.to_dict() and a.key("numba", 1001) == b.key("numba", 1001)
+    ra, rb = a.run("numba", seed=1001), b.run("numba", seed=1001)
+    for name in ("angle_height_deg", "heap_height", "spread_radius", "particles_on_disc"):
+        assert ra[name] == rb[name], (name, ra[name], rb[name])
+    assert ra.info["experiment"] == rb.info["experiment"] == a.to_dict()
+
+
 def test_the_key_holds_the_resolved_model_with_every_option():
     """None means ContactModel(**MODEL_CHOICES): the same key as giving it; one option
     changed (the Coulomb cap) is another key; "native" on the reference is the reference's."""
@@ -241,7 +275,8 @@ def test_a_run_reports_backend_model_and_key_and_serialises():
     assert info["backend"] == "numpy" and info["backend_version"] == backend_identity("numpy")
     assert serialize.from_jsonable(info["model"]) == ContactModel()
     assert info["key"] == exp.key("numpy", 4)
-    assert from_dict(info["experiment"]) == exp
+    # what ran: the arguments as the key rounds them (v_n = cos 30 deg has more than 10 digits)
+    assert from_dict(info["experiment"]) == exp.as_keyed() != exp
     back = Observables.from_dict(_strict_json(obs.to_dict()))
     assert back == obs  # NaN slip ratio included
 

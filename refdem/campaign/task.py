@@ -34,6 +34,9 @@ class Task:
     modules: tuple = ()      # modules that register the experiment class
     save_state: bool = False
     one_thread: bool = True  # the backend at one thread (process and dask workers)
+    #: run exactly these arguments (Experiment.run_as_given), not as the key rounds them
+    #: (Experiment.run): how ``verify`` computes a stored run again at the floats that made it
+    as_given: bool = False
     point: dict = field(default_factory=dict, compare=False)
 
 
@@ -67,7 +70,12 @@ def execute(task: Task) -> dict:
                 f"this worker computes the key {key[:16]}… for the run the coordinator keyed "
                 f"{task.key[:16]}…: its software (refdem, backend or their versions) differs from "
                 "the coordinator's, so its result would be stored under a key that does not describe it")
-        obs = exp.run(backend=backend_for(task.backend, task.one_thread), seed=task.seed)
+        # as given: Experiment.run less its rounding; an experiment with its own run (a user's
+        # experiment class, a stand-in) is computed by that run either way
+        from refdem.experiments import Experiment
+
+        run = exp.run_as_given if task.as_given and type(exp).run is Experiment.run else exp.run
+        obs = run(backend=backend_for(task.backend, task.one_thread), seed=task.seed)
         out["observables"] = obs.to_dict()
         if task.save_state:
             from refdem.campaign.arrays import encode

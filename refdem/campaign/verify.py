@@ -203,6 +203,18 @@ def sample_runs(rows, per_condition: int, seed: int = 0, match: str | None = Non
     return sample, counts, times
 
 
+def computed_arguments(row) -> dict:
+    """The arguments a stored run was computed at: its observables' ``info["experiment"]``
+    (``Experiment.run`` records the arguments it ran, rounded as the key rounds them), or the
+    task's arguments where the observables do not say.  A DEM run is chaotic in its inputs'
+    last bits, so a rerun must use exactly these: runs stored before 25 Dec 2026 were computed
+    at the floats a calibration proposed, newer ones at their key's rounding."""
+    obs = row.get("observables")
+    info = obs.get("info") if isinstance(obs, dict) else None
+    exp = (info or {}).get("experiment")
+    return exp if isinstance(exp, dict) and exp.get("experiment") == row["experiment"] else row["arguments"]
+
+
 def verify_store(store, *, campaign: str | None = None, per_condition: int = 2, seed: int = 0,
                  match: str | None = None, warmup: bool = True, executor="processes",
                  workers: int | None = None, scheduler: str | None = None,
@@ -222,8 +234,8 @@ def verify_store(store, *, campaign: str | None = None, per_condition: int = 2, 
     if not sample:
         conds = sorted({condition_of(r["experiment"], r["arguments"]) for r in rows})
         raise ValueError(f"no condition of {store.path} matches {match!r}; there are: {conds}")
-    tasks = {r["key"]: (cond, r, Task(key=r["key"], arguments=r["arguments"], backend=r["backend"],
-                                      seed=r["seed"], modules=tuple(r["modules"] or ())))
+    tasks = {r["key"]: (cond, r, Task(key=r["key"], arguments=computed_arguments(r), backend=r["backend"],
+                                      seed=r["seed"], modules=tuple(r["modules"] or ()), as_given=True))
              for cond, r in sample}
     if progress:
         progress(f"rerunning {len(tasks)} of {len(rows)} runs ({len(counts)} conditions, "

@@ -56,7 +56,10 @@ def _rng(exp, seed, common: bool):
     independent between conditions, as separate DEM runs are); the other part on every
     argument (a DEM trajectory diverges when anything changes).  Floats are hashed as run keys
     hash them, to 10 significant digits, so that a calibration whose steps differ in the last
-    bits between CPUs (refdem/serialize.py, ``content_key``) draws the same noise on both."""
+    bits between CPUs (refdem/serialize.py, ``content_key``) draws the same noise on both.
+    (The formulas themselves take the arguments as given, unlike a DEM experiment's run, which
+    computes :meth:`Experiment.as_keyed`: a smooth formula moves by round-off, ~1e-10 of its
+    value, where a chaotic trajectory moves by its whole seed spread.)"""
     d = exp.to_dict()
     if common:
         d = {k: v for k, v in d.items() if k not in ("soil_soil", "soil_wall", "model")}
@@ -92,8 +95,18 @@ SOIL = PairProperties(restitution=0.6, friction=1.045, rolling_friction=0.464)
 STEEL = PairProperties(restitution=0.38, friction=0.8, rolling_friction=0.215)
 
 
+class _Formula:
+    """A stand-in's run is its formula at the arguments as given (``run_as_given``), not at
+    the key's rounding as a DEM experiment's (``Experiment.run``): the formula is smooth, so
+    a last-bit difference moves it by round-off, and the noise is already drawn from the
+    rounded arguments (:func:`_rng`)."""
+
+    def run(self, backend="numpy", seed=0, progress=None):
+        return self.run_as_given(backend, seed, progress)
+
+
 @dataclass(frozen=True)
-class StandinFunnel(Experiment):
+class StandinFunnel(_Formula, Experiment):
     particle_diameter: float | SizeDistribution = 0.010
     _: KW_ONLY
     disc_diameter: float = 0.130
@@ -104,7 +117,7 @@ class StandinFunnel(Experiment):
     UNITS = {"angle_height_deg": "deg", "angle_fit_deg": "deg"}
     MODEL_CHOICES = {"rolling": "cdt"}
 
-    def run(self, backend="numpy", seed=0, progress=None):
+    def run_as_given(self, backend="numpy", seed=0, progress=None):
         ss, sw, d, spread, ch, k = _inputs(self)
         a = (12 + 10 * ss.friction * (d / 0.01) + 22 * ss.rolling_friction
              + 6 * sw.rolling_friction * (0.13 / self.disc_diameter)
@@ -115,7 +128,7 @@ class StandinFunnel(Experiment):
 
 
 @dataclass(frozen=True)
-class StandinCylinder(Experiment):
+class StandinCylinder(_Formula, Experiment):
     particle_diameter: float | SizeDistribution = 0.010
     cylinder_diameter: float = 0.08
     _: KW_ONLY
@@ -126,7 +139,7 @@ class StandinCylinder(Experiment):
     UNITS = {"angle_height_deg": "deg", "angle_fit_deg": "deg"}
     MODEL_CHOICES = {"rolling": "cdt"}
 
-    def run(self, backend="numpy", seed=0, progress=None):
+    def run_as_given(self, backend="numpy", seed=0, progress=None):
         ss, sw, d, spread, ch, k = _inputs(self)
         dc = self.cylinder_diameter
         a = (6 + 8 * ss.friction + 28 * ss.rolling_friction + 10 * sw.friction * (0.05 / dc)
@@ -138,7 +151,7 @@ class StandinCylinder(Experiment):
 
 
 @dataclass(frozen=True)
-class StandinDrum(Experiment):
+class StandinDrum(_Formula, Experiment):
     particle_diameter: float | SizeDistribution = 0.010
     rpm: float = 20.0
     _: KW_ONLY
@@ -149,7 +162,7 @@ class StandinDrum(Experiment):
     UNITS = {"dynamic_angle_deg": "deg"}
     MODEL_CHOICES = {"rolling": "cdt"}
 
-    def run(self, backend="numpy", seed=0, progress=None):
+    def run_as_given(self, backend="numpy", seed=0, progress=None):
         ss, sw, d, spread, ch, k = _inputs(self)
         a = (28 + 4 * ss.friction + 14 * ss.rolling_friction + 0.15 * self.rpm
              + 3 * sw.rolling_friction + 1.0 * k / 1e4 + 4 * spread * (self.rpm / 10)

@@ -162,12 +162,37 @@ class Experiment:
                             "model": self.model_for(be), "seed": int(seed),
                             "backend": backend_identity(be)})
 
+    def as_keyed(self) -> "Experiment":
+        """This experiment with every float among its arguments rounded as its :meth:`key`
+        rounds them (:func:`refdem.serialize.key_rounded`, 10 significant digits): the one
+        experiment that all the spellings sharing its key name.  :meth:`run` computes this
+        one, because a DEM run is chaotic in the last bits of its inputs — the lifted cylinder
+        at d = 10 mm, Dc = 50 mm, seed 1001 gave a heap angle of 25.9° at soil–soil
+        μ_s = 1.045 and 30.9° at 1.0450000000000002, one key — so the result stored under a
+        key is the key's, whichever float asked for it first and on whichever machine.
+        Returns ``self`` when nothing rounds."""
+        from refdem.serialize import key_rounded
+
+        d = self.to_dict()
+        r = key_rounded(d)
+        return self if r == d else type(self).from_dict(r)
+
     def run(self, backend="auto", seed: int = 0, progress=None) -> Observables:
         """Run on ``backend`` (name, class or instance; default ``"auto"``, the fastest
         installed backend that runs the experiment's model as resolved) and return the
         observables; ``info`` names the backend (``backend``, ``backend_version``), the
         resolved contact model (``model``, as :func:`refdem.serialize.to_jsonable`), the
-        experiment (``experiment``) and the content ``key``."""
+        experiment (``experiment``) and the content ``key``.  What runs is :meth:`as_keyed`:
+        the arguments as the key rounds them (``info["experiment"]`` holds them)."""
+        return self.as_keyed().run_as_given(backend, seed, progress)
+
+    def run_as_given(self, backend="auto", seed: int = 0, progress=None) -> Observables:
+        """:meth:`run` at exactly these floats, not rounded as the key rounds them.  For
+        computing a stored run again at the floats that made it (``refdem campaign verify``:
+        stores made before 25 Dec 2026 hold runs computed at the floats a calibration
+        proposed) and for looking at the chaos itself; every new run goes through :meth:`run`.
+        An experiment whose run needs more than its simulation (the drum's seeded fill)
+        overrides this method, not :meth:`run`."""
         from refdem.serialize import to_jsonable
 
         be = self.resolve_backend(backend)

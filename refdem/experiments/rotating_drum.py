@@ -457,9 +457,10 @@ class RotatingDrum(Experiment):
             sim.record.contacts = False
         return sim
 
-    def run(self, backend="auto", seed: int = 0, progress=None):
-        """As :meth:`Experiment.run`, with the fill drawn from ``seed`` (the base class builds
-        its simulation without the seed; this experiment's initial state depends on it)."""
+    def run_as_given(self, backend="auto", seed: int = 0, progress=None):
+        """As :meth:`Experiment.run_as_given`, with the fill drawn from ``seed`` (the base
+        class builds its simulation without the seed; this experiment's initial state depends
+        on it)."""
         from refdem.experiments.base import backend_identity
         from refdem.observables import Observables
         from refdem.serialize import to_jsonable
