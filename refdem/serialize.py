@@ -214,9 +214,9 @@ def _material(body: dict):
                  poisson_ratio=from_jsonable(body["poisson_ratio"]),
                  youngs_modulus=from_jsonable(body["youngs_modulus"]))
     if G is not None:
-        # 1e-9: E, ν and G each rounded to KEY_DIGITS (10) digits, as Experiment.as_keyed
-        # rounds a description, agree to ~1e-10; a G that belongs to another E does not
-        if not math.isclose(G, m.shear_modulus, rel_tol=1e-9):
+        # 1e-8: E, ν and G each rounded to KEY_DIGITS (10) digits, as Experiment.as_keyed
+        # rounds a description, agree to ~1e-9 at worst; a G that belongs to another E does not
+        if not math.isclose(G, m.shear_modulus, rel_tol=1e-8):
             raise InvalidParameterError(
                 f"Material {body['name']!r}: shear_modulus {G} is not E/(2(1+ν)) = {m.shear_modulus}")
         object.__setattr__(m, "shear_modulus", float(G))

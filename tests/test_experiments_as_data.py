@@ -195,6 +195,13 @@ def test_as_keyed_rounds_the_arguments_as_the_key_does():
     assert keyed is not off and keyed.particle_diameter == 0.010 and keyed.rate == 40.0
     assert keyed.key("numpy", 3) == off.key("numpy", 3) == exact.key("numpy", 3)
     assert keyed.as_keyed() is keyed
+    # a mass pour's rate is derived from W and the particle mass: the rounded description
+    # must keep the rounded rate (W / m of the rounded d rounds elsewhere in ~1 case in 4)
+    for W in (0.3141592653589793, 0.2718281828459045, 0.1234567890123457, 0.5772156649015329):
+        pour = FunnelRepose(0.008, pour=("mass", 0.05, W))
+        keyed = pour.as_keyed()
+        assert keyed.pour[2] == float(f"{W:.10g}") != W and keyed.rate == float(f"{pour.rate:.10g}"), W
+        assert keyed.key("numpy", 0) == pour.key("numpy", 0) and keyed.as_keyed() is keyed, W
 
 
 def test_two_spellings_of_one_key_give_the_keys_own_run():

@@ -170,12 +170,27 @@ class Experiment:
         at d = 10 mm, Dc = 50 mm, seed 1001 gave a heap angle of 25.9° at soil–soil
         μ_s = 1.045 and 30.9° at 1.0450000000000002, one key — so the result stored under a
         key is the key's, whichever float asked for it first and on whichever machine.
-        Returns ``self`` when nothing rounds."""
+        Returns ``self`` when nothing rounds.  A class whose rebuilt description is not the
+        rounded one (a field it derives again from the rounded others, which rounds elsewhere:
+        another key) is computed at its arguments as given, with a warning."""
+        import warnings
+
         from refdem.serialize import key_rounded
 
         d = self.to_dict()
         r = key_rounded(d)
-        return self if r == d else type(self).from_dict(r)
+        if r == d:
+            return self
+        keyed = type(self).from_dict(r)
+        again = key_rounded(keyed.to_dict())
+        if again != r:
+            moved = sorted(k for k in r if again.get(k) != r[k])
+            warnings.warn(f"{type(self).__name__}: its arguments rounded to the key's digits rebuild another "
+                          f"description ({', '.join(moved)} derived again), so this run is computed at its "
+                          "arguments as given, and a store may hold another spelling's run under its key",
+                          stacklevel=3)
+            return self
+        return keyed
 
     def run(self, backend="auto", seed: int = 0, progress=None) -> Observables:
         """Run on ``backend`` (name, class or instance; default ``"auto"``, the fastest

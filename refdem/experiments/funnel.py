@@ -186,7 +186,10 @@ class FunnelRepose(Experiment):
                 raise InvalidParameterError(
                     f"FunnelRepose: with pour={self.pour!r} the rate is the mass rate over the mean particle "
                     f"mass, {implied:.6g} particles/s; leave rate out (got rate={self.rate!r})")
-            set_("rate", implied)
+            # a rate given with the pour and consistent with it is kept as given: a description
+            # whose floats were rounded to the key's digits (Experiment.as_keyed) must keep its
+            # key, and W over the mass of a rounded diameter rounds elsewhere in ~1 case in 4
+            set_("rate", implied if self.rate is None else float(self.rate))
             if self.pour_count() < 1:
                 raise InvalidParameterError(
                     f"FunnelRepose: pour mass {M:g} kg is less than one particle ({self.particle_mass:.3g} kg)")
