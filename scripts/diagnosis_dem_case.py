@@ -13,6 +13,10 @@ stopped call resumes).  Cases:
   table (docs/fingerprints/full) sees cohesion above the seed noise: funnel d = 6, 8 mm,
   lifted cylinder d = 6 mm at Dc = 50, 80 mm, drum d = 6 mm at 30 rpm and d = 8 mm at 10 and
   30 rpm -- 7 conditions, 10 points;
+* thirteen_conditions_cohesion: the same cohesion hidden in the fingerprint table's 13
+  conditions (funnel d = 6, 8, 10 mm; lifted cylinder Dc = 50, 80, 120 mm at d = 6 and 10 mm;
+  drum 10 and 30 rpm at d = 6 and 8 mm), 20 points: issue 11 item 10's "three-test data set
+  (about 13 conditions)";
 * funnel_only_cohesion: the same laboratory, its funnel points only (the honest failure case:
   the funnel does not see cohesion);
 * liggghts_cohesion / liggghts_negative: the laboratory is LIGGGHTS (another DEM code, each
@@ -50,11 +54,23 @@ CYL6 = [("LiftedCylinder", {"particle_diameter": 0.006, "cylinder_diameter": dc}
 DRUM = [("RotatingDrum", {"particle_diameter": d, "rpm": rpm}, "dynamic_angle_deg")
         for d, rpm in ((0.006, 30.0), (0.008, 10.0), (0.008, 30.0))]
 THREE = FUNNEL + CYL6 + DRUM
+#: the fingerprint table's 13 conditions (docs/fingerprints/full): funnel d = 6, 8, 10 mm; lifted
+#: cylinder Dc = 50, 80, 120 mm at d = 6 and 10 mm; drum 10 and 30 rpm at d = 6 and 8 mm -- the
+#: observables of THREE where it has the condition, the heap height at d = 10 mm (its fitted
+#: angle there has a seed spread of 3-15 degrees), 20 points
+THIRTEEN = (FUNNEL + [("FunnelRepose", {"particle_diameter": 0.010}, "angle_height_deg")]
+            + [("LiftedCylinder", {"particle_diameter": 0.006, "cylinder_diameter": dc}, obs)
+               for dc in (0.05, 0.08, 0.12) for obs in ("angle_height_deg", "spread_radius")]
+            + [("LiftedCylinder", {"particle_diameter": 0.010, "cylinder_diameter": dc}, obs)
+               for dc in (0.05, 0.08, 0.12) for obs in ("angle_height_deg", "heap_height")]
+            + [("RotatingDrum", {"particle_diameter": d, "rpm": rpm}, "dynamic_angle_deg")
+               for d in (0.006, 0.008) for rpm in (10.0, 30.0)])
 COH2 = {"soil_soil.cohesion_energy_density": 2.0e4, "soil_wall.cohesion_energy_density": 2.0e4}
 #: case -> (hidden effect or None, its values, points measured, points given to the diagnosis)
 CASES = {
     "three_tests_cohesion": ("cohesion", COH2, THREE, THREE),
     "three_tests_negative": (None, {}, THREE, THREE),
+    "thirteen_conditions_cohesion": ("cohesion", COH2, THIRTEEN, THIRTEEN),
     "funnel_only_cohesion": ("cohesion", COH2, THREE, FUNNEL),
     "wall_friction": ("wall_friction", {"soil_wall.friction": 0.3}, CYL10, CYL10),
     "cohesion": ("cohesion", {"soil_soil.cohesion_energy_density": 4.0e4,
