@@ -282,3 +282,28 @@ def test_the_loop_stopped_within_the_noise_names_cohesion_with_fewer_runs(tmp_pa
     fitted = inv.final_spec.values()
     for name, true in truth["values"].items():
         assert abs(fitted[name] / true - 1) < 0.3, (name, fitted[name], true)
+
+
+def test_the_thirteen_condition_data_repeat_the_three_test_data_where_they_meet():
+    """docs/diagnosis/dem_thirteen_conditions/README.md: the 13-condition laboratory (made
+    25 Dec 2026) shares 10 points, seeds and truth with dem_three_tests' (15 Dec 2026), and the
+    engine gave the same numbers: every mean and std to the last bit except the 6 mm funnel's
+    fitted angle (mean and std: a line fit's round-off) and the 6 mm drum's std at 30 rpm,
+    which differ in their 16th digit.  Also checks the case's points are the data's."""
+    import importlib.util
+
+    import pandas as pd
+
+    spec = importlib.util.spec_from_file_location("diagnosis_dem_case", ROOT / "scripts" / "diagnosis_dem_case.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    cols = ["experiment", "particle_diameter", "cylinder_diameter", "rpm", "observable"]
+    thirteen = pd.read_csv(ROOT / "docs" / "diagnosis" / "dem_thirteen_conditions" / "measurements.csv")
+    three = pd.read_csv(ROOT / "docs" / "diagnosis" / "dem_three_tests" / "measurements.csv")
+    assert len(thirteen) == len(mod.CASES["thirteen_conditions_cohesion"][3]) == 20
+    assert len(thirteen.drop_duplicates(cols[:4])) == 13
+    both = three.merge(thirteen, on=cols, suffixes=("_3", "_13"))
+    assert len(both) == len(three) == 10
+    for q in ("value", "std"):
+        assert np.allclose(both[f"{q}_13"], both[f"{q}_3"], rtol=1e-14, atol=0), q
+    assert (both.value_13 == both.value_3).sum() == 9 and (both.std_13 == both.std_3).sum() == 8
