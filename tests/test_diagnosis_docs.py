@@ -25,6 +25,16 @@ def _run(script: str, out: Path, *args) -> dict:
     return json.loads((out / "summary.json").read_text())
 
 
+def _dem_case():
+    """scripts/diagnosis_dem_case.py as a module (a script, not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("diagnosis_dem_case", ROOT / "scripts" / "diagnosis_dem_case.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def test_by_hand_page_finds_the_smoother_wall(tmp_path):
     s = _run("by_hand.py", tmp_path)
     assert s["top"] == "wall_sliding" and s["verdict"] == "likely missing"
@@ -203,12 +213,9 @@ BLIND_CASES = {"liggghts_cohesion": "cohesion", "liggghts_negative": "negative"}
 def blind(tmp_path_factory):
     """The shipped loops replayed from their store (store_only: nothing computed, a
     changed engine or decision is a missing run)."""
-    import importlib.util
     import shutil
 
-    spec = importlib.util.spec_from_file_location("diagnosis_dem_case", ROOT / "scripts" / "diagnosis_dem_case.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _dem_case()
     tmp = tmp_path_factory.mktemp("blind")
     store = tmp / "runs.sqlite"
     shutil.copy(BLIND / "runs.sqlite", store)
@@ -249,16 +256,13 @@ def test_the_loop_stopped_within_the_noise_names_cohesion_with_fewer_runs(tmp_pa
     rolling law's, raced against it, gives up after its first 63 runs (its linearised optimum
     chi2 99) — in 630 runs (861 without the race, 567 with cohesion's refit alone) against the
     loop without the stop's 1,512."""
-    import importlib.util
     import shutil
 
     import pandas as pd
 
     case = ROOT / "docs" / "diagnosis" / "study_noise_tol" / "dem_three_tests"
     shutil.copy(case / "runs.sqlite", tmp_path / "runs.sqlite")   # opening a store writes to it
-    spec = importlib.util.spec_from_file_location("diagnosis_dem_case", ROOT / "scripts" / "diagnosis_dem_case.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _dem_case()
     inv = mod.main("three_tests_cohesion", tmp_path / "out", "serial", None, tmp_path / "runs.sqlite", 1,
                    refit_max_iterations=6, replay=case, noise_tol=0.5)
     cmp0, diag0, _ = inv.steps[0]
@@ -290,13 +294,10 @@ def test_the_thirteen_condition_data_repeat_the_three_test_data_where_they_meet(
     engine gave the same numbers: every mean and std to the last bit except the 6 mm funnel's
     fitted angle (mean and std: a line fit's round-off) and the 6 mm drum's std at 30 rpm,
     which differ in their 16th digit.  Also checks the case's points are the data's."""
-    import importlib.util
 
     import pandas as pd
 
-    spec = importlib.util.spec_from_file_location("diagnosis_dem_case", ROOT / "scripts" / "diagnosis_dem_case.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _dem_case()
     cols = ["experiment", "particle_diameter", "cylinder_diameter", "rpm", "observable"]
     thirteen = pd.read_csv(ROOT / "docs" / "diagnosis" / "dem_thirteen_conditions" / "measurements.csv")
     three = pd.read_csv(ROOT / "docs" / "diagnosis" / "dem_three_tests" / "measurements.csv")
