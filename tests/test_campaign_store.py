@@ -166,6 +166,49 @@ def test_foreign_sqlite_file_is_refused(tmp_path):
         RunStore(path)
 
 
+def test_a_store_caught_between_its_first_page_and_its_schema_opens(tmp_path):
+    """A store another process is creating: SQLite has written the file's first page (the WAL
+    pragma does) but not yet committed the schema.  Opening it then must not refuse it as a
+    foreign database; it waits for the creator's lock, or makes the schema itself.  (This race
+    failed a CI run once: a test opened the store its subprocess was creating.)"""
+    path = tmp_path / "runs.sqlite"
+    con = sqlite3.connect(path)
+    con.execute("PRAGMA journal_mode=WAL")        # the first page, no table yet
+    con.close()
+    assert path.read_bytes()[:16] == b"SQLite format 3\x00"
+    with RunStore(path) as store:
+        meta = dict(store.db.execute("SELECT name, value FROM meta"))
+    assert meta["format"] == "refdem-run-store"
+    # and a creator holding its write transaction open: the opener waits for it, then reads the
+    # schema the creator committed (it does not make a second one)
+    path2 = tmp_path / "runs2.sqlite"
+    creator = sqlite3.connect(path2, isolation_level=None)
+    creator.execute("PRAGMA journal_mode=WAL")
+    creator.execute("BEGIN IMMEDIATE")
+    import threading
+    opened = {}
+
+    def open_it():
+        with RunStore(path2) as st:
+            opened["created"] = dict(st.db.execute("SELECT name, value FROM meta"))["created"]
+
+    t = threading.Thread(target=open_it)
+    t.start()
+    t.join(0.5)
+    assert t.is_alive(), "the opener did not wait for the creator's write lock"
+    from refdem.campaign.store import FORMAT, KEY_VERSION, SCHEMA, SCHEMA_VERSION
+    for stmt in SCHEMA.split(";"):
+        if stmt.strip():
+            creator.execute(stmt)
+    creator.executemany("INSERT INTO meta VALUES (?, ?)",
+                        [("format", FORMAT), ("schema_version", str(SCHEMA_VERSION)),
+                         ("key_version", str(KEY_VERSION)), ("created", "by the creator")])
+    creator.execute("COMMIT")
+    creator.close()
+    t.join(30)
+    assert opened["created"] == "by the creator"
+
+
 def test_wal_mode(tmp_path):
     with RunStore(tmp_path / "runs.sqlite") as store:
         assert store.db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"

@@ -115,15 +115,26 @@ class RunStore:
             self._sync = "FULL" if durable else "NORMAL"
             self.db.execute(f"PRAGMA synchronous={self._sync}")
             self.db.execute("PRAGMA foreign_keys=ON")
-            if not existed:
+            # The schema is written in one write transaction, and whether the database holds any
+            # table is asked again inside it.  Between the file's first page (the WAL pragma
+            # above writes it) and that commit, another process opening the store sees an SQLite
+            # database with no tables: it waits for the lock, then finds the schema made, or
+            # makes it itself.  (Refusing such a file as "not a refdem run store" failed a CI
+            # run once, when a test opened a store its subprocess was creating.)  A database
+            # with tables but no refdem meta is still refused by the check below.
+            tables = "SELECT count(*) FROM sqlite_master"
+            if not self.db.execute(tables).fetchone()[0]:   # (the lock only when it looks empty)
                 with self.transaction():
-                    for stmt in SCHEMA.split(";"):
-                        if stmt.strip():
-                            self.db.execute(stmt)
-                    self.db.executemany("INSERT INTO meta VALUES (?, ?)",
-                                        [("format", FORMAT), ("schema_version", str(SCHEMA_VERSION)),
-                                         ("key_version", str(KEY_VERSION)), ("created", utc_now())])
-            elif check:
+                    if not self.db.execute(tables).fetchone()[0]:
+                        for stmt in SCHEMA.split(";"):
+                            if stmt.strip():
+                                self.db.execute(stmt)
+                        self.db.executemany(
+                            "INSERT INTO meta VALUES (?, ?)",
+                            [("format", FORMAT), ("schema_version", str(SCHEMA_VERSION)),
+                             ("key_version", str(KEY_VERSION)), ("created", utc_now())])
+                        existed = False
+            if existed and check:
                 self._check_contents()
         except BaseException as e:
             # a refused store is left closed: an open connection would keep it locked
