@@ -132,3 +132,22 @@ def test_liggghts_split_and_its_own_timing():
     parts = own["pair"] + own["neigh"] + own["comm"] + own["output"] + own["other"]
     assert parts == pytest.approx(own["loop"], rel=1e-3)
     assert res.info["particle_steps"] == 1 * res.steps   # one sphere, no insertion
+
+
+def test_bench_reports_the_fastest_of_its_repeats(tmp_path):
+    """``refdem bench --repeats N`` times one settled bed N times and reports the fastest; every
+    repeat's time is kept in the JSON.  Checked on a 256-sphere bed on the NumPy reference: the
+    record's wall time is the least of its repeats, its particle-step rate is n × steps over that
+    time (steps exact: the stop rule's max_steps), and a bad count is refused by name."""
+    from refdem.app.bench import run_bed
+
+    out = tmp_path / "b.json"
+    assert cli(["bench", "--backends", "numpy", "--particles", "256", "--steps", "5",
+                "--repeats", "3", "--json", str(out)]) == 0
+    (rec,) = json.loads(out.read_text())
+    assert rec["repeats"] == 3 and len(rec["repeat_wall_s"]) == 3
+    assert rec["wall_s"] == min(rec["repeat_wall_s"])
+    assert rec["steps"] == 5
+    assert rec["particle_steps_per_s"] == pytest.approx(256 * 5 / rec["wall_s"], rel=1e-12)
+    with pytest.raises(ValueError, match="repeats must be >= 1"):
+        run_bed("numpy", 256, steps=5, settle_steps=0, repeats=0)

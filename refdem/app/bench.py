@@ -81,26 +81,43 @@ def settled_bed_simulation(backend, n: int, steps: int = 200, settle_steps: int 
 
 
 def run_bed(backend: str, n: int, steps: int = 200, settle_steps: int = 100, workers: int = 1,
-            measure_memory: bool = False) -> dict:
-    """Settle, then time ``steps`` steps; returns a JSON-ready record."""
+            measure_memory: bool = False, repeats: int = 1) -> dict:
+    """Settle, then time ``steps`` steps ``repeats`` times from the same settled bed; returns a
+    JSON-ready record of the fastest repeat, with every repeat's figures beside it.
+
+    Why the best of several: on a shared machine a run is slowed, never sped up, by what else
+    runs, so the fastest repeat is the closest to what the code can do.  It matters most for an
+    external program: LIGGGHTS's own loop figure moved by 1.6x between two calls a minute apart
+    on 25 Dec 2026 (docs/speed/README.md), while numba's repeated within 2 %.  The spread of the
+    repeats is kept (``repeat_*``) so that a reader sees how noisy the figure was."""
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats}")
     be = get_backend(backend)
     if hasattr(be, "set_workers"):
         be.set_workers(workers)
     sim = settled_bed_simulation(be, n, steps=steps, settle_steps=settle_steps)
-    if measure_memory:
-        tracemalloc.start()
-    t0 = time.perf_counter()
-    res = be.run(sim, seed=0)
-    wall = time.perf_counter() - t0
-    peak = tracemalloc.get_traced_memory()[1] if measure_memory else None
-    if measure_memory:
-        tracemalloc.stop()
-    loop = res.info.get("loop_time")  # an external program's own time-stepping time, if it tells
+    timed = []   # (wall, loop, result, peak) per repeat
+    for _ in range(repeats):
+        if measure_memory:
+            tracemalloc.start()
+        t0 = time.perf_counter()
+        res = be.run(sim, seed=0)
+        wall = time.perf_counter() - t0
+        peak = tracemalloc.get_traced_memory()[1] if measure_memory else None
+        if measure_memory:
+            tracemalloc.stop()
+        timed.append((wall, res.info.get("loop_time"), res, peak))
+    # the fastest by the program's own loop time where it tells one (what the bench compares),
+    # else by wall time
+    wall, loop, res, peak = min(timed, key=lambda t: t[1] if t[1] else t[0])
+    # (loop: an external program's own time-stepping time, if it tells)
     # an external program's peak resident memory (all ranks), else the traced NumPy/Python peak
     solver_peak = res.info.get("peak_memory_bytes") or peak
     return {"backend": backend, "workers": workers, "particles": n, "steps": res.steps,
             "wall_s": wall, "particle_steps_per_s": n * res.steps / wall,
             "loop_s": loop, "loop_particle_steps_per_s": n * res.steps / loop if loop else None,
+            "repeats": repeats, "repeat_wall_s": [t[0] for t in timed],
+            "repeat_loop_s": [t[1] for t in timed],
             "peak_python_memory_bytes": peak, "peak_memory_bytes": solver_peak,
             "memory_per_particle_bytes": solver_peak / n if solver_peak else None,
             "max_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
@@ -110,14 +127,14 @@ def run_bed(backend: str, n: int, steps: int = 200, settle_steps: int = 100, wor
 
 
 def main(backends: list[str], particles: list[int], workers: list[int], steps: int, json_path: str | None,
-         measure_memory: bool = False) -> list[dict]:
+         measure_memory: bool = False, repeats: int = 1) -> list[dict]:
     records = []
     print(f"{'backend':>10s} {'workers':>7s} {'particles':>9s} {'steps':>6s} {'wall s':>8s} "
           f"{'particle-steps/s':>17s} {'(loop only)':>12s} {'contacts/particle':>18s} {'peak MB':>8s}")
     for n in particles:
         for b in backends:
             for w in workers:
-                r = run_bed(b, n, steps=steps, workers=w, measure_memory=measure_memory)
+                r = run_bed(b, n, steps=steps, workers=w, measure_memory=measure_memory, repeats=repeats)
                 records.append(r)
                 cpp = r["contacts_per_particle"]
                 peak = r["peak_memory_bytes"]

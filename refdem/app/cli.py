@@ -2,7 +2,7 @@
 
     refdem demo [--out DIR] [--particles N]        the main job (impact table + pile)
     refdem backends                                installed backends and what they support
-    refdem bench --backends numpy --particles 2000,10000 [--workers 1] [--steps 200] [--json PATH]
+    refdem bench --backends numpy --particles 2000,10000 [--workers 1] [--steps 200] [--repeats 1] [--json PATH]
     refdem speed-e2e --experiment funnel --particle-diameter 0.006 --backends numba,liggghts [--json PATH]
                                                    whole experiments timed end to end (issue 12 item 3)
     refdem funnel --diameter-mm 10 [--seeds 1,2,3] [--out DIR] [--model native]  the funnel test
@@ -62,7 +62,7 @@ def _cmd_bench(args) -> int:
     from refdem.app.bench import main as bench
 
     bench(args.backends.split(","), _ints(args.particles), _ints(args.workers), args.steps,
-          args.json, measure_memory=args.memory)
+          args.json, measure_memory=args.memory, repeats=args.repeats)
     return 0
 
 
@@ -199,6 +199,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", default="1", help="comma-separated thread/rank counts")
     p.add_argument("--steps", type=int, default=200, help="timed steps per run")
     p.add_argument("--memory", action="store_true", help="also trace peak Python/NumPy memory (slower)")
+    p.add_argument("--repeats", type=int, default=1,
+                   help="time each case this many times from one settled bed and report the fastest "
+                        "(every repeat's time is in the JSON); 3 for LIGGGHTS, whose figure is noisy")
     p.add_argument("--json", default=None, help="write the records to this JSON file")
     p.set_defaults(func=_cmd_bench)
 
