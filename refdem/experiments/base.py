@@ -206,21 +206,32 @@ class Experiment:
         computing a stored run again at the floats that made it (``refdem campaign verify``:
         stores made before 25 Dec 2026 hold runs computed at the floats a calibration
         proposed) and for looking at the chaos itself; every new run goes through :meth:`run`.
-        An experiment whose run needs more than its simulation (the drum's seeded fill)
-        overrides this method, not :meth:`run`."""
+        An experiment whose initial state depends on the seed (the drum's seeded fill)
+        overrides :meth:`seeded_simulation_for`, not this method."""
         from refdem.serialize import to_jsonable
 
         be = self.resolve_backend(backend)
         model = self.model_for(be)
-        sim = self.simulation_for(be)
+        sim = self.seeded_simulation_for(be, seed)
         result = be.run(sim, seed=seed, progress=progress)
         values = self.observables(result)
         info = {"backend": result.backend, "backend_version": backend_identity(be),
                 "model": to_jsonable(model), "experiment": self.to_dict(),
                 "key": self.key(be, seed), "seed": int(seed), "dt": result.dt,
                 "steps": result.steps, "time": result.time, "wall_time": result.wall_time,
-                "stop_reason": result.stop_reason}
+                "stop_reason": result.stop_reason, **self.run_info(result)}
         return Observables(values, self.UNITS, info=info, result=result)
+
+    def seeded_simulation_for(self, backend, seed: int):
+        """The simulation a run at ``seed`` starts from.  Most experiments build one that does
+        not depend on the seed (the backend's insertion draws from it as it runs); one whose
+        initial state is drawn before the run (the drum's fill) overrides this."""
+        return self.simulation_for(backend)
+
+    def run_info(self, result) -> dict:
+        """What this experiment adds to a run's ``info`` beyond the entries every run has
+        (none here; the drum adds its phase log)."""
+        return {}
 
 
 def _is_contact_model(m) -> bool:

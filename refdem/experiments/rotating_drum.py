@@ -457,24 +457,13 @@ class RotatingDrum(Experiment):
             sim.record.contacts = False
         return sim
 
-    def run_as_given(self, backend="auto", seed: int = 0, progress=None):
-        """As :meth:`Experiment.run_as_given`, with the fill drawn from ``seed`` (the base
-        class builds its simulation without the seed; this experiment's initial state depends
-        on it)."""
-        from refdem.experiments.base import backend_identity
-        from refdem.observables import Observables
-        from refdem.serialize import to_jsonable
+    def seeded_simulation_for(self, backend, seed: int):
+        """The fill is drawn from ``seed`` before the run (see :meth:`fill`)."""
+        return self.simulation_for(backend, seed)
 
-        be = self.resolve_backend(backend)
-        model = self.model_for(be)
-        result = be.run(self.simulation_for(be, seed), seed=seed, progress=progress)
-        values = self.observables(result)
-        info = {"backend": result.backend, "backend_version": backend_identity(be),
-                "model": to_jsonable(model), "experiment": self.to_dict(),
-                "key": self.key(be, seed), "seed": int(seed), "dt": result.dt,
-                "steps": result.steps, "time": result.time, "wall_time": result.wall_time,
-                "stop_reason": result.stop_reason, "phases": result.info.get("phases")}
-        return Observables(values, self.UNITS, info=info, result=result)
+    def run_info(self, result) -> dict:
+        """The phase log (settle, warm-up, measure: when each began and ended)."""
+        return {"phases": result.info.get("phases")}
 
     # ------------------------------------------------------------------ observables
     def sample_frames(self, result) -> list:
