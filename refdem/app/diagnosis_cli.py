@@ -4,6 +4,7 @@
     refdem diagnose MEAS.csv [--model MODEL.toml] --out DIR       which effect is missing
     refdem investigate MEAS.csv [--model MODEL.toml] --out DIR    the loop until the model fits
     refdem add EFFECT MEAS.csv [--model MODEL.toml] --out DIR     one step by hand: add, refit, compare
+    refdem plan MEAS.csv [--model MODEL.toml] [--time]            what investigate will cost, before it runs
 
 Every DEM run goes through the campaign store (``--store``, default ``refdem-runs.sqlite``),
 so a second command on the same measurements and model computes nothing again.
@@ -106,6 +107,23 @@ def add_subparser(sub) -> None:
     p.add_argument("effect", help="effect name (see `refdem effects`)")
     _common(p)
     p.set_defaults(func=_cmd_add)
+    p = sub.add_parser("plan", help="what `investigate` will cost (DEM runs, and with --time "
+                       "core-hours and wall time), before it runs")
+    p.add_argument("measurements", help="tidy CSV, as for investigate")
+    p.add_argument("--model", default=None, help="MODEL.toml (default: the paper's calibrated model)")
+    p.add_argument("--seeds", default="1001,1002,1003", help="the model's seeds, as for investigate")
+    p.add_argument("--effects", default="", help="comma-separated effects (default: all registered)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="runs in parallel, for the wall time (default: this machine's cores)")
+    p.add_argument("--time", action="store_true",
+                   help="run each condition once at the start point (the first seed) to price "
+                        "the runs; they go to --store, where the calibration finds them")
+    p.add_argument("--backend", default="numba", help="DEM backend of the timed runs (default numba)")
+    p.add_argument("--store", default="refdem-runs.sqlite", help="campaign store of the timed runs")
+    p.add_argument("--executor", default="processes", choices=["serial", "processes", "dask"],
+                   help="how the timed runs are run (default processes)")
+    p.add_argument("--modules", default="", help="comma-separated modules to import first")
+    p.set_defaults(func=_cmd_plan)
     p = sub.add_parser("effects", help="list the registered effects")
     p.set_defaults(func=_cmd_effects)
     p = sub.add_parser("diagnosis-study", help="how often the diagnosis finds a hidden effect "
@@ -229,6 +247,30 @@ def _cmd_add(args) -> int:
     cmp.spec.to_toml(out / "MODEL.toml")
     print(cmp.summary())
     print(f"model with {args.effect}: {out / 'MODEL.toml'}")
+    return 0
+
+
+def _cmd_plan(args) -> int:
+    import os
+
+    from refdem.diagnosis.measurements import Measurements
+    from refdem.diagnosis.model_spec import ModelSpec
+    from refdem.diagnosis.plan import plan_loop, time_conditions
+    from refdem.diagnosis.predict import Predictor
+
+    for m in [m for m in args.modules.split(",") if m.strip()]:
+        importlib.import_module(m.strip())
+    meas = Measurements.from_csv(args.measurements)
+    spec = ModelSpec.from_toml(args.model) if args.model else ModelSpec.default()
+    seeds = _seeds(args.seeds) or (1001, 1002, 1003)
+    workers = args.workers or os.cpu_count() or 1
+    timings = None
+    if args.time:
+        with Predictor(meas, backend=args.backend, seeds=seeds, store=args.store,
+                       executor=args.executor, workers=workers, progress=True) as pred:
+            timings = time_conditions(meas, spec, predictor=pred)
+    print(plan_loop(meas, spec, seeds=seeds, effects=_effects(args), timings=timings,
+                    workers=workers).report())
     return 0
 
 
