@@ -17,6 +17,7 @@ asks for the chosen backend's own (e.g. LIGGGHTS's Coulomb cap on the total norm
     refdem chung-ooi --tests 1-8 --backend numpy --out DIR   Chung & Ooi (2011) curves: CSV + PNG
     refdem drum --diameter-mm 6 --rpm 20 --seeds 1,2,3 --backend numba --out DIR  the rotating drum
     refdem compare|diagnose|investigate MEAS.csv [--model MODEL.toml] --out DIR  model vs measurements
+    refdem plan MEAS.csv [--model MODEL.toml] [--time]  what investigate will cost, before it runs
     refdem add EFFECT MEAS.csv --out DIR   add one physical effect, recalibrate, compare
     refdem fingerprints --tests funnel,cylinder,drum --seeds 1001,1002,1003 --out DIR  which test
                                                    separates which effect (issue 14 item 5)
@@ -278,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
 
     add_drum_parser(sub)       # refdem drum (refdem.app.drum)
     add_campaign_parser(sub)   # refdem campaign run|status|results|verify (refdem.app.campaign_cli)
-    add_diagnosis_parser(sub)  # refdem compare|diagnose|investigate|add|effects (refdem.app.diagnosis_cli)
+    add_diagnosis_parser(sub)  # refdem compare|diagnose|investigate|add|plan|effects (refdem.app.diagnosis_cli)
     add_fingerprints_parser(sub)  # refdem fingerprints (refdem.app.fingerprints)
     add_calibrate_parser(sub)  # refdem calibrate CONFIG.toml --out DIR (refdem.app.calibrate_cli)
     add_speed_e2e_parser(sub)  # refdem speed-e2e (refdem.app.speed_e2e)
