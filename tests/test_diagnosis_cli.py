@@ -49,7 +49,15 @@ def test_investigate_then_compare_the_final_model(tmp_path, capsys):
     assert main([a if a != MODEL else str(tmp_path / "inv" / "MODEL.toml")
                  for a in _args("compare", out, store, "--no-calibrate")]) == 0
     assert _done(store) == n
-    assert "fits within the noise" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "fits within the noise" in printed
+    # investigate says first what the loop will cost (refdem.diagnosis.plan), and this loop,
+    # which added one effect, used no more runs than the plan's "long" case
+    import re
+
+    said = re.search(r"plan: one model = (\d+) DEM runs; .* ([\d,]+) in a long case", printed)
+    assert said is not None
+    assert h.dem_runs.iloc[-1] <= int(said.group(2).replace(",", ""))
 
 
 def test_diagnose_and_add_by_hand(tmp_path, capsys):

@@ -219,6 +219,7 @@ def _cmd_investigate(args) -> int:
     from refdem.diagnosis.investigate import investigate
 
     meas, spec, predictor = _setup(args)
+    _say_plan(meas, spec, predictor.seeds, _effects(args))
     inv = investigate(meas, spec, predictor=predictor, max_steps=args.max_steps,
                       method=args.method, effects=_effects(args), jacobian=args.jacobian,
                       max_rejections=args.patience, max_iterations=args.max_iterations,
@@ -232,6 +233,17 @@ def _cmd_investigate(args) -> int:
     print(f"stopped because {inv.stopped_because}")
     print(f"report: {out / 'report.md'}; final model: {out / 'MODEL.toml'}")
     return 0
+
+
+def _say_plan(meas, spec, seeds, effects) -> None:
+    """One line of what the loop will cost (``refdem plan`` gives the whole table)."""
+    from refdem.diagnosis.plan import plan_loop
+
+    plan = plan_loop(meas, spec, seeds=seeds, effects=effects)
+    runs = {name: n for name, n, _, _ in plan.totals()}
+    print(f"plan: one model = {plan.runs_per_model} DEM runs; the loop about "
+          f"{runs['short']:,}–{runs['typical']:,} runs if it adds one effect, "
+          f"{runs['long']:,} in a long case (`refdem plan --time` prices them)", flush=True)
 
 
 def _cmd_add(args) -> int:
