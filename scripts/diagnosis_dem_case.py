@@ -19,6 +19,10 @@ stopped call resumes).  Cases:
   (about 13 conditions)";
 * funnel_only_cohesion: the same laboratory, its funnel points only (the honest failure case:
   the funnel does not see cohesion);
+* polydispersity: radii uniform in r(1 +- 0.2) hidden (issue 11 item 7's second effect on the
+  DEM), at the one condition where the fingerprint table sees that spread -- the lifted
+  cylinder at d = 6 mm, Dc = 120 mm (height and fitted angle, heap height) -- with the cylinder
+  at Dc = 80 mm and the funnel at d = 6, 8 mm beside it: 4 conditions, 8 points;
 * liggghts_cohesion / liggghts_negative: the laboratory is LIGGGHTS (another DEM code, each
   code in its own conventions), the model numba: cohesion as in three_tests_cohesion, or
   nothing, hidden in the funnel and lifted-cylinder points of that set (no drum: too slow on
@@ -65,6 +69,14 @@ THIRTEEN = (FUNNEL + [("FunnelRepose", {"particle_diameter": 0.010}, "angle_heig
                for dc in (0.05, 0.08, 0.12) for obs in ("angle_height_deg", "heap_height")]
             + [("RotatingDrum", {"particle_diameter": d, "rpm": rpm}, "dynamic_angle_deg")
                for d in (0.006, 0.008) for rpm in (10.0, 30.0)])
+#: where the fingerprint table sees a ±20 % radius spread (docs/fingerprints/full): only the
+#: lifted cylinder at d = 6 mm, Dc = 120 mm (fitted angle +4.2 deg = 6.2 tau, height angle and
+#: heap height +3.8 and +3.9 tau); the cylinder at Dc = 80 mm and the funnel at 6 and 8 mm beside
+#: it (the spread moves them by < 1 tau) pin the frictions.  4 conditions, 8 points
+POLY = (FUNNEL + [("LiftedCylinder", {"particle_diameter": 0.006, "cylinder_diameter": 0.08}, obs)
+                  for obs in ("angle_height_deg", "angle_fit_deg")]
+        + [("LiftedCylinder", {"particle_diameter": 0.006, "cylinder_diameter": 0.12}, obs)
+           for obs in ("angle_height_deg", "angle_fit_deg", "heap_height")])
 COH2 = {"soil_soil.cohesion_energy_density": 2.0e4, "soil_wall.cohesion_energy_density": 2.0e4}
 #: case -> (hidden effect or None, its values, points measured, points given to the diagnosis)
 CASES = {
@@ -72,6 +84,7 @@ CASES = {
     "three_tests_negative": (None, {}, THREE, THREE),
     "thirteen_conditions_cohesion": ("cohesion", COH2, THIRTEEN, THIRTEEN),
     "funnel_only_cohesion": ("cohesion", COH2, THREE, FUNNEL),
+    "polydispersity": ("polydispersity", {"size.relative_spread": 0.2}, POLY, POLY),
     "wall_friction": ("wall_friction", {"soil_wall.friction": 0.3}, CYL10, CYL10),
     "cohesion": ("cohesion", {"soil_soil.cohesion_energy_density": 4.0e4,
                               "soil_wall.cohesion_energy_density": 4.0e4}, CYL10, CYL10),
