@@ -22,7 +22,8 @@ What is counted exactly and what is assumed:
   discrete effect: one), all at the sensitivity seeds, which are not the calibration's
   (:func:`refdem.diagnosis.diagnose.sensitivity_seeds` says why); a second look from the
   start point, when the loop takes it, costs at most the same again;
-* **a refit** of effect e: ``1 + k + p_e`` models per accepted step (p_e: the effect's
+* **a refit** of effect e (``refdem investigate``'s default Jacobian; ``--refit-jacobian
+  broyden`` costs one model per step until its final check): ``1 + k + p_e`` models per accepted step (p_e: the effect's
   parameters freed; 0 for a discrete effect; the loop frees only those the diagnosis saw
   above the noise, so this is an upper bound), its first Jacobian taken from the diagnosis
   (``jacobian="auto"``, the default), plus its rejected trials; a contender raced out by an
@@ -44,7 +45,9 @@ from refdem.errors import InvalidParameterError
 #: effects added).  Each ends with the model fitting after its last effect is added (the loop
 #: then stops without a further diagnosis).  Chosen to bracket the shipped DEM loops (module
 #: docstring): "short" is the 7-condition loop with --noise-tol 0.5 (measured 630 runs; priced
-#: here with the dearest contender raced, 672), "typical" the same with the 13-condition
+#: here at 672, with the dearest contender raced and finite-difference refits — that loop,
+#: run by scripts/diagnosis_dem_case.py, refitted with Broyden's update, whose relinearisation
+#: at convergence made its cohesion refit 12 models all the same), "typical" the same with the 13-condition
 #: loop's first calibration (3 accepted steps), "long" a loop without the stop that takes a
 #: second look at each diagnosis and adds two effects.
 SCENARIOS = (
