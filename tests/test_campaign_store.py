@@ -209,6 +209,45 @@ def test_a_store_caught_between_its_first_page_and_its_schema_opens(tmp_path):
     assert opened["created"] == "by the creator"
 
 
+def test_a_new_store_appears_whole(tmp_path, monkeypatch):
+    """A new store is made under a private name and hard-linked into place, so a process that
+    opens it while another creates it finds no file or the whole store — never an empty or
+    schema-less file.  Eight threads opening one new store at once all get the same store
+    (one "created" row), and no private file is left behind.  Where hard links are refused,
+    the store is made in place (the test above covers its race)."""
+    import threading
+
+    path = tmp_path / "sub" / "runs.sqlite"
+    barrier = threading.Barrier(8)
+    created, errors = [], []
+
+    def open_it():
+        barrier.wait()
+        try:
+            with RunStore(path) as st:
+                created.append(dict(st.db.execute("SELECT name, value FROM meta"))["created"])
+        except Exception as e:          # pragma: no cover - what the test is looking for
+            errors.append(e)
+
+    threads = [threading.Thread(target=open_it) for _ in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60)
+    assert not errors, errors
+    assert len(created) == 8 and len(set(created)) == 1
+    assert sorted(p.name for p in path.parent.iterdir() if p.name.endswith(".new")) == []
+
+    def no_links(src, dst):
+        raise OSError(1, "hard links not supported here")
+
+    monkeypatch.setattr("refdem.campaign.store.os.link", no_links)
+    other = tmp_path / "nolinks.sqlite"
+    with RunStore(other) as st:
+        assert dict(st.db.execute("SELECT name, value FROM meta"))["format"] == "refdem-run-store"
+    assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".new")] == []
+
+
 def test_wal_mode(tmp_path):
     with RunStore(tmp_path / "runs.sqlite") as store:
         assert store.db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"

@@ -16,6 +16,7 @@ import json
 import os
 import socket
 import sqlite3
+import uuid
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -101,10 +102,11 @@ class RunStore:
         self.path = Path(path)
         self.arrays_dir = self.path.with_name(self.path.name + ".arrays")
         existed = self.path.exists()
+        if not existed:   # a new store (in a folder not made yet: ``--store results/runs.sqlite``)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            existed = self._create_whole()   # True: a whole store is there now (ours or another's)
         if existed:
             self._check_header()
-        else:   # a new store in a folder not made yet (``--store results/runs.sqlite``)
-            self.path.parent.mkdir(parents=True, exist_ok=True)
         try:
             self.db = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
             self.db.row_factory = sqlite3.Row
@@ -115,13 +117,16 @@ class RunStore:
             self._sync = "FULL" if durable else "NORMAL"
             self.db.execute(f"PRAGMA synchronous={self._sync}")
             self.db.execute("PRAGMA foreign_keys=ON")
-            # The schema is written in one write transaction, and whether the database holds any
-            # table is asked again inside it.  Between the file's first page (the WAL pragma
-            # above writes it) and that commit, another process opening the store sees an SQLite
-            # database with no tables: it waits for the lock, then finds the schema made, or
-            # makes it itself.  (Refusing such a file as "not a refdem run store" failed a CI
-            # run once, when a test opened a store its subprocess was creating.)  A database
-            # with tables but no refdem meta is still refused by the check below.
+            # A new store is made whole under another name and linked into place
+            # (_create_whole), so no other process sees it half made.  Where the file system
+            # has no hard links it is made here instead: the schema in one write transaction,
+            # and whether the database holds any table asked again inside it, so that an
+            # opener that finds the file between its first page (the WAL pragma above writes
+            # it) and that commit waits for the lock, then finds the schema made or makes it.
+            # (Refusing such a file as "not a refdem run store" failed a CI run once, when a
+            # test opened a store its subprocess was creating.)  So an SQLite file with no
+            # table at all, which holds nothing, becomes a run store; one with tables but no
+            # refdem meta is still refused by the check below.
             tables = "SELECT count(*) FROM sqlite_master"
             if not self.db.execute(tables).fetchone()[0]:   # (the lock only when it looks empty)
                 with self.transaction():
@@ -146,6 +151,38 @@ class RunStore:
                                     "(restore it from a copy, or pass another --store)") from e
 
     # -- opening ------------------------------------------------------------------------------
+    def _create_whole(self) -> bool:
+        """Make the new store under a private name, schema and all, and hard-link it to
+        :attr:`path` — an atomic step: another process finds no file, or the whole store.
+        Returns True when a whole store is at :attr:`path` (this one, or another process's
+        linked first, which is then opened), False when the file system refuses hard links
+        (the caller then makes the store in place)."""
+        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.new")
+        try:
+            con = sqlite3.connect(tmp, isolation_level=None)
+            try:
+                con.execute("PRAGMA journal_mode=WAL")
+                con.execute("BEGIN IMMEDIATE")
+                for stmt in SCHEMA.split(";"):
+                    if stmt.strip():
+                        con.execute(stmt)
+                con.executemany("INSERT INTO meta VALUES (?, ?)",
+                                [("format", FORMAT), ("schema_version", str(SCHEMA_VERSION)),
+                                 ("key_version", str(KEY_VERSION)), ("created", utc_now())])
+                con.execute("COMMIT")
+            finally:
+                con.close()   # the last connection: its WAL is checkpointed into the file
+            try:
+                os.link(tmp, self.path)
+            except FileExistsError:
+                return True           # another process made it first: open theirs
+            except OSError:
+                return False          # no hard links here: made in place by the caller
+            return True
+        finally:
+            for leftover in (tmp, tmp.with_name(tmp.name + "-wal"), tmp.with_name(tmp.name + "-shm")):
+                leftover.unlink(missing_ok=True)
+
     def _check_header(self) -> None:
         with open(self.path, "rb") as fh:
             head = fh.read(len(SQLITE_MAGIC))
