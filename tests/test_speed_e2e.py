@@ -151,3 +151,17 @@ def test_bench_reports_the_fastest_of_its_repeats(tmp_path):
     assert rec["particle_steps_per_s"] == pytest.approx(256 * 5 / rec["wall_s"], rel=1e-12)
     with pytest.raises(ValueError, match="repeats must be >= 1"):
         run_bed("numpy", 256, steps=5, settle_steps=0, repeats=0)
+    with pytest.raises(SystemExit):                       # refused by the parser, by name
+        cli(["bench", "--backends", "numpy", "--repeats", "0"])
+
+
+def test_bench_picks_by_loop_time_only_when_every_repeat_tells_one():
+    """An external program's repeats are ranked by its own loop time (what the bench
+    compares), the others by wall time; a mixture is ranked by wall time, not one repeat's
+    loop time against another's wall time."""
+    from refdem.app.bench import fastest
+
+    liggghts = [(9.0, 2.0, "a"), (8.0, 2.5, "b"), (9.5, 1.5, "c")]
+    assert fastest(liggghts)[2] == "c"                     # the least loop time, not wall
+    assert fastest([(3.0, None, "a"), (2.0, None, "b")])[2] == "b"
+    assert fastest([(3.0, 0.5, "a"), (2.0, None, "b")])[2] == "b"

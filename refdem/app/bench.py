@@ -80,6 +80,15 @@ def settled_bed_simulation(backend, n: int, steps: int = 200, settle_steps: int 
     return sim
 
 
+def fastest(timed):
+    """The fastest of the repeats ``timed`` ((wall, loop, ...) tuples): by the program's own
+    loop time when every repeat tells one (what the bench compares for an external program),
+    else by wall time — never one repeat's loop time against another's wall time."""
+    if all(t[1] is not None for t in timed):
+        return min(timed, key=lambda t: t[1])
+    return min(timed, key=lambda t: t[0])
+
+
 def run_bed(backend: str, n: int, steps: int = 200, settle_steps: int = 100, workers: int = 1,
             measure_memory: bool = False, repeats: int = 1) -> dict:
     """Settle, then time ``steps`` steps ``repeats`` times from the same settled bed; returns a
@@ -107,9 +116,7 @@ def run_bed(backend: str, n: int, steps: int = 200, settle_steps: int = 100, wor
         if measure_memory:
             tracemalloc.stop()
         timed.append((wall, res.info.get("loop_time"), res, peak))
-    # the fastest by the program's own loop time where it tells one (what the bench compares),
-    # else by wall time
-    wall, loop, res, peak = min(timed, key=lambda t: t[1] if t[1] else t[0])
+    wall, loop, res, peak = fastest(timed)
     # (loop: an external program's own time-stepping time, if it tells)
     # an external program's peak resident memory (all ranks), else the traced NumPy/Python peak
     solver_peak = res.info.get("peak_memory_bytes") or peak

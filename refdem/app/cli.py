@@ -59,6 +59,18 @@ def _cmd_backends(args) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    import argparse
+
+    try:
+        v = int(text)
+    except ValueError:
+        v = 0
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return v
+
+
 def _cmd_bench(args) -> int:
     from refdem.app.bench import main as bench
 
@@ -200,9 +212,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", default="1", help="comma-separated thread/rank counts")
     p.add_argument("--steps", type=int, default=200, help="timed steps per run")
     p.add_argument("--memory", action="store_true", help="also trace peak Python/NumPy memory (slower)")
-    p.add_argument("--repeats", type=int, default=1,
+    p.add_argument("--repeats", type=_positive_int, default=1,
                    help="time each case this many times from one settled bed and report the fastest "
-                        "(every repeat's time is in the JSON); 3 for LIGGGHTS, whose figure is noisy")
+                        "(by the program's own loop time where it tells one, else by wall time; every "
+                        "repeat's times are in the JSON); 3 for LIGGGHTS, whose figure is noisy")
     p.add_argument("--json", default=None, help="write the records to this JSON file")
     p.set_defaults(func=_cmd_bench)
 

@@ -219,7 +219,13 @@ class Experiment:
                 "model": to_jsonable(model), "experiment": self.to_dict(),
                 "key": self.key(be, seed), "seed": int(seed), "dt": result.dt,
                 "steps": result.steps, "time": result.time, "wall_time": result.wall_time,
-                "stop_reason": result.stop_reason, **self.run_info(result)}
+                "stop_reason": result.stop_reason}
+        extra = self.run_info(result)
+        clash = sorted(set(extra) & set(info))
+        if clash:   # an experiment's extras must not overwrite what every run records
+            raise TypeError(f"{type(self).__name__}.run_info returns {clash}, which every run's "
+                            "info already holds; name them otherwise")
+        info.update(extra)
         return Observables(values, self.UNITS, info=info, result=result)
 
     def seeded_simulation_for(self, backend, seed: int):
