@@ -51,13 +51,13 @@ def test_investigate_then_compare_the_final_model(tmp_path, capsys):
     assert _done(store) == n
     printed = capsys.readouterr().out
     assert "fits within the noise" in printed
-    # investigate says first what the loop will cost (refdem.diagnosis.plan), and this loop,
-    # which added one effect, used no more runs than the plan's "long" case
+    # investigate says first what the loop will cost (refdem.diagnosis.plan; its counts are
+    # tested in tests/test_diagnosis_plan.py): one model is a run per condition and seed
     import re
 
-    said = re.search(r"plan: one model = (\d+) DEM runs; .* ([\d,]+) in a long case", printed)
-    assert said is not None
-    assert h.dem_runs.iloc[-1] <= int(said.group(2).replace(",", ""))
+    said = re.findall(r"plan: one model = (\d+) DEM runs; the loop about ([\d,]+)–([\d,]+) runs", printed)
+    conditions = pd.read_csv(DATA).drop(columns=["observable", "value", "std", "n", "unit"]).drop_duplicates()
+    assert said and all(int(one) == 3 * len(conditions) for one, _, _ in said)
 
 
 def test_diagnose_and_add_by_hand(tmp_path, capsys):

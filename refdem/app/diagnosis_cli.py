@@ -122,6 +122,10 @@ def add_subparser(sub) -> None:
     p.add_argument("--store", default="refdem-runs.sqlite", help="campaign store of the timed runs")
     p.add_argument("--executor", default="processes", choices=["serial", "processes", "dask"],
                    help="how the timed runs are run (default processes)")
+    p.add_argument("--scheduler", default=None, help="dask scheduler address (tcp://HOST:PORT)")
+    p.add_argument("--max-steps", type=int, default=None, help="as investigate's")
+    p.add_argument("--max-contenders", type=int, default=None, help="as investigate's")
+    p.add_argument("--no-suggest", action="store_true", help="as investigate's: no separating-test search")
     p.add_argument("--modules", default="", help="comma-separated modules to import first")
     p.set_defaults(func=_cmd_plan)
     p = sub.add_parser("effects", help="list the registered effects")
@@ -152,15 +156,22 @@ def add_subparser(sub) -> None:
     p.set_defaults(func=_cmd_study)
 
 
-def _setup(args):
+def _inputs(args):
+    """(measurements, model spec) of a command, after importing ``--modules``."""
     from refdem.diagnosis.measurements import Measurements
     from refdem.diagnosis.model_spec import ModelSpec
-    from refdem.diagnosis.predict import Predictor
 
     for m in [m for m in args.modules.split(",") if m.strip()]:
         importlib.import_module(m.strip())
     meas = Measurements.from_csv(args.measurements)
     spec = ModelSpec.from_toml(args.model) if args.model else ModelSpec.default()
+    return meas, spec
+
+
+def _setup(args):
+    from refdem.diagnosis.predict import Predictor
+
+    meas, spec = _inputs(args)
     seeds = _seeds(args.seeds) or ()
     predictor = Predictor(meas, backend=args.backend, seeds=seeds, store=args.store,
                           executor=args.executor, workers=args.workers, progress=True,
@@ -219,7 +230,7 @@ def _cmd_investigate(args) -> int:
     from refdem.diagnosis.investigate import investigate
 
     meas, spec, predictor = _setup(args)
-    _say_plan(meas, spec, predictor.seeds, _effects(args))
+    _say_plan(meas, spec, predictor.seeds, _effects(args), args)
     inv = investigate(meas, spec, predictor=predictor, max_steps=args.max_steps,
                       method=args.method, effects=_effects(args), jacobian=args.jacobian,
                       max_rejections=args.patience, max_iterations=args.max_iterations,
@@ -235,15 +246,24 @@ def _cmd_investigate(args) -> int:
     return 0
 
 
-def _say_plan(meas, spec, seeds, effects) -> None:
-    """One line of what the loop will cost (``refdem plan`` gives the whole table)."""
+def _say_plan(meas, spec, seeds, effects, args) -> None:
+    """One line of what the loop will cost (``refdem plan`` gives the whole table), with the
+    loop's own options; said plainly where the plan does not model them."""
     from refdem.diagnosis.plan import plan_loop
 
-    plan = plan_loop(meas, spec, seeds=seeds, effects=effects)
+    plan = plan_loop(meas, spec, seeds=seeds, effects=effects, max_steps=args.max_steps,
+                     max_contenders=args.max_contenders, suggest=not args.no_suggest)
     runs = {name: n for name, n, _, _ in plan.totals()}
+    unmodelled = [o for o, on in (("--method bayes", args.method == "bayes"),
+                                  ("--jacobian broyden", args.jacobian == "broyden"),
+                                  ("--refit-jacobian", args.refit_jacobian is not None),
+                                  ("--patience", args.patience is not None)) if on]
     print(f"plan: one model = {plan.runs_per_model} DEM runs; the loop about "
-          f"{runs['short']:,}–{runs['typical']:,} runs if it adds one effect, "
-          f"{runs['long']:,} in a long case (`refdem plan --time` prices them)", flush=True)
+          f"{runs['short']:,}–{runs['typical']:,} runs in its short and typical cases, "
+          f"{runs['long']:,} in a long one (`refdem plan --time` prices them)"
+          + (f"; priced for Gauss–Newton with finite differences, not {', '.join(unmodelled)}"
+             if unmodelled else "") + (f"; plus the fresh-seed judgement, {plan.runs_per_model} runs"
+                                      if _seeds(args.fresh_seeds) else ""), flush=True)
 
 
 def _cmd_add(args) -> int:
@@ -265,24 +285,20 @@ def _cmd_add(args) -> int:
 def _cmd_plan(args) -> int:
     import os
 
-    from refdem.diagnosis.measurements import Measurements
-    from refdem.diagnosis.model_spec import ModelSpec
     from refdem.diagnosis.plan import plan_loop, time_conditions
-    from refdem.diagnosis.predict import Predictor
 
-    for m in [m for m in args.modules.split(",") if m.strip()]:
-        importlib.import_module(m.strip())
-    meas = Measurements.from_csv(args.measurements)
-    spec = ModelSpec.from_toml(args.model) if args.model else ModelSpec.default()
     seeds = _seeds(args.seeds) or (1001, 1002, 1003)
-    workers = args.workers or os.cpu_count() or 1
+    args.workers = args.workers or os.cpu_count() or 1
     timings = None
     if args.time:
-        with Predictor(meas, backend=args.backend, seeds=seeds, store=args.store,
-                       executor=args.executor, workers=workers, progress=True) as pred:
+        meas, spec, pred = _setup(args)
+        with pred:
             timings = time_conditions(meas, spec, predictor=pred)
+    else:
+        meas, spec = _inputs(args)
     print(plan_loop(meas, spec, seeds=seeds, effects=_effects(args), timings=timings,
-                    workers=workers).report())
+                    workers=args.workers, max_steps=args.max_steps,
+                    max_contenders=args.max_contenders, suggest=not args.no_suggest).report())
     return 0
 
 

@@ -1,70 +1,126 @@
 """What an ``investigate`` loop will cost, before it runs (``refdem plan``).
 
 A loop on real DEM runs takes hours on a workstation: the 13-condition three-test set of
-docs/diagnosis/dem_thirteen_conditions needs about 1,300 runs, 4–5 h on two cores.  A user
-should know that before starting it, and should see which choices change it (the seeds, the
-free parameters, the effects tested, the stop within the noise).  This module counts the runs
-of each stage from the same objects the loop uses — the measurements' conditions, the model's
-free parameters, :func:`refdem.diagnosis.diagnose.probes_for`'s probes, and
-:func:`refdem.diagnosis.investigate.add_effect`'s refit models — and, with ``timings``, turns
-them into core-seconds and wall time.
+docs/diagnosis/dem_thirteen_conditions needs some 1,300–1,600 runs, 3–4 h on two cores.  A
+user should know that before starting it, and should see which choices change it (the
+seeds, the free parameters, the effects tested, the stop within the noise).  This module
+counts the runs of each stage from the same objects the loop uses — the measurements'
+conditions, the model's free parameters, :func:`refdem.diagnosis.diagnose.probes_for`'s
+probes, :func:`refdem.diagnosis.investigate.add_effect`'s refit models,
+:func:`refdem.diagnosis.candidates.default_candidates`' candidate points — and, with
+``timings``, turns them into core-seconds and a wall time (each batch of runs packed onto the
+workers longest first, so a batch smaller than the workers leaves some idle).
 
-What is counted exactly and what is assumed:
+What is counted exactly, and what is assumed (``refdem investigate``'s defaults: Gauss–Newton
+with finite-difference Jacobians, the refits seeded by the diagnosis):
 
 * **one model** (a parameter vector) is one run per condition and seed: ``conditions × seeds``
   runs (several observables of one run share it; the Predictor groups them the same way);
-* **the calibration** (Levenberg–Marquardt with finite-difference Jacobians,
-  :mod:`refdem.diagnosis.fit`): ``1 + k`` models for the first Jacobian (k free parameters),
-  ``1 + k`` more for each accepted step (the trial, then a new Jacobian there), one model for
-  each rejected trial.  *How many steps* a calibration takes is not known in advance — that
-  is the assumption of each scenario, printed with it;
-* **the diagnosis**: the calibrated point again and one model per tested effect parameter (a
+* **a calibration** (:mod:`refdem.diagnosis.fit`, k free parameters): the start and its
+  Jacobian, ``1 + k`` models; each accepted step the trial and a new Jacobian there,
+  ``1 + k``; each rejected trial one model (:func:`calibration_models`);
+* **a diagnosis**: the calibrated point again and one model per tested effect parameter (a
   discrete effect: one), all at the sensitivity seeds, which are not the calibration's
   (:func:`refdem.diagnosis.diagnose.sensitivity_seeds` says why); a second look from the
-  start point, when the loop takes it, costs at most the same again;
-* **a refit** of effect e (``refdem investigate``'s default Jacobian; ``--refit-jacobian
-  broyden`` costs one model per step until its final check): ``1 + k + p_e`` models per accepted step (p_e: the effect's
-  parameters freed; 0 for a discrete effect; the loop frees only those the diagnosis saw
-  above the noise, so this is an upper bound), its first Jacobian taken from the diagnosis
-  (``jacobian="auto"``, the default), plus its rejected trials; a contender raced out by an
-  earlier refit stops after its first step (:func:`refdem.diagnosis.investigate.race_bound`).
+  start point, when the loop takes it, costs at most as much again; the search for a
+  separating test, when an effect is "cannot tell" (not with ``--no-suggest``), at most
+  ``1 + k`` + the probes' models at the candidate points;
+* **a refit** with k' free parameters: its start, one model when the diagnosis seeds its
+  Jacobian (a discrete effect is not seeded: ``1 + k'``), then as a calibration, plus a final
+  Jacobian (k') when it accepted no step (:func:`refit_models`); the loop frees only the
+  effect parameters the diagnosis saw above the noise, so k' is an upper bound; a contender
+  raced out by an earlier refit stops at its start (:func:`refdem.diagnosis.investigate.race_bound`);
+* *how many steps* each search takes, how many contenders are refitted, whether a second look
+  or a suggestion is taken: not known before the loop runs — the assumptions of each
+  scenario (:data:`SCENARIOS`), printed with it.  After an effect is added the next
+  diagnosis and refits are priced on the model with it (its parameters free, no longer
+  tested).
 
 The counts of shipped loops, for scale: the 7-condition three-test loop with ``--noise-tol
 0.5`` took 630 runs (calibration 1 accepted step; refits: cohesion 12 models, the rolling law
-raced out after 3), the same loop without the stop 1,512
-(docs/diagnosis/README.md, "Measured").
+raced out after 3), the same loop without the stop 1,512 (docs/diagnosis/README.md,
+"Measured"; both made by scripts/diagnosis_dem_case.py, without suggestions and with
+Broyden-updated refits).
 """
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass, field
 
 from refdem.errors import InvalidParameterError
 
-#: the scenarios :func:`plan_loop` prices: (name, calibration's accepted steps, its rejected
-#: trials, refits' accepted steps, their rejected trials, contenders refitted, second looks,
-#: effects added).  Each ends with the model fitting after its last effect is added (the loop
-#: then stops without a further diagnosis).  Chosen to bracket the shipped DEM loops (module
-#: docstring): "short" is the 7-condition loop with --noise-tol 0.5 (measured 630 runs; priced
-#: here at 672, with the dearest contender raced and finite-difference refits — that loop,
-#: run by scripts/diagnosis_dem_case.py, refitted with Broyden's update, whose relinearisation
-#: at convergence made its cohesion refit 12 models all the same), "typical" the same with the 13-condition
-#: loop's first calibration (3 accepted steps), "long" a loop without the stop that takes a
-#: second look at each diagnosis and adds two effects.
+
+@dataclass(frozen=True)
+class Scenario:
+    """One set of assumptions about a loop's path (the module docstring says which are)."""
+    name: str
+    calibration_steps: int          # accepted steps of the first calibration
+    calibration_rejected: int       # its rejected trials
+    refit_steps: int                # accepted steps of the winning refit
+    refit_rejected: int             # its rejected trials
+    contenders: int                 # effects refitted per step (the winner and those raced out)
+    second_looks: bool              # a second look from the start at each diagnosis
+    suggestions: bool               # a search for a separating test at each diagnosis
+    added: int                      # effects added before the model fits
+
+    def assumption(self) -> str:
+        if self.added == 0:
+            return (f"calibration {self.calibration_steps} accepted step(s), "
+                    f"{self.calibration_rejected} rejected; no effect added (--max-steps 0)")
+        return (f"calibration {self.calibration_steps} accepted step(s), {self.calibration_rejected} "
+                f"rejected; {self.contenders} contender(s) refitted per step, the winner in "
+                f"{self.refit_steps} step(s) ({self.refit_rejected} rejected); {self.added} effect(s) "
+                "added, then the model fits"
+                + ("; a second look at each diagnosis" if self.second_looks else "")
+                + ("; a search for a separating test at each diagnosis" if self.suggestions else ""))
+
+
+#: the scenarios :func:`plan_loop` prices, chosen to bracket the shipped DEM loops: "short" is
+#: the 7-condition loop with --noise-tol 0.5 (measured 630 runs; priced here with
+#: finite-difference refits and the dearest contender, 609), "typical" the same with the
+#: 13-condition loop's first calibration (3 accepted steps) and one search for a separating
+#: test, "long" a loop without the stop that takes every second look and search and adds two
+#: effects
 SCENARIOS = (
-    ("short", 1, 0, 2, 2, 2, 0, 1),
-    ("typical", 3, 0, 2, 2, 2, 0, 1),
-    ("long", 6, 3, 4, 3, 2, 1, 2),
+    Scenario("short", 1, 0, 2, 2, 2, False, False, 1),
+    Scenario("typical", 3, 0, 2, 2, 2, False, True, 1),
+    Scenario("long", 6, 3, 4, 3, 2, True, True, 2),
 )
+
+
+def calibration_models(k: int, accepted: int, rejected: int) -> int:
+    """Models a Gauss–Newton calibration with finite-difference Jacobians runs (module
+    docstring): the start and its Jacobian, the trial and a new Jacobian per accepted step,
+    one model per rejected trial."""
+    return (1 + k) * (1 + accepted) + rejected
+
+
+def refit_models(k: int, accepted: int, rejected: int, *, seeded: bool = True, looked: int = 0) -> int:
+    """Models a refit with ``k`` free parameters runs: its start (seeded by the diagnosis: one
+    model; else with its Jacobian, ``1 + k``), one finite difference there for each of the
+    effect's parameters the diagnosis left fixed (``looked``:
+    :func:`refdem.diagnosis.investigate.look_at_refit_start`), each accepted step ``1 + k``,
+    each rejected trial one, and a final Jacobian when no step was accepted after a seeded
+    start.  The plan prices every effect parameter freed (``looked`` 0, k the largest)."""
+    start = 1 if seeded else 1 + k
+    final = k if (seeded and accepted == 0) else 0
+    return start + looked + (1 + k) * accepted + rejected + final
 
 
 @dataclass
 class StageCost:
-    """One stage of the loop: how many models, and so runs (and core-seconds, when timed)."""
+    """One stage of the loop: its batches of models (each batch run at once), runs, and with
+    timings its core-seconds and wall time."""
     stage: str
-    models: int
+    batches: list                   # models per batch
     runs: int
     core_s: float | None = None
+    wall_s: float | None = None
     note: str = ""
+
+    @property
+    def models(self) -> int:
+        return sum(self.batches)
 
 
 @dataclass
@@ -74,52 +130,57 @@ class LoopPlan:
     conditions: int
     seeds: int
     free: list
-    probes: list                    # (effect name, parameters tested, models)
-    refits: list                    # (effect name, parameters freed, models per accepted step)
+    probes: list                    # (effect name, parameters tested, models), on the start model
+    refits: list                    # (effect name, free parameters of its refit, discrete?)
+    candidate_conditions: int       # conditions of the candidate points (suggestions)
     core_s_per_model: float | None  # Σ over conditions of one run's time × seeds (timed), else None
-    timed: dict = field(default_factory=dict)   # condition label -> seconds of its timed run
-    scenarios: list = field(default_factory=list)   # (name, assumption, [StageCost ...])
+    timed: dict = field(default_factory=dict)       # condition label -> seconds of its timed run
+    scenarios: list = field(default_factory=list)   # (Scenario, [StageCost ...])
     workers: int = 1
+    max_steps: int | None = None
 
     @property
     def runs_per_model(self) -> int:
         return self.conditions * self.seeds
 
     def totals(self) -> list[tuple]:
-        """(scenario, runs, core-seconds or None, wall hours on ``workers`` or None)."""
+        """(scenario name, runs, core-seconds or None, wall hours on ``workers`` or None)."""
         out = []
-        for name, _, stages in self.scenarios:
+        for sc, stages in self.scenarios:
             runs = sum(s.runs for s in stages)
-            cs = None if self.core_s_per_model is None else sum(s.core_s for s in stages)
-            out.append((name, runs, cs, None if cs is None else cs / max(self.workers, 1) / 3600))
+            timed = self.core_s_per_model is not None
+            cs = sum(s.core_s for s in stages) if timed else None
+            wall = sum(s.wall_s for s in stages) / 3600 if timed else None
+            out.append((sc.name, runs, cs, wall))
         return out
 
     def report(self) -> str:
         k = len(self.free)
+        n_probe = sum(m for _, _, m in self.probes)
         lines = [f"Loop plan: {self.points} points at {self.conditions} conditions, "
                  f"{self.seeds} model seeds: one model = {self.runs_per_model} DEM runs",
                  f"free parameters (k = {k}): {', '.join(self.free) or 'none'}",
                  "the diagnosis tests: " + "; ".join(f"{e} ({', '.join(n)}: {m} model{'s' * (m != 1)})"
                                                     for e, n, m in self.probes)
-                 + f" — with the calibrated point at the sensitivity seeds "
-                   f"{1 + sum(m for _, _, m in self.probes)} models, "
-                   f"{(1 + sum(m for _, _, m in self.probes)) * self.runs_per_model} runs",
-                 "a refit costs, per accepted step: " + "; ".join(
-                     f"{e} {m} models ({m * self.runs_per_model} runs)" for e, _, m in self.refits)]
+                 + f" — with the calibrated point at the sensitivity seeds {1 + n_probe} models, "
+                   f"{(1 + n_probe) * self.runs_per_model} runs",
+                 "a refit's free parameters: " + "; ".join(
+                     f"{e} {kr}" + (" (another sub-model)" if d else "") for e, kr, d in self.refits)]
         if self.timed:
             lines.append("one run at the start point (seed as timed), per condition:")
+            total = sum(self.timed.values())
             for c, t in sorted(self.timed.items(), key=lambda kv: -kv[1]):
-                share = t / sum(self.timed.values())
-                lines.append(f"  {t:8.1f} s  {100 * share:4.0f} %  {c}")
-            lines.append(f"  one model: {self.core_s_per_model:.0f} core-s "
-                         f"({self.seeds} seeds); runs at calibrated parameters can cost more "
-                         "(on the 13-condition loop the first calibration's runs took 1.25x "
-                         "its start point's: the fit raised the frictions)")
+                lines.append(f"  {t:8.1f} s  {100 * t / total:4.0f} %  {c}")
+            lines.append(f"  one model: {self.core_s_per_model:.0f} core-s ({self.seeds} seeds); runs "
+                         "at calibrated parameters can cost more (on the 13-condition loop the first "
+                         "calibration's runs took 1.25x its start point's: the fit raised the frictions)")
+        if self.max_steps is not None:
+            lines.append(f"at most {self.max_steps} effect(s) added (--max-steps)")
         lines.append("")
-        for name, assumption, stages in self.scenarios:
-            lines.append(f"scenario {name!r}: {assumption}")
+        for sc, stages in self.scenarios:
+            lines.append(f"scenario {sc.name!r}: {sc.assumption()}")
             for s in stages:
-                t = "" if s.core_s is None else f"  {s.core_s / 3600:6.2f} core-h"
+                t = "" if s.core_s is None else f"  {s.core_s / 3600:6.2f} core-h {s.wall_s / 3600:5.2f} h"
                 lines.append(f"  {s.stage:<34s} {s.models:4d} models {s.runs:6d} runs{t}"
                              + (f"  ({s.note})" if s.note else ""))
         lines.append("")
@@ -127,9 +188,20 @@ class LoopPlan:
             t = "" if cs is None else (f", {cs / 3600:.1f} core-h, about {wall:.1f} h on "
                                        f"{self.workers} worker{'s' * (self.workers != 1)}")
             lines.append(f"{name:>8s}: {runs:6d} runs{t}")
-        lines.append("A rerun on the same store computes only what is missing; --noise-tol 0.5 is "
-                     "what makes the short scenarios likely on DEM data (docs/diagnosis/study.md).")
+        lines.append("A rerun on the same store computes only what is missing; --noise-tol 0.5 makes "
+                     "the short scenarios likely on DEM data (docs/diagnosis/study.md); --no-suggest "
+                     "leaves out the searches for a separating test.")
         return "\n".join(lines)
+
+
+def makespan(times, workers: int) -> float:
+    """Seconds for ``workers`` to run jobs of these times, longest first onto the first free
+    worker.  An estimate of a batch's wall time: the campaign executors hand runs out as
+    workers free up but in the order they were asked for, which can leave a long run last."""
+    free = [0.0] * max(int(workers), 1)
+    for t in sorted(times, reverse=True):
+        heapq.heapreplace(free, free[0] + t)
+    return max(free) if len(times) else 0.0
 
 
 def _condition_label(experiment: str, conditions) -> str:
@@ -138,12 +210,20 @@ def _condition_label(experiment: str, conditions) -> str:
 
 
 def plan_loop(measurements, spec=None, *, seeds=(1001, 1002, 1003), effects=None,
-              timings: dict | None = None, workers: int = 1) -> LoopPlan:
+              timings: dict | None = None, workers: int = 1, max_steps: int | None = None,
+              max_contenders: int | None = None, suggest: bool = True,
+              scenarios=SCENARIOS) -> LoopPlan:
     """The runs (and, with ``timings``, the time) of ``investigate`` on ``measurements`` from
-    ``spec`` (default: the paper's model), in the scenarios of :data:`SCENARIOS`.
+    ``spec`` (default: the paper's model), in each of ``scenarios``.
 
     ``timings``: (experiment, conditions) -> seconds of one run (:func:`time_conditions`
-    measures them); ``workers``: the runs in parallel, for the wall-time column."""
+    measures them; a candidate point's condition is priced at its experiment's mean);
+    ``workers``: the runs in parallel, for the wall time; ``max_steps``, ``max_contenders``,
+    ``suggest``: as :func:`refdem.diagnosis.investigate.investigate`'s, capping the
+    scenarios' effects added and contenders, and leaving out the suggestions."""
+    from dataclasses import replace
+
+    from refdem.diagnosis.candidates import default_candidates
     from refdem.diagnosis.diagnose import probes_for
     from refdem.diagnosis.effects import EFFECTS
     from refdem.diagnosis.investigate import add_effect
@@ -160,14 +240,11 @@ def plan_loop(measurements, spec=None, *, seeds=(1001, 1002, 1003), effects=None
     for p in points:
         groups.setdefault(p.run_key(), []).append(p)
     effects = list(EFFECTS.values()) if effects is None else list(effects)
-    k = len(spec.free_names())
-    probes = [(p.effect.name, list(p.names), len(p.specs)) for p in probes_for(spec, effects)]
-    refits = []
-    for name, names, _ in probes:
-        eff = next(e for e in effects if e.name == name)
-        k_refit = len(add_effect(spec, eff).free_names())
-        refits.append((name, names, 1 + k_refit))
-    per_model = None
+    candidates = default_candidates(points) if suggest else []
+    cand_groups = sorted({p.run_key() for p in candidates})
+    m = len(seeds)
+
+    per_run = None
     timed = {}
     if timings is not None:
         missing = [g for g in groups if g not in timings]
@@ -175,39 +252,73 @@ def plan_loop(measurements, spec=None, *, seeds=(1001, 1002, 1003), effects=None
             raise InvalidParameterError(f"no timing for {len(missing)} condition(s), e.g. "
                                         f"{_condition_label(*missing[0])}")
         timed = {_condition_label(*g): float(timings[g]) for g in groups}
-        per_model = sum(timed.values()) * len(seeds)
-    plan = LoopPlan(points=len(points), conditions=len(groups), seeds=len(seeds),
-                    free=list(spec.free_names()), probes=probes, refits=refits,
-                    core_s_per_model=per_model, timed=timed, workers=int(workers))
-    n_probe = sum(m for _, _, m in probes)
-    # the refits priced: the dearest contenders first (a pessimistic choice of which are refitted)
-    dearest = sorted((m for _, _, m in refits), reverse=True)
+        per_run = [float(timings[g]) for g in groups for _ in seeds]   # one model's runs
+        by_exp = {}
+        for g in groups:
+            by_exp.setdefault(g[0], []).append(float(timings[g]))
+        mean_all = sum(per_run) / len(per_run)
+        per_cand = [sum(by_exp[g[0]]) / len(by_exp[g[0]]) if g[0] in by_exp else mean_all
+                    for g in cand_groups for _ in seeds]
 
-    def stage(name, models, note=""):
-        return StageCost(name, models, models * plan.runs_per_model,
-                         None if per_model is None else models * per_model, note)
+    def probes_of(s):
+        return [(p.effect.name, list(p.names), len(p.specs)) for p in probes_for(s, effects)]
 
-    for name, cal_acc, cal_rej, ref_acc, ref_rej, contenders, looks, added in SCENARIOS:
-        stages = []
-        for step in range(added + 1):
-            if step == 0:
-                stages.append(stage("calibration", (1 + k) * (1 + cal_acc) + cal_rej,
-                                    f"{cal_acc} accepted step(s), {cal_rej} rejected"))
-            if step == added or not dearest:
-                continue              # the model fits: the loop stops without diagnosing it
-            stages.append(stage(f"diagnosis {step}", (1 + n_probe) * (1 + looks),
-                                "and a second look from the start" if looks else ""))
-            first = dearest[0]
-            stages.append(stage(f"refit {step + 1}: the winner", first * ref_acc + ref_rej,
-                                f"{ref_acc} accepted step(s), {ref_rej} rejected"))
-            for c in range(1, min(contenders, len(dearest))):
-                stages.append(stage(f"refit {step + 1}: contender {c + 1}", dearest[c],
-                                    "raced out after its first step"))
-        assumption = (f"calibration {cal_acc} accepted step(s), {cal_rej} rejected; {contenders} "
-                      f"contender(s) refitted per step, the winner in {ref_acc} step(s); "
-                      f"{added} effect(s) added, then the model fits"
-                      + (", a second look at each diagnosis" if looks else ""))
-        plan.scenarios.append((name, assumption, stages))
+    def refits_of(s):
+        out = []
+        for name, _, _ in probes_of(s):
+            eff = next(e for e in effects if e.name == name)
+            out.append((name, len(add_effect(s, eff).free_names()), bool(eff.discrete)))
+        return out
+
+    plan = LoopPlan(points=len(points), conditions=len(groups), seeds=m, free=list(spec.free_names()),
+                    probes=probes_of(spec), refits=refits_of(spec), candidate_conditions=len(cand_groups),
+                    core_s_per_model=None if per_run is None else sum(per_run), timed=timed,
+                    workers=int(workers), max_steps=max_steps)
+
+    def stage(name, batches, note="", at_candidates=False):
+        batches = [b for b in batches if b > 0]
+        runs_per = len(cand_groups) * m if at_candidates else plan.runs_per_model
+        runs = sum(batches) * runs_per
+        if per_run is None:
+            return StageCost(name, batches, runs, note=note)
+        times = per_cand if at_candidates else per_run
+        core = sum(batches) * sum(times)
+        wall = sum(makespan(times * b, workers) for b in batches)
+        return StageCost(name, batches, runs, core, wall, note)
+
+    for sc in scenarios:
+        added = sc.added if max_steps is None else min(sc.added, max_steps)
+        contenders = sc.contenders if max_contenders is None else min(sc.contenders, max_contenders)
+        sc = replace(sc, added=added, contenders=contenders, suggestions=sc.suggestions and suggest)
+        k = len(spec.free_names())
+        stages = [stage("calibration", [1, k] + [1, k] * sc.calibration_steps + [1] * sc.calibration_rejected,
+                        f"{sc.calibration_steps} accepted step(s), {sc.calibration_rejected} rejected")]
+        cur = spec
+        for step in range(added):
+            n_probe = sum(n for _, _, n in probes_of(cur))
+            k = len(cur.free_names())
+            stages.append(stage(f"diagnosis {step}", [1 + n_probe]))
+            if sc.second_looks:
+                stages.append(stage(f"diagnosis {step}: second look", [1 + n_probe],
+                                    "at most; from the start point"))
+            if sc.suggestions and cand_groups:
+                stages.append(stage(f"diagnosis {step}: suggestion", [1 + k + n_probe],
+                                    f"at most; {len(cand_groups)} candidate conditions", at_candidates=True))
+            # the winner priced as the dearest refit, the contenders raced out at their start
+            refits = sorted(refits_of(cur), key=lambda r: -refit_models(r[1], 1, 0, seeded=not r[2]))
+            if not refits:
+                break
+            name, kw, discrete = refits[0]
+            acc, rej = sc.refit_steps, sc.refit_rejected
+            start = [1] if not discrete else [1, kw]
+            stages.append(stage(f"refit {step + 1}: {name}", start + [1, kw] * acc + [1] * rej
+                                + ([kw] if acc == 0 and not discrete else []),
+                                f"the dearest; {acc} accepted step(s), {rej} rejected"))
+            for other, ko, disc_o in refits[1:contenders]:
+                stages.append(stage(f"refit {step + 1}: {other}", [1] if not disc_o else [1, ko],
+                                    "raced out at its start"))
+            cur = add_effect(cur, next(e for e in effects if e.name == name))
+        plan.scenarios.append((sc, stages))
     return plan
 
 
@@ -224,5 +335,9 @@ def time_conditions(measurements, spec=None, *, predictor, seed: int | None = No
     out = {}
     for (g0, g1, s), task in predictor.tasks(spec, (seed,)).items():
         run = predictor.store.get(task.key)
-        out[(g0, g1)] = float((run.get("provenance") or {}).get("wall_time", 0.0))
+        t = (run.get("provenance") or {}).get("wall_time")
+        if t is None:
+            raise InvalidParameterError(f"the stored run of {_condition_label(g0, g1)} (key "
+                                        f"{task.key[:12]}…) records no wall time: it cannot price the loop")
+        out[(g0, g1)] = float(t)
     return out
