@@ -23,6 +23,8 @@ stopped call resumes).  Cases:
   DEM), at the one condition where the fingerprint table sees that spread -- the lifted
   cylinder at d = 6 mm, Dc = 120 mm (height and fitted angle, heap height) -- with the cylinder
   at Dc = 80 mm and the funnel at d = 6, 8 mm beside it: 4 conditions, 8 points;
+  polydispersity_with_drum: the same with the drum at 30 rpm, d = 6 and 8 mm (6 conditions,
+  10 points): the test that the first case's "cannot tell" needs;
 * liggghts_cohesion / liggghts_negative: the laboratory is LIGGGHTS (another DEM code, each
   code in its own conventions), the model numba: cohesion as in three_tests_cohesion, or
   nothing, hidden in the funnel and lifted-cylinder points of that set (no drum: too slow on
@@ -77,6 +79,11 @@ POLY = (FUNNEL + [("LiftedCylinder", {"particle_diameter": 0.006, "cylinder_diam
                   for obs in ("angle_height_deg", "angle_fit_deg")]
         + [("LiftedCylinder", {"particle_diameter": 0.006, "cylinder_diameter": 0.12}, obs)
            for obs in ("angle_height_deg", "angle_fit_deg", "heap_height")])
+#: POLY with the drum at 30 rpm, d = 6 and 8 mm: on POLY alone the spread's projected
+#: fingerprint is the rolling law's and JKR cohesion's (|cos| 0.965: "cannot tell"), and the
+#: fingerprint table's drum sees the rolling law and cohesion but not the spread
+POLY_DRUM = POLY + [("RotatingDrum", {"particle_diameter": d, "rpm": 30.0}, "dynamic_angle_deg")
+                    for d in (0.006, 0.008)]
 COH2 = {"soil_soil.cohesion_energy_density": 2.0e4, "soil_wall.cohesion_energy_density": 2.0e4}
 #: case -> (hidden effect or None, its values, points measured, points given to the diagnosis)
 CASES = {
@@ -85,6 +92,7 @@ CASES = {
     "thirteen_conditions_cohesion": ("cohesion", COH2, THIRTEEN, THIRTEEN),
     "funnel_only_cohesion": ("cohesion", COH2, THREE, FUNNEL),
     "polydispersity": ("polydispersity", {"size.relative_spread": 0.2}, POLY, POLY),
+    "polydispersity_with_drum": ("polydispersity", {"size.relative_spread": 0.2}, POLY_DRUM, POLY_DRUM),
     "wall_friction": ("wall_friction", {"soil_wall.friction": 0.3}, CYL10, CYL10),
     "cohesion": ("cohesion", {"soil_soil.cohesion_energy_density": 4.0e4,
                               "soil_wall.cohesion_energy_density": 4.0e4}, CYL10, CYL10),
