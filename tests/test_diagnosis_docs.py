@@ -150,7 +150,7 @@ def test_dem_negative_control_adds_nothing(dem_tutorial):
     assert s["negative_verdicts"] and "likely missing" not in s["negative_verdicts"].values()
 
 
-@pytest.mark.parametrize("case", ["dem_three_tests", "liggghts_blind"])
+@pytest.mark.parametrize("case", ["dem_three_tests", "liggghts_blind", "dem_polydispersity/cylinder_and_funnel"])
 def test_the_shipped_dem_store_is_what_the_code_computes(case):
     """Stored runs of a shipped store computed again, here: the store is only worth replaying
     while the engine still gives its numbers.  If this fails, the engine's numbers changed:
@@ -308,3 +308,42 @@ def test_the_thirteen_condition_data_repeat_the_three_test_data_where_they_meet(
     for q in ("value", "std"):
         assert np.allclose(both[f"{q}_13"], both[f"{q}_3"], rtol=1e-14, atol=0), q
     assert (both.value_13 == both.value_3).sum() == 9 and (both.std_13 == both.std_3).sum() == 8
+
+
+def _replay_dem_case(case: str, folder: Path, tmp_path, **kw):
+    """A shipped DEM case folder replayed from a copy of its store (opening a store writes to
+    it), computing nothing: a changed engine or decision shows up as missing runs."""
+    import shutil
+
+    shutil.copy(folder / "runs.sqlite", tmp_path / "runs.sqlite")
+    return _dem_case().main(case, tmp_path / "out", "serial", None, tmp_path / "runs.sqlite", 1,
+                            refit_max_iterations=6, replay=folder, noise_tol=0.5, **kw)
+
+
+def test_a_hidden_size_spread_in_the_cylinder_and_funnel_is_told_but_not_singled_out(tmp_path):
+    """docs/diagnosis/dem_polydispersity/README.md, first case: radii uniform in r(1 ± 0.2)
+    hidden in the lifted cylinder at d = 6 mm (Dc = 80, 120 mm) and the funnel (d = 6, 8 mm),
+    made 25 Dec 2026 on numba.  Measured: the model without the spread fails (chi2 69.8 on
+    6 dof, p 0.00055; the 120 mm cylinder's points at z = 4.1-4.8), the calibration stops at
+    its start (the next step promised 6.9 against a comparison noise of 24.1); the spread's
+    one-step estimate is 0.230 (truth 0.2) and its score p (Holm) 0.0015, but its projected
+    fingerprint is the rolling law's and JKR cohesion's (|cos| 0.965 each): "cannot tell",
+    nothing named, the loop stops and says so.  An honest "cannot tell", not a wrong effect."""
+    from refdem.diagnosis.diagnose import CANNOT_TELL, LIKELY
+
+    folder = ROOT / "docs" / "diagnosis" / "dem_polydispersity" / "cylinder_and_funnel"
+    inv = _replay_dem_case("polydispersity", folder, tmp_path)
+    cmp0, diag0, _ = inv.steps[0]
+    assert cmp0.lof.p_value < 0.01
+    assert cmp0.fit.stopped_because.startswith("converged within the noise")
+    assert diag0.top_missing() is None
+    assert LIKELY not in diag0.verdicts.values()          # no effect wrongly named
+    for e in ("polydispersity", "rolling_law", "cohesion_jkr"):
+        assert diag0.verdicts[e] == CANNOT_TELL
+    sim = diag0.similarity
+    assert sim.loc["polydispersity", "rolling_law"] >= 0.95 and sim.loc["polydispersity", "cohesion_jkr"] >= 0.95
+    spread = diag0.estimates["polydispersity"]["size.relative_spread"]
+    truth = json.loads((folder / "truth.json").read_text())["values"]["size.relative_spread"]
+    assert abs(spread / truth - 1) < 0.3, spread            # measured 0.230 against 0.2
+    assert inv.stopped_because.startswith("no effect is likely missing; cannot tell")
+    assert len(inv.steps) == 1
