@@ -232,6 +232,27 @@ def replay_shipped(folder: str, noise_tol, *, race_z=None, quiet: bool = True):
                     replay=case_dir, noise_tol=noise_tol, race_z=race_z)
 
 
+def replay_first_step(folder: Path, store_path: Path, noise_tol=None):
+    """(comparison, diagnosis, run keys) of a case folder's first step — the calibration and the
+    diagnosis, as :func:`main`'s loop makes them — replayed from ``store_path`` computing
+    nothing: for a loop whose store holds that step's runs and not yet its refits.  A call
+    that departs from the loop's own (other settings, a changed engine) finds runs missing."""
+    from refdem.diagnosis.compare import compare
+    from refdem.diagnosis.diagnose import diagnose
+
+    meas = Measurements.from_csv(Path(folder) / "measurements.csv")
+    base = ModelSpec.from_toml(ROOT / "docs" / "diagnosis" / "tutorial_model.toml")
+    with Predictor(meas, backend="numba", seeds=MODEL_SEEDS, store=RunStore(store_path),
+                   store_only=True, executor="serial", progress=False) as pred:
+        # investigate's step 0 with this script's settings (main)
+        cmp = compare(meas, base, predictor=pred, max_iterations=MAX_ITERATIONS, progress=None,
+                      jacobian="finite-difference", final_jacobian=True, label="calibration",
+                      max_rejections=PATIENCE, noise_tol=noise_tol)
+        diag = diagnose(cmp, predictor=pred, candidates=[], progress=None, step=0)
+        keys = sorted(pred.keys_used)
+    return cmp, diag, keys
+
+
 def run_time(store, keys) -> dict:
     """Runs and run time (s, from each run's provenance) per experiment of the runs ``keys``
     in ``store``: what the loop costs, whether its runs were computed now or found there."""
