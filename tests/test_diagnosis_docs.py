@@ -347,3 +347,11 @@ def test_a_hidden_size_spread_in_the_cylinder_and_funnel_is_told_but_not_singled
     assert abs(spread / truth - 1) < 0.3, spread            # measured 0.230 against 0.2
     assert inv.stopped_because.startswith("no effect is likely missing; cannot tell")
     assert len(inv.steps) == 1
+    # the first step alone (scripts/diagnosis_dem_case.py's replay_first_step, for a loop whose
+    # refits are not stored yet) is the loop's own: the same numbers and the same runs
+    import shutil
+
+    shutil.copy(folder / "runs.sqlite", tmp_path / "again.sqlite")
+    cmp_b, diag_b, keys = _dem_case().replay_first_step(folder, tmp_path / "again.sqlite", noise_tol=0.5)
+    assert cmp_b.lof.chi2 == cmp0.lof.chi2 and diag_b.verdicts == diag0.verdicts
+    assert keys == sorted(json.loads((folder / "keys.json").read_text()))
