@@ -225,11 +225,12 @@ def replay_shipped(folder: str, noise_tol, *, race_z=None, quiet: bool = True):
     import tempfile
 
     case_dir = ROOT / "docs" / "diagnosis" / folder
-    tmp = Path(tempfile.mkdtemp(prefix="refdem-replay-"))
-    shutil.copy(case_dir / "runs.sqlite", tmp / "runs.sqlite")
-    with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
-        return main("three_tests_cohesion", tmp / "out", "serial", 1, tmp / "runs.sqlite", 1, 6,
-                    replay=case_dir, noise_tol=noise_tol, race_z=race_z)
+    with tempfile.TemporaryDirectory(prefix="refdem-replay-") as d:   # removed afterwards
+        tmp = Path(d)
+        shutil.copy(case_dir / "runs.sqlite", tmp / "runs.sqlite")
+        with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
+            return main("three_tests_cohesion", tmp / "out", "serial", 1, tmp / "runs.sqlite", 1, 6,
+                        replay=case_dir, noise_tol=noise_tol, race_z=race_z)
 
 
 def replay_first_step(folder: Path, store_path: Path, noise_tol=None):

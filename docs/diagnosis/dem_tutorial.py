@@ -86,9 +86,15 @@ def replay_and_show(meas, model, store, out: Path):
 
 def main(out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
-    # a copy of the shipped store: replaying writes bookkeeping rows, the original stays as shipped
-    store = Path(tempfile.mkdtemp(prefix="refdem-dem-tutorial-")) / "runs.sqlite"
-    shutil.copy(DATA / "runs.sqlite", store)
+    # a copy of the shipped store: replaying writes bookkeeping rows, the original stays as
+    # shipped; the copy is removed afterwards (it is 5 MB, and the suite runs this each time)
+    with tempfile.TemporaryDirectory(prefix="refdem-dem-tutorial-") as tmp:
+        store = Path(tmp) / "runs.sqlite"
+        shutil.copy(DATA / "runs.sqlite", store)
+        return _tutorial(out, store)
+
+
+def _tutorial(out: Path, store: Path) -> dict:
     meas = Measurements.from_csv(DATA / "measurements.csv")
     model = ModelSpec.from_toml(HERE / "tutorial_model.toml")
 
