@@ -15,21 +15,14 @@ sharing the machine at times, so all three figures are upper bounds of an idle m
 from __future__ import annotations
 
 import argparse
-import heapq
 import importlib.util
 import json
 import sqlite3
 from pathlib import Path
 
+from refdem.diagnosis.plan import makespan   # the longest-first packing refdem plan uses too
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def makespan(times, workers: int) -> float:
-    """Greedy longest-first on ``workers``: each run onto the first free worker."""
-    free = [0.0] * workers
-    for t in sorted(times, reverse=True):
-        heapq.heapreplace(free, free[0] + t)
-    return max(free) if times else 0.0
 
 
 def main(argv=None) -> list:

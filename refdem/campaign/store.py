@@ -77,6 +77,16 @@ def _dumps(obj) -> str:
     return json.dumps(obj, sort_keys=True, allow_nan=True)
 
 
+def _write_schema(db) -> None:
+    """The tables and the meta rows of a new store, inside the caller's write transaction."""
+    for stmt in SCHEMA.split(";"):
+        if stmt.strip():
+            db.execute(stmt)
+    db.executemany("INSERT INTO meta VALUES (?, ?)",
+                   [("format", FORMAT), ("schema_version", str(SCHEMA_VERSION)),
+                    ("key_version", str(KEY_VERSION)), ("created", utc_now())])
+
+
 def this_owner() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
@@ -131,13 +141,7 @@ class RunStore:
             if not self.db.execute(tables).fetchone()[0]:   # (the lock only when it looks empty)
                 with self.transaction():
                     if not self.db.execute(tables).fetchone()[0]:
-                        for stmt in SCHEMA.split(";"):
-                            if stmt.strip():
-                                self.db.execute(stmt)
-                        self.db.executemany(
-                            "INSERT INTO meta VALUES (?, ?)",
-                            [("format", FORMAT), ("schema_version", str(SCHEMA_VERSION)),
-                             ("key_version", str(KEY_VERSION)), ("created", utc_now())])
+                        _write_schema(self.db)
                         existed = False
             if existed and check:
                 self._check_contents()
@@ -163,12 +167,7 @@ class RunStore:
             try:
                 con.execute("PRAGMA journal_mode=WAL")
                 con.execute("BEGIN IMMEDIATE")
-                for stmt in SCHEMA.split(";"):
-                    if stmt.strip():
-                        con.execute(stmt)
-                con.executemany("INSERT INTO meta VALUES (?, ?)",
-                                [("format", FORMAT), ("schema_version", str(SCHEMA_VERSION)),
-                                 ("key_version", str(KEY_VERSION)), ("created", utc_now())])
+                _write_schema(con)
                 con.execute("COMMIT")
             finally:
                 con.close()   # the last connection: its WAL is checkpointed into the file
