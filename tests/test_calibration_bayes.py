@@ -460,3 +460,31 @@ def test_targets_are_weighted_by_their_uncertainty():
     # value there 29.10-29.33° (the surrogate's posterior std 0.07-0.11°)
     assert r.predicted[0] == pytest.approx(weighted, abs=0.1)
     assert true_value == pytest.approx(weighted, abs=0.3)
+
+
+def test_an_evaluator_without_a_store_removes_its_temporary_store(tmp_path):
+    """Without ``store`` the evaluator makes a private one; closing it (or dropping the
+    evaluator) removes it, so a test suite or a notebook leaves nothing in /tmp."""
+    import gc
+
+    from refdem.calibration.adapters import ExperimentEvaluator
+
+    obs = [("CalibrationStandin", {"noise": NOISE}, "angle")]
+    with ExperimentEvaluator(obs, NAMES, seeds=(11,), modules=("calibration_standin",),
+                             backend="numpy") as ev:
+        folder = Path(ev.store.path).parent
+        ev([{"a": 0.7, "b": 0.25}])
+        assert ev.computed == 1 and folder.is_dir()
+    assert not folder.exists()
+    ev2 = ExperimentEvaluator(obs, NAMES, seeds=(11,), modules=("calibration_standin",),
+                              backend="numpy")
+    folder2 = Path(ev2.store.path).parent
+    del ev2
+    gc.collect()
+    assert not folder2.exists()
+    # a store the caller gave is the caller's: left open and in place
+    with ExperimentEvaluator(obs, NAMES, seeds=(11,), modules=("calibration_standin",),
+                             backend="numpy", store=tmp_path / "kept.sqlite") as ev3:
+        kept = ev3.store
+    assert Path(kept.path).exists() and kept.counts()["done"] == 0
+    kept.close()

@@ -19,6 +19,7 @@ import hashlib
 import json
 import math
 import tempfile
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -88,7 +89,8 @@ class ExperimentEvaluator:
     ``.observable``).  Observations that share an experiment and conditions share its runs.
     ``names`` the free parameters as dotted experiment arguments (``soil_soil.friction``);
     ``seeds`` the seeds behind each mean (m = len(seeds)); ``store`` a RunStore, a path, or
-    None (a temporary store, deleted with the process's temp folder); ``executor`` /
+    None (a temporary store, removed by :meth:`close`, at the end of a ``with`` block, or when
+    the evaluator is collected); ``executor`` /
     ``workers`` as for a campaign ("serial", "processes", "dask"); ``backend`` a backend name
     or "auto"; ``fixed`` {dotted argument: value} set in every run (parameters held fixed, e.g.
     the paper's soil–steel restitution).  Attributes ``requested`` and ``computed`` count the
@@ -118,9 +120,14 @@ class ExperimentEvaluator:
             raise InvalidParameterError(f"{sorted(overlap)} are both free and fixed")
         self.executor, self.workers, self.scheduler = executor, workers, scheduler
         self.backend, self.name, self.progress = backend, name, progress
+        self._tmpdir = None
         if store is None:
-            store = Path(tempfile.mkdtemp(prefix="refdem-calibrate-")) / "runs.sqlite"
+            # a private store for this evaluator only: removed when it is closed or collected
+            self._tmpdir = tempfile.TemporaryDirectory(prefix="refdem-calibrate-")
+            store = Path(self._tmpdir.name) / "runs.sqlite"
         self.store = store if isinstance(store, RunStore) else RunStore(store)
+        self._finalizer = weakref.finalize(self, ExperimentEvaluator._release, self.store,
+                                           self._tmpdir)
         # one base experiment dict per (experiment, conditions): built once, checked now
         self.groups, self.group_of = [], []
         for exp_name, cond, observable in self.observations:
@@ -146,6 +153,23 @@ class ExperimentEvaluator:
             self.group_of.append([g[0] for g in self.groups].index(gkey))
         self.requested = 0
         self.computed = 0
+
+    # -- life cycle: only a temporary store is the evaluator's own to close and remove --------
+    @staticmethod
+    def _release(store, tmpdir) -> None:
+        if tmpdir is not None:
+            store.close()
+            tmpdir.cleanup()
+
+    def close(self) -> None:
+        """Remove the temporary store, if this evaluator made one (a given store is left open)."""
+        self._finalizer()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def experiment_dict(self, group: int, point: dict) -> dict:
         """The experiment dict of ``group`` with the parameters of ``point`` set."""

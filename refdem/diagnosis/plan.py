@@ -196,8 +196,8 @@ class LoopPlan:
 
 def makespan(times, workers: int) -> float:
     """Seconds for ``workers`` to run jobs of these times, longest first onto the first free
-    worker.  An estimate of a batch's wall time: the campaign executors hand runs out as
-    workers free up but in the order they were asked for, which can leave a long run last."""
+    worker: the order in which :func:`refdem.campaign.run_tasks` starts a batch's runs
+    (:mod:`refdem.campaign.schedule`, estimated there from the store's earlier run times)."""
     free = [0.0] * max(int(workers), 1)
     for t in sorted(times, reverse=True):
         heapq.heapreplace(free, free[0] + t)
