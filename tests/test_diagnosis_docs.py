@@ -150,7 +150,8 @@ def test_dem_negative_control_adds_nothing(dem_tutorial):
     assert s["negative_verdicts"] and "likely missing" not in s["negative_verdicts"].values()
 
 
-@pytest.mark.parametrize("case", ["dem_three_tests", "liggghts_blind", "dem_polydispersity/cylinder_and_funnel"])
+@pytest.mark.parametrize("case", ["dem_three_tests", "liggghts_blind", "dem_polydispersity/cylinder_and_funnel",
+                                  "dem_polydispersity/with_drum"])
 def test_the_shipped_dem_store_is_what_the_code_computes(case):
     """Stored runs of a shipped store computed again, here: the store is only worth replaying
     while the engine still gives its numbers.  If this fails, the engine's numbers changed:
@@ -355,3 +356,39 @@ def test_a_hidden_size_spread_in_the_cylinder_and_funnel_is_told_but_not_singled
     cmp_b, diag_b, keys = _dem_case().replay_first_step(folder, tmp_path / "again.sqlite", noise_tol=0.5)
     assert cmp_b.lof.chi2 == cmp0.lof.chi2 and diag_b.verdicts == diag0.verdicts
     assert keys == sorted(json.loads((folder / "keys.json").read_text()))
+
+
+def test_a_hidden_size_spread_is_found_once_the_drum_is_measured(tmp_path):
+    """docs/diagnosis/dem_polydispersity/README.md, second case: the first case's points and
+    the drum at 30 rpm (d = 6, 8 mm), the same hidden spread r(1 ± 0.2), made 25 Dec 2026 on
+    numba.  Measured: the calibration takes much of the spread into mu_s (1.045 -> 1.352) and
+    leaves chi2 25.0 on 8 dof (p 0.038); at the calibrated point no effect is indicated (the
+    least p (Holm) 0.085); the second look from the start point nominates the rolling law
+    (linear ΔAIC 57.4), the spread (51.0) and JKR cohesion (16.1); on the DEM the spread's refit
+    ends at chi2 5.4 (p 0.70, spread 0.223 against the truth 0.2) and the rolling law's at 57.3,
+    so the spread is added, RMS z falls 1.58 -> 0.74 (53 %) and the loop stops: nothing missing."""
+    from refdem.diagnosis.diagnose import LIKELY
+
+    folder = ROOT / "docs" / "diagnosis" / "dem_polydispersity" / "with_drum"
+    inv = _replay_dem_case("polydispersity_with_drum", folder, tmp_path)
+    (cmp0, diag0, _), (cmp1, _, added) = inv.steps
+    assert cmp0.lof.p_value < 0.05
+    assert LIKELY not in diag0.verdicts.values()    # the calibrated point alone cannot see it
+    look = diag0.second_look
+    assert "polydispersity" in look.indicated and "rolling_law" in look.indicated
+    # the linearisation from the start ranks the rolling law first (57.4 against 51.0);
+    # the refits on the DEM decide, and they say the spread
+    assert look.delta_aic("rolling_law") > look.delta_aic("polydispersity") > 20
+    trials = {t.effect: t for t in inv.trials}
+    assert trials["polydispersity"].chosen and not trials["rolling_law"].chosen
+    assert trials["rolling_law"].comparison.lof.chi2 > 5 * trials["polydispersity"].comparison.lof.chi2
+    assert added == "polydispersity"
+    # issue 11 item 7: after adding it, p > 0.05 and RMS z at least 50 % lower
+    assert cmp1.lof.p_value > 0.05
+    assert cmp1.lof.rms_z <= 0.5 * cmp0.lof.rms_z                 # measured 0.74 against 1.58
+    spread = cmp1.spec.values()["size.relative_spread"]
+    truth = json.loads((folder / "truth.json").read_text())["values"]["size.relative_spread"]
+    assert abs(spread / truth - 1) < 0.3, spread                  # measured 0.223 against 0.2
+    assert inv.stopped_because.startswith("the lack-of-fit test passes")
+    h = inv.history()
+    assert h.dem_runs.iloc[-1] == len(json.loads((folder / "keys.json").read_text()))
