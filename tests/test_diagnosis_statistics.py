@@ -702,3 +702,21 @@ def test_both_lack_of_fit_tests_on_the_dem_negative_controls_shape():
     for p in (np.array(p_cal), np.array(p_fresh)):
         assert lo <= np.sum(p < 0.05) <= hi, np.sum(p < 0.05)
         assert 0.43 < p.mean() < 0.62, p.mean()
+
+
+def test_a_bootstrap_p_at_its_floor_is_printed_as_a_bound():
+    """No bootstrap draw as large as the observed χ²: p is below 1/(1 + N), not equal to it.
+    (The 13-condition DEM loop printed "chi2 = 357.80 on 18 dof, p = 5e-05"; χ² 358 on 18 dof
+    is far beyond any of 20,000 draws.)"""
+    from refdem.diagnosis import statistics as st
+
+    sigma = np.ones(6)
+    noise = st.NoiseModel(np.ones((1, 6)), np.full((1, 6), 4.0))
+    far = st.lack_of_fit(np.full(6, 30.0), sigma, 0, noise=noise, n_sim=999)
+    assert far.p_floor == 1e-3 and far.p_value == 1e-3
+    assert far.p_text == "< 0.001" and "p < 0.001" in far.summary()
+    near = st.lack_of_fit(np.full(6, 1.0), sigma, 0, noise=noise, n_sim=999)
+    assert near.p_value > 0.01 and near.p_text == f"{near.p_value:.3g}" and "p = " in near.summary()
+    # the χ² distribution has no floor: its p is printed as it is, however small
+    exact = st.lack_of_fit(np.full(6, 30.0), sigma, 0)
+    assert exact.p_floor == 0 and exact.p_text == f"{exact.p_value:.3g}"

@@ -280,10 +280,21 @@ class LackOfFit:
     n_points: int
     n_free: int
     note: str = ""
+    #: the smallest p-value the method can give: 1/(1 + N) for a bootstrap of N draws (no draw
+    #: as large as the observed χ²: the true p is below it, by how much the draws cannot say),
+    #: 0 for the χ² distribution
+    p_floor: float = 0.0
 
     @property
     def testable(self) -> bool:
         return self.dof >= 1
+
+    @property
+    def p_text(self) -> str:
+        """The p-value as a report should print it: "< 5e-05" at a bootstrap's floor."""
+        if self.p_floor > 0 and self.p_value <= self.p_floor * (1 + 1e-9):
+            return f"< {self.p_floor:.2g}"
+        return f"{self.p_value:.3g}"
 
     def passed(self, alpha: float = 0.05) -> bool:
         """True when the test does not reject the model at level ``alpha`` (and can be done)."""
@@ -292,7 +303,7 @@ class LackOfFit:
     def summary(self) -> str:
         if not self.testable:
             return f"chi2 = {self.chi2:.3g} on {self.n_points} points, {self.n_free} free parameters: {self.note}"
-        return (f"chi2 = {self.chi2:.3g}, dof = {self.dof}, p = {self.p_value:.3g}, "
+        return (f"chi2 = {self.chi2:.3g}, dof = {self.dof}, p {p_phrase(self.p_text)}, "
                 f"RMS z = {self.rms_z:.3g}")
 
 
@@ -457,7 +468,12 @@ def lack_of_fit(residual, sigma, n_free: int, *, noise: NoiseModel | None = None
     nu = noise.effective_dof
     note = (f"p-value by a parametric bootstrap ({n_sim} draws) for sigma estimated with "
             f"{np.min(nu):.3g} to {np.max(nu):.3g} effective degrees of freedom")
-    return LackOfFit(chi2, dof, p, rms, z, r.size, n_free, note)
+    return LackOfFit(chi2, dof, p, rms, z, r.size, n_free, note, p_floor=1.0 / (1 + n_sim))
+
+
+def p_phrase(p_text: str) -> str:
+    """"= 0.038" or "< 5e-05": a p-value after its sign."""
+    return p_text if p_text.startswith("<") else f"= {p_text}"
 
 
 def _fresh_chain(noise: NoiseModel, jb: np.ndarray, fresh_variance: np.ndarray, model_row: int,
@@ -545,7 +561,7 @@ def fresh_lack_of_fit(residual, sigma, n_free: int, *, noise: NoiseModel, fresh_
     expected = expected_fresh_chi2(s, np.clip(s ** 2 - v_model, 0.0, None), v_model, fv, jb)
     note = (f"the model at fresh seeds: chi2's expectation under the null {expected:.3g} "
             f"(not {dof}); p-value by a parametric bootstrap ({n_sim} draws)")
-    return LackOfFit(chi2, dof, p, rms, z, r.size, int(n_free), note)
+    return LackOfFit(chi2, dof, p, rms, z, r.size, int(n_free), note, p_floor=1.0 / (1 + n_sim))
 
 
 # --------------------------------------------------------------------------- score tests
