@@ -8,6 +8,7 @@ without it (so a replayed store still holds every run the race asks for)."""
 from __future__ import annotations
 
 import math
+import sys
 from types import SimpleNamespace
 
 import numpy as np
@@ -92,7 +93,7 @@ def test_a_race_never_lost_leaves_the_refit_as_it_was(tmp_path):
     assert free.fit.chi2 - free.fit.chi2_linearised < free.fit.history[-1]["comparison_noise"]
 
 
-def test_the_race_stops_the_losing_refit_and_keeps_the_decision(tmp_path):
+def test_the_race_stops_the_losing_refit_and_keeps_the_decision(tmp_path, monkeypatch):
     """docs/diagnosis/study.md, "The race between contenders": the stand-ins' hidden cohesion,
     draw 53 (wall friction leads at the calibrated point, cohesion is the close runner-up).
     Ordered by their promise at the start, cohesion is refitted first and wall friction,
@@ -104,8 +105,28 @@ def test_the_race_stops_the_losing_refit_and_keeps_the_decision(tmp_path):
     case = next(c for c in study.standin_cases() if c.name == "cohesion")
     store = RunStore(tmp_path / "runs.sqlite", durable=False)
     free = study.run_case(case, 53, store=store, race_z=-1)
+    # the raced loop's Investigation, to price its outrun refit
+    loop = sys.modules["refdem.diagnosis.investigate"]
+    investigate, investigations = loop.investigate, []
+
+    def kept(*args, **kwargs):
+        investigations.append(investigate(*args, **kwargs))
+        return investigations[-1]
+
+    monkeypatch.setattr(loop, "investigate", kept)
     raced = study.run_case(case, 53, store=store)
     assert free["added"] == raced["added"] == "cohesion"
     assert free["outrun"] == 0 and raced["outrun"] == 1 and raced["refits"] == free["refits"] == 2
     assert raced["chi2_final"] == free["chi2_final"]          # the winner's refit, unchanged
     assert raced["dem_runs"] < 0.9 * free["dem_runs"]
+    # what `refdem plan` charges a raced-out contender (plan.raced_out_models): wall friction,
+    # seeded by the diagnosis, runs its start, one accepted trial and the Jacobian there
+    from refdem.diagnosis.plan import raced_out_models
+
+    (inv,) = investigations
+    (out,) = [t for t in inv.trials if t.comparison.fit.stopped_because.startswith("outrun")]
+    fit = out.comparison.fit
+    assert out.effect == "wall_friction" and len(fit.history) == 2     # start, one trial
+    runs_per_model = (len({p.run_key() for p in inv.steps[0][0].measurements})
+                      * len(raced["model_seeds"].split()))
+    assert out.runs == raced_out_models(len(fit.names), seeded=True) * runs_per_model

@@ -29,7 +29,11 @@ with finite-difference Jacobians, the refits seeded by the diagnosis):
   Jacobian (a discrete effect is not seeded: ``1 + k'``), then as a calibration, plus a final
   Jacobian (k') when it accepted no step (:func:`refit_models`); the loop frees only the
   effect parameters the diagnosis saw above the noise, so k' is an upper bound; a contender
-  raced out by an earlier refit stops at its start (:func:`refdem.diagnosis.investigate.race_bound`);
+  raced out by an earlier refit (:func:`refdem.diagnosis.investigate.race_bound`) stops at the
+  first finite-difference Jacobian of its own search — a seeded Jacobian never judges — so at
+  ``2 + k'`` models when seeded (its start, its first trial, the Jacobian there; measured: the
+  stand-ins' draw 53, tests/test_diagnosis_race.py) and ``1 + k'`` when not (a discrete
+  effect: its start and its Jacobian) (:func:`raced_out_models`);
 * *how many steps* each search takes, how many contenders are refitted, whether a second look
   or a suggestion is taken: not known before the loop runs — the assumptions of each
   scenario (:data:`SCENARIOS`), printed with it.  After an effect is added the next
@@ -76,8 +80,9 @@ class Scenario:
 
 
 #: the scenarios :func:`plan_loop` prices, chosen to bracket the shipped DEM loops: "short" is
-#: the 7-condition loop with --noise-tol 0.5 (measured 630 runs; priced here with
-#: finite-difference refits and the dearest contender, 609), "typical" the same with the
+#: the 7-condition loop with --noise-tol 0.5 (measured 630 runs, its loser the rolling law
+#: raced out after 3 models; priced here with finite-difference refits and the two dearest
+#: contenders, 714), "typical" the same with the
 #: 13-condition loop's first calibration (3 accepted steps) and one search for a separating
 #: test, "long" a loop without the stop that takes every second look and search and adds two
 #: effects
@@ -105,6 +110,14 @@ def refit_models(k: int, accepted: int, rejected: int, *, seeded: bool = True, l
     start = 1 if seeded else 1 + k
     final = k if (seeded and accepted == 0) else 0
     return start + looked + (1 + k) * accepted + rejected + final
+
+
+def raced_out_models(k: int, *, seeded: bool = True) -> int:
+    """The fewest models a contender raced out by an earlier refit runs (module docstring):
+    the race judges only a finite-difference Jacobian of the refit's own search, so a seeded
+    refit runs its start, its first trial and the Jacobian there (``2 + k``; more when that
+    trial is rejected), an unseeded one its start and the Jacobian there (``1 + k``)."""
+    return (2 if seeded else 1) + k
 
 
 @dataclass
@@ -304,7 +317,7 @@ def plan_loop(measurements, spec=None, *, seeds=(1001, 1002, 1003), effects=None
             if sc.suggestions and cand_groups:
                 stages.append(stage(f"diagnosis {step}: suggestion", [1 + k + n_probe],
                                     f"at most; {len(cand_groups)} candidate conditions", at_candidates=True))
-            # the winner priced as the dearest refit, the contenders raced out at their start
+            # the winner priced as the dearest refit, the other contenders raced out
             refits = sorted(refits_of(cur), key=lambda r: -refit_models(r[1], 1, 0, seeded=not r[2]))
             if not refits:
                 break
@@ -315,8 +328,10 @@ def plan_loop(measurements, spec=None, *, seeds=(1001, 1002, 1003), effects=None
                                 + ([kw] if acc == 0 and not discrete else []),
                                 f"the dearest; {acc} accepted step(s), {rej} rejected"))
             for other, ko, disc_o in refits[1:contenders]:
-                stages.append(stage(f"refit {step + 1}: {other}", [1] if not disc_o else [1, ko],
-                                    "raced out at its start"))
+                # raced out at the first finite-difference Jacobian of its search
+                stages.append(stage(f"refit {step + 1}: {other}",
+                                    [1, 1, ko] if not disc_o else [1, ko],
+                                    "raced out at its first own Jacobian"))
             cur = add_effect(cur, next(e for e in effects if e.name == name))
         plan.scenarios.append((sc, stages))
     return plan
