@@ -83,12 +83,14 @@ class Scenario:
 #: the 7-condition loop with --noise-tol 0.5 (measured 630 runs, its loser the rolling law
 #: raced out after 3 models; priced here with finite-difference refits and the two dearest
 #: contenders, 714), "typical" the same with the
-#: 13-condition loop's first calibration (3 accepted steps) and one search for a separating
-#: test, "long" a loop without the stop that takes every second look and search and adds two
-#: effects
+#: 13-condition loop's first calibration (3 accepted steps), a second look from the start and
+#: one search for a separating test (three of the four shipped DEM loops took the second look:
+#: their calibrations moved a base parameter by more than its step, dem_polydispersity's
+#: first case did not), "long" a loop without the stop that takes every second look and search
+#: and adds two effects
 SCENARIOS = (
     Scenario("short", 1, 0, 2, 2, 2, False, False, 1),
-    Scenario("typical", 3, 0, 2, 2, 2, False, True, 1),
+    Scenario("typical", 3, 0, 2, 2, 2, True, True, 1),
     Scenario("long", 6, 3, 4, 3, 2, True, True, 2),
 )
 
