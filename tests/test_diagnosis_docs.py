@@ -327,7 +327,7 @@ def test_a_hidden_size_spread_in_the_cylinder_and_funnel_is_told_but_not_singled
     made 25 Dec 2026 on numba.  Measured: the model without the spread fails (chi2 69.8 on
     6 dof, p 0.00055; the 120 mm cylinder's points at z = 4.1-4.8), the calibration stops at
     its start (the next step promised 6.9 against a comparison noise of 24.1); the spread's
-    one-step estimate is 0.230 (truth 0.2) and its score p (Holm) 0.0015, but its projected
+    one-step estimate is 0.230 (truth 0.2) and its score p (Holm) < 0.0015, but its projected
     fingerprint is the rolling law's and JKR cohesion's (|cos| 0.965 each): "cannot tell",
     nothing named, the loop stops and says so.  An honest "cannot tell", not a wrong effect."""
     from refdem.diagnosis.diagnose import CANNOT_TELL, LIKELY

@@ -720,3 +720,27 @@ def test_a_bootstrap_p_at_its_floor_is_printed_as_a_bound():
     # the χ² distribution has no floor: its p is printed as it is, however small
     exact = st.lack_of_fit(np.full(6, 30.0), sigma, 0)
     assert exact.p_floor == 0 and exact.p_text == f"{exact.p_value:.3g}"
+
+
+def test_score_p_values_at_the_bootstrap_floor_are_printed_as_bounds():
+    """A score statistic beyond every bootstrap draw: p is below 1/(1 + n_sim), and the Holm
+    adjustment of it a bound too; an ordinary p is printed as it is."""
+    from refdem.diagnosis import statistics as st
+
+    n = 8
+    sigma = np.ones(n)
+    noise = st.NoiseModel(np.ones((1, n)), np.full((1, n), 4.0))
+    loud = np.zeros(n)
+    loud[0] = 1.0
+    quiet = np.zeros(n)
+    quiet[-1] = 1.0
+    residual = 12.0 * loud + 0.3 * quiet
+    scores = st.score_tests(residual, sigma, None, {"loud": loud[:, None], "quiet": quiet[:, None]},
+                            noise=noise, n_sim=999)
+    by = {e.effect: e for e in scores}
+    assert by["loud"].p_floor == 1e-3 and by["loud"].at_floor
+    assert by["loud"].p_text() == "< 0.001" and by["loud"].p_adjusted_text() == f"< {by['loud'].p_adjusted:.2g}"
+    assert not by["quiet"].at_floor and by["quiet"].p_text() == f"{by['quiet'].p_value:.3g}"
+    # without a noise model the p-values are the closed-form ones: no floor
+    exact = {e.effect: e for e in st.score_tests(residual, sigma, None, {"loud": loud[:, None]})}
+    assert exact["loud"].p_floor == 0 and not exact["loud"].at_floor

@@ -607,7 +607,7 @@ def second_look(comparison, diag, *, predictor, effects, alpha: float = 0.05,
     look.runs = predictor.runs_needed_total() - runs0
     if progress:
         for sc in scores:
-            progress(f"  {sc.effect}: statistic {sc.statistic:.3g}, p (Holm) {sc.p_adjusted:.3g}, "
+            progress(f"  {sc.effect}: statistic {sc.statistic:.3g}, p (Holm) {sc.p_adjusted_text()}, "
                      f"ΔAIC {look.delta_aic(sc.effect):.3g} in the linear refit from the start"
                      + (" — indicated: it will be refitted" if sc.effect in ok else ""))
     return look

@@ -111,14 +111,17 @@ def diagnosis_markdown(diag) -> str:
                      if diag.suggestions else "."), ""]
     lines += ["| effect | statistic | p | p (Holm) | share of χ² | absorbed | estimate | verdict | meaning |",
               "|---|---|---|---|---|---|---|---|---|"]
+    scores = {sc.effect: sc for sc in diag.scores}
     for _, r in diag.table().iterrows():
-        lines.append(f"| {r.effect} | {r.statistic:.3g} | {r.p_value:.3g} | {r.p_adjusted:.3g} | "
+        sc = scores[r.effect]
+        lines.append(f"| {r.effect} | {r.statistic:.3g} | {sc.p_text()} | {sc.p_adjusted_text()} | "
                      f"{r.explained_share:.2f} | {r.absorbed_fraction:.2f} | {r.estimate} | "
                      f"{r.verdict} | {MEANING[r.verdict]} |")
     lines += ["",
               "* statistic: the score (Lagrange-multiplier) test of the effect's parameter at its "
               "null value, after removing what the free base parameters can mimic; p from χ² "
-              "(χ̄² for a one-sided parameter); p (Holm): adjusted for testing every effect.",
+              "(χ̄² for a one-sided parameter); p (Holm): adjusted for testing every effect; "
+              "\"< x\": no bootstrap draw was as large, so p is below the bootstrap's resolution.",
               "* share of χ²: how much of the lack of fit the effect explains when fitted.",
               "* absorbed: the fraction of the effect's fingerprint that recalibrating the base "
               "parameters reproduces (≥ 0.9: these measurements cannot see it).",
@@ -173,7 +176,7 @@ def diagnosis_markdown(diag) -> str:
                 lines.append(f"| {e} | {'yes' if seen else 'no'} ({pn:.2g}) | — | — | — | — | — | no |")
                 continue
             est = "; ".join(f"{k} = {v:.4g}" for k, v in look.estimates[e].items())
-            lines.append(f"| {e} | yes ({pn:.2g}) | {sc.statistic:.3g} | {sc.p_adjusted:.3g} | "
+            lines.append(f"| {e} | yes ({pn:.2g}) | {sc.statistic:.3g} | {sc.p_adjusted_text()} | "
                          f"{look.refit_chi2[e]:.1f} | {look.delta_aic(e):.1f} | {est} | "
                          f"{'**yes**' if e in look.indicated else 'no'} |")
         lines += ["", f"DEM runs of the second look: {look.runs}.", ""]

@@ -605,10 +605,25 @@ class EffectScore:
     signs: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     rank: int = 0
     note: str = ""
+    #: the smallest p the bootstrap can give, 1/(1 + n_sim) (0: a closed-form distribution).
+    #: At it, no draw was as large as the statistic: p and p_adjusted are upper bounds
+    p_floor: float = 0.0
 
     @property
     def one_sided(self) -> bool:
         return bool(np.any(self.signs != 0))
+
+    @property
+    def at_floor(self) -> bool:
+        """True when the bootstrap saw no draw as large: the p-values are bounds."""
+        return self.p_floor > 0 and self.p_value <= self.p_floor * (1 + 1e-9)
+
+    def p_text(self) -> str:
+        return f"< {self.p_floor:.2g}" if self.at_floor else f"{self.p_value:.3g}"
+
+    def p_adjusted_text(self) -> str:
+        # the adjustment only grows with the p-values, so at the floor it is a bound too
+        return f"< {self.p_adjusted:.2g}" if self.at_floor else f"{self.p_adjusted:.3g}"
 
     def estimate_text(self) -> str:
         return "; ".join(f"{k}={v:.4g}" for k, v in self.estimate.items())
@@ -989,6 +1004,7 @@ def score_tests(residual, sigma, J_base, sensitivities: Mapping[str, np.ndarray]
             if e.rank:     # an invisible effect keeps p = 1
                 e.p_value = float((1 + np.sum(tb >= e.statistic * (1 - 1e-12))) / (1 + n_sim))
                 e.p_adjusted = e.p_value
+                e.p_floor = 1.0 / (1 + n_sim)
     p_obs = [e.p_value for e in out]
     if adjust == "holm":
         adj = holm(p_obs)
@@ -1427,11 +1443,11 @@ def _meaning(e: EffectScore, verdict: str, alpha: float, twins: list[str],
             why = "the measurements cannot test the model (no degrees of freedom)"
         return f"{h0} ({test}): cannot tell — {why}"
     if verdict == LIKELY_MISSING:
-        return (f"{h0} ({test}): rejected (p_adj = {e.p_adjusted:.2g} < {alpha}); fitting it would "
+        return (f"{h0} ({test}): rejected (p_adj {p_phrase(e.p_adjusted_text())} < {alpha}); fitting it would "
                 f"remove {100 * e.explained_share:.0f} % of chi2; one-step estimate {e.estimate_text()}")
     if e.one_sided and e.statistic == 0:
         return f"{h0} ({test}): not rejected — the data ask for the unphysical sign"
-    return f"{h0} ({test}): not rejected (p_adj = {e.p_adjusted:.2g})"
+    return f"{h0} ({test}): not rejected (p_adj {p_phrase(e.p_adjusted_text())})"
 
 
 @dataclass
@@ -1502,8 +1518,10 @@ class DiagnosisTable:
         df = self.frame()
         out.append("| effect | statistic | p | p (adjusted) | share of chi2 | absorbed | estimate | verdict |")
         out.append("|---|---:|---:|---:|---:|---:|---|---|")
+        scores = {e.effect: e for e in self.scores}
         for _, r in df.iterrows():
-            out.append(f"| {r.effect} | {r.statistic:.3g} | {r.p_value:.2g} | {r.p_adjusted:.2g} | "
+            e = scores[r.effect]
+            out.append(f"| {r.effect} | {r.statistic:.3g} | {e.p_text()} | {e.p_adjusted_text()} | "
                        f"{100 * r.explained_share:.0f} % | {100 * r.absorbed_fraction:.0f} % | "
                        f"{r.estimate} | {r.verdict} |")
         out += [""] + [f"* **{r.effect}**: {r.meaning}" for _, r in df.iterrows()]
