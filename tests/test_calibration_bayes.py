@@ -462,6 +462,13 @@ def test_targets_are_weighted_by_their_uncertainty():
     assert true_value == pytest.approx(weighted, abs=0.3)
 
 
+def assert_closed(store) -> None:
+    import sqlite3
+
+    with pytest.raises(sqlite3.ProgrammingError, match="closed"):
+        store.counts()
+
+
 def test_an_evaluator_without_a_store_removes_its_temporary_store(tmp_path):
     """Without ``store`` the evaluator makes a private one; closing it (or dropping the
     evaluator) removes it, so a test suite or a notebook leaves nothing in /tmp."""
@@ -476,12 +483,17 @@ def test_an_evaluator_without_a_store_removes_its_temporary_store(tmp_path):
         ev([{"a": 0.7, "b": 0.25}])
         assert ev.computed == 1 and folder.is_dir()
     assert not folder.exists()
+    assert_closed(ev.store)
+    # dropped without close(): the store is closed too (the folder alone would also go with the
+    # TemporaryDirectory's own finalizer; the open store would not)
     ev2 = ExperimentEvaluator(obs, NAMES, seeds=(11,), modules=("calibration_standin",),
                               backend="numpy")
-    folder2 = Path(ev2.store.path).parent
+    store2 = ev2.store
+    folder2 = Path(store2.path).parent
     del ev2
     gc.collect()
     assert not folder2.exists()
+    assert_closed(store2)
     # a store the caller gave is the caller's: left open and in place
     with ExperimentEvaluator(obs, NAMES, seeds=(11,), modules=("calibration_standin",),
                              backend="numpy", store=tmp_path / "kept.sqlite") as ev3:

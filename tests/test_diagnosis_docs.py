@@ -150,18 +150,23 @@ def test_dem_negative_control_adds_nothing(dem_tutorial):
     assert s["negative_verdicts"] and "likely missing" not in s["negative_verdicts"].values()
 
 
-@pytest.mark.parametrize("case", ["dem_three_tests", "liggghts_blind", "dem_polydispersity/cylinder_and_funnel",
-                                  "dem_polydispersity/with_drum"])
-def test_the_shipped_dem_store_is_what_the_code_computes(case):
+LIFTED = ("LiftedCylinder", ("angle_height_deg", "spread_radius", "heap_height", "particles_on_disc"))
+
+
+@pytest.mark.parametrize("case, kind", [
+    ("dem_three_tests", LIFTED), ("liggghts_blind", LIFTED), ("dem_polydispersity/cylinder_and_funnel", LIFTED),
+    # its cheapest cylinder runs are the first case's: its drum runs instead
+    ("dem_polydispersity/with_drum", ("RotatingDrum", ("dynamic_angle_deg", "mean_slope", "particles", "steps")))])
+def test_the_shipped_dem_store_is_what_the_code_computes(case, kind):
     """Stored runs of a shipped store computed again, here: the store is only worth replaying
     while the engine still gives its numbers.  If this fails, the engine's numbers changed:
     make the store again (dem_tutorial.py's docstring, or liggghts_blind/README.md).
 
-    Two runs, the cheapest lifted cylinder of each kind (a few seconds):
+    Two runs, the cheapest lifted cylinder (or drum) of each kind (a few seconds):
 
     * one whose stored arguments are already what its key rounds them to, through
       ``Experiment.run``, the path every new run takes;
-    * the cheapest of all, on the engine at its stored arguments as they are.  These stores
+    * the cheapest of all, at its stored arguments as they are (``Experiment.run_as_given``).  These stores
       were made before ``Experiment.run`` computed the key's own arguments
       (``Experiment.as_keyed``, 25 Dec 2026), and most of their runs (1,800 of the 1,950 of
       dem_three_tests, whose calibration proposed them) were computed at floats that differ
@@ -178,16 +183,17 @@ def test_the_shipped_dem_store_is_what_the_code_computes(case):
     # its -shm file beside the tracked store
     con = sqlite3.connect(f"file:{ROOT / 'docs' / 'diagnosis' / case / 'runs.sqlite'}?mode=ro&immutable=1",
                           uri=True)
+    experiment, observables = kind
     rows = con.execute("SELECT key, arguments, modules, backend, seed, observables, provenance "
-                       "FROM runs WHERE state = 'done' AND experiment = 'LiftedCylinder'").fetchall()
+                       "FROM runs WHERE state = 'done' AND experiment = ?", (experiment,)).fetchall()
     con.close()
-    assert rows, "the shipped store holds no lifted-cylinder run"
+    assert rows, f"the shipped store holds no {experiment} run"
 
     def cheapest(rs):
         return min(rs, key=lambda r: json.loads(r[6])["wall_time"])
 
     keyed = [r for r in rows if key_rounded(json.loads(r[1])) == json.loads(r[1])]
-    assert keyed, "the shipped store holds no lifted-cylinder run at its key's own arguments"
+    assert keyed, f"the shipped store holds no {experiment} run at its key's own arguments"
     for row, through_run in ((cheapest(keyed), True), (cheapest(rows), False)):
         key, args, modules, backend, seed, obs, prov = row
         exp = api.from_dict(json.loads(args), json.loads(modules))
@@ -198,9 +204,9 @@ def test_the_shipped_dem_store_is_what_the_code_computes(case):
         if through_run:
             ran = exp.run(backend=be, seed=seed)
         else:
-            ran = exp.observables(be.run(exp.simulation_for(be), seed=seed))
+            ran = exp.run_as_given(backend=be, seed=seed)     # the drum draws its fill from the seed
         stored = from_jsonable(json.loads(obs)["values"])
-        for name in ("angle_height_deg", "spread_radius", "heap_height", "particles_on_disc"):
+        for name in observables:
             assert ran[name] == stored[name], (through_run, name, ran[name], stored[name])
 
 
@@ -348,6 +354,14 @@ def test_a_hidden_size_spread_in_the_cylinder_and_funnel_is_told_but_not_singled
     assert abs(spread / truth - 1) < 0.3, spread            # measured 0.230 against 0.2
     assert inv.stopped_because.startswith("no effect is likely missing; cannot tell")
     assert len(inv.steps) == 1
+    # the three leaders' score p-values are at the bootstrap's floor (4,000 draws): printed as
+    # bounds, never as values, and nowhere as "p = <"
+    report = (tmp_path / "out" / "step0" / "diagnose" / "report.md").read_text()
+    for e in ("polydispersity", "rolling_law", "cohesion_jkr"):
+        assert diag0.scores[[s.effect for s in diag0.scores].index(e)].at_floor
+    assert report.count("| < 0.00025 | < 0.0015 |") == 3
+    for md in (tmp_path / "out").rglob("*.md"):
+        assert "= <" not in md.read_text(), md
     # the first step alone (scripts/diagnosis_dem_case.py's replay_first_step, for a loop whose
     # refits are not stored yet) is the loop's own: the same numbers and the same runs
     import shutil

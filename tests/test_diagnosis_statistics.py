@@ -714,12 +714,12 @@ def test_a_bootstrap_p_at_its_floor_is_printed_as_a_bound():
     noise = st.NoiseModel(np.ones((1, 6)), np.full((1, 6), 4.0))
     far = st.lack_of_fit(np.full(6, 30.0), sigma, 0, noise=noise, n_sim=999)
     assert far.p_floor == 1e-3 and far.p_value == 1e-3
-    assert far.p_text == "< 0.001" and "p < 0.001" in far.summary()
+    assert far.p_text() == "< 0.001" and "p < 0.001" in far.summary()
     near = st.lack_of_fit(np.full(6, 1.0), sigma, 0, noise=noise, n_sim=999)
-    assert near.p_value > 0.01 and near.p_text == f"{near.p_value:.3g}" and "p = " in near.summary()
+    assert near.p_value > 0.01 and near.p_text() == f"{near.p_value:.3g}" and "p = " in near.summary()
     # the χ² distribution has no floor: its p is printed as it is, however small
     exact = st.lack_of_fit(np.full(6, 30.0), sigma, 0)
-    assert exact.p_floor == 0 and exact.p_text == f"{exact.p_value:.3g}"
+    assert exact.p_floor == 0 and exact.p_text() == f"{exact.p_value:.3g}"
 
 
 def test_score_p_values_at_the_bootstrap_floor_are_printed_as_bounds():
@@ -739,7 +739,8 @@ def test_score_p_values_at_the_bootstrap_floor_are_printed_as_bounds():
                             noise=noise, n_sim=999)
     by = {e.effect: e for e in scores}
     assert by["loud"].p_floor == 1e-3 and by["loud"].at_floor
-    assert by["loud"].p_text() == "< 0.001" and by["loud"].p_adjusted_text() == f"< {by['loud'].p_adjusted:.2g}"
+    # Holm over two effects: twice the floor, a bound as well
+    assert by["loud"].p_text() == "< 0.001" and by["loud"].p_adjusted_text() == "< 0.002"
     assert not by["quiet"].at_floor and by["quiet"].p_text() == f"{by['quiet'].p_value:.3g}"
     # without a noise model the p-values are the closed-form ones: no floor
     exact = {e.effect: e for e in st.score_tests(residual, sigma, None, {"loud": loud[:, None]})}

@@ -83,7 +83,7 @@ def main(out: Path) -> dict:
 
     # 6. The diagnosis: score tests after projecting off what μ_s, μ_r can mimic.
     diag = diagnose(cmp, predictor=pred, effects=effects, progress=None, suggest=False)
-    print(diag.table()[["effect", "statistic", "p_adjusted", "absorbed_fraction", "verdict"]])
+    print(diag.printed_table()[["effect", "statistic", "p_adjusted", "absorbed_fraction", "verdict"]])
     diag.write(out / "diagnose")
 
     # 7. Add the most likely one, refit with its parameter free, compare again.

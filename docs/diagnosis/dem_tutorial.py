@@ -79,7 +79,7 @@ def replay_and_show(meas, model, store, out: Path):
     cmp, diag, _ = inv.steps[0]
     say(cmp.summary())
     if diag is not None:
-        say(diag.table()[["effect", "statistic", "p_adjusted", "absorbed_fraction", "verdict"]]
+        say(diag.printed_table()[["effect", "statistic", "p_adjusted", "absorbed_fraction", "verdict"]]
             .round(4).to_string(index=False))
     return inv, diag, computed
 
@@ -152,7 +152,7 @@ def _tutorial(out: Path, store: Path) -> dict:
             if e in by:
                 est = ", ".join(f"{k} = {v:.3g}" for k, v in look.estimates[e].items())
                 say(f"  {e}: fingerprint seen (p of 'only noise' {pn:.2g}), statistic {by[e].statistic:.3g}, "
-                    f"p (Holm) {by[e].p_adjusted:.3g}, chi2 with it {look.refit_chi2[e]:.1f} "
+                    f"p (Holm) {by[e].p_adjusted_text()}, chi2 with it {look.refit_chi2[e]:.1f} "
                     f"(dAIC {look.delta_aic(e):.1f}), estimate {est}"
                     + (" -> nominated" if e in look.indicated else ""))
             else:

@@ -79,7 +79,7 @@ def main(out: Path, backend: str = "numpy", executor: str = "serial") -> dict:
     diag = diagnose(cmp, predictor=predictor, effects=[get_effect(e) for e in EFFECTS],
                     progress=say, suggest=False)
     diag.write(out / "2_diagnose")
-    say(diag.table()[["effect", "statistic", "p_adjusted", "absorbed_fraction", "estimate",
+    say(diag.printed_table()[["effect", "statistic", "p_adjusted", "absorbed_fraction", "estimate",
                       "verdict"]].to_string(index=False))
     top = diag.top_missing()
     if top is None:

@@ -221,7 +221,7 @@ def _cmd_diagnose(args) -> int:
     cmp.write(out / "compare")
     diag.write(out)
     print(cmp.summary())
-    print(diag.table().to_string(index=False))
+    print(diag.printed_table().to_string(index=False))
     print(f"report: {out / 'report.md'}")
     return 0
 

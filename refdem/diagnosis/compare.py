@@ -52,7 +52,7 @@ class FreshJudgement:
             return f"at fresh seeds {list(self.seeds)}: {self.lof.note}"
         verdict = "fits" if self.lof.p_value > 0.05 else "does NOT fit"
         return (f"at fresh seeds {list(self.seeds)}: chi2 = {self.lof.chi2:.2f}, "
-                f"p {p_phrase(self.lof.p_text)} (against its own null): {verdict}")
+                f"p {p_phrase(self.lof.p_text())} (against its own null): {verdict}")
 
 
 @dataclass
@@ -100,7 +100,7 @@ class Comparison:
         lof = self.lof
         verdict = ("the model fits within the noise" if lof.p_value > 0.05 else
                    "the model does NOT fit: something is missing or a parameter is wrong")
-        text = (f"chi2 = {lof.chi2:.2f} on {lof.dof} dof, p {p_phrase(lof.p_text)}, "
+        text = (f"chi2 = {lof.chi2:.2f} on {lof.dof} dof, p {p_phrase(lof.p_text())}, "
                 f"RMS z = {lof.rms_z:.2f}: {verdict}")
         return text if self.fresh is None else f"{text}; {self.fresh.summary()}"
 

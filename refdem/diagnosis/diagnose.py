@@ -405,6 +405,15 @@ class Diagnosis:
                          "verdict": self.verdicts[s.effect]})
         return pd.DataFrame(rows, columns=DIAGNOSIS_COLUMNS)
 
+    def printed_table(self) -> pd.DataFrame:
+        """:meth:`table` for a reader: the p-values as text, a bound ("< 0.00025") where the
+        bootstrap saw no draw as large (``diagnosis.csv`` keeps the numbers)."""
+        df = self.table()
+        by = {s.effect: s for s in self.scores}
+        df["p_value"] = [by[e].p_text() for e in df.effect]
+        df["p_adjusted"] = [by[e].p_adjusted_text() for e in df.effect]
+        return df
+
     def detectable_table(self) -> pd.DataFrame:
         """One row per tested parameter: how large it would have had to be, alone, for its
         effect's score test to flag it (α after Holm, power 0.8; ``detectable_effects``), in

@@ -32,8 +32,10 @@ with finite-difference Jacobians, the refits seeded by the diagnosis):
   raced out by an earlier refit (:func:`refdem.diagnosis.investigate.race_bound`) stops at the
   first finite-difference Jacobian of its own search — a seeded Jacobian never judges — so at
   ``2 + k'`` models when seeded (its start, its first trial, the Jacobian there; measured: the
-  stand-ins' draw 53, tests/test_diagnosis_race.py) and ``1 + k'`` when not (a discrete
-  effect: its start and its Jacobian) (:func:`raced_out_models`);
+  stand-ins' draw 53, tests/test_diagnosis_race.py) and ``1 + k'`` when not; the plan charges
+  every raced-out contender as seeded (:func:`raced_out_batches`), since even a discrete
+  effect is seeded when the second look nominates it (the start point's Jacobian of the base
+  parameters: docs/diagnosis/dem_polydispersity, the rolling law with the drum);
 * *how many steps* each search takes, how many contenders are refitted, whether a second look
   or a suggestion is taken: not known before the loop runs — the assumptions of each
   scenario (:data:`SCENARIOS`), printed with it.  After an effect is added the next
@@ -84,10 +86,12 @@ class Scenario:
 #: raced out after 3 models; priced here with finite-difference refits and the two dearest
 #: contenders, 714), "typical" the same with the
 #: 13-condition loop's first calibration (3 accepted steps), a second look from the start and
-#: one search for a separating test (three of the four shipped DEM loops took the second look:
-#: their calibrations moved a base parameter by more than its step, dem_polydispersity's
-#: first case did not), "long" a loop without the stop that takes every second look and search
-#: and adds two effects
+#: one search for a separating test (a loop takes the second look when its calibration moved a
+#: base parameter by more than its step and the calibrated point left an effect undecided: two
+#: of the four shipped DEM loops, dem_three_tests and dem_polydispersity with the drum; the
+#: 7-condition loop with the stop found cohesion "likely missing" at once, dem_polydispersity's
+#: first case did not move), "long" a loop without the stop that takes every second look and
+#: search and adds two effects
 SCENARIOS = (
     Scenario("short", 1, 0, 2, 2, 2, False, False, 1),
     Scenario("typical", 3, 0, 2, 2, 2, True, True, 1),
@@ -114,12 +118,18 @@ def refit_models(k: int, accepted: int, rejected: int, *, seeded: bool = True, l
     return start + looked + (1 + k) * accepted + rejected + final
 
 
+def raced_out_batches(k: int, *, seeded: bool = True) -> list[int]:
+    """The fewest models a contender raced out by an earlier refit runs, batch by batch
+    (module docstring): the race judges only a finite-difference Jacobian of the refit's own
+    search, so a seeded refit runs its start, its first trial and the Jacobian there
+    (``[1, 1, k]``; more when that trial is rejected), an unseeded one its start and the
+    Jacobian there (``[1, k]``)."""
+    return [1, 1, k] if seeded else [1, k]
+
+
 def raced_out_models(k: int, *, seeded: bool = True) -> int:
-    """The fewest models a contender raced out by an earlier refit runs (module docstring):
-    the race judges only a finite-difference Jacobian of the refit's own search, so a seeded
-    refit runs its start, its first trial and the Jacobian there (``2 + k``; more when that
-    trial is rejected), an unseeded one its start and the Jacobian there (``1 + k``)."""
-    return (2 if seeded else 1) + k
+    """``sum(raced_out_batches(k, seeded=seeded))``: 2 + k seeded, 1 + k not."""
+    return sum(raced_out_batches(k, seeded=seeded))
 
 
 @dataclass
@@ -329,10 +339,11 @@ def plan_loop(measurements, spec=None, *, seeds=(1001, 1002, 1003), effects=None
             stages.append(stage(f"refit {step + 1}: {name}", start + [1, kw] * acc + [1] * rej
                                 + ([kw] if acc == 0 and not discrete else []),
                                 f"the dearest; {acc} accepted step(s), {rej} rejected"))
-            for other, ko, disc_o in refits[1:contenders]:
-                # raced out at the first finite-difference Jacobian of its search
-                stages.append(stage(f"refit {step + 1}: {other}",
-                                    [1, 1, ko] if not disc_o else [1, ko],
+            for other, ko, _ in refits[1:contenders]:
+                # raced out at the first finite-difference Jacobian of its search, priced as
+                # seeded (the dearer way; a discrete effect too, as when the second look
+                # nominates it)
+                stages.append(stage(f"refit {step + 1}: {other}", raced_out_batches(ko),
                                     "raced out at its first own Jacobian"))
             cur = add_effect(cur, next(e for e in effects if e.name == name))
         plan.scenarios.append((sc, stages))

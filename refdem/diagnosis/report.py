@@ -41,7 +41,7 @@ def comparison_markdown(cmp) -> str:
         f = cmp.fresh
         lines += ["## Judged at fresh seeds", "",
                   f"The calibrated point run again at seeds {list(f.seeds)}, none of the "
-                  f"calibration's: χ²_F = {f.lof.chi2:.3g}, p {p_phrase(f.lof.p_text)} "
+                  f"calibration's: χ²_F = {f.lof.chi2:.3g}, p {p_phrase(f.lof.p_text())} "
                   f"({f.lof.note}).  The calibration chose its point among runs that each carry "
                   "their own seed noise, so its own χ² can run low; the fresh runs carry none of "
                   "that choice, and their χ² is judged against its own null distribution "
@@ -250,8 +250,8 @@ def investigation_markdown(inv) -> str:
     if len(h) > 1:
         lines += [f"RMS z fell from {first.rms_z:.2f} to {last.rms_z:.2f} "
                   f"({100 * (1 - last.rms_z / first.rms_z):.0f} % lower); χ² from "
-                  f"{first.chi2:.1f} to {last.chi2:.1f} (p {inv.steps[0][0].lof.p_text} → "
-                  f"{inv.steps[-1][0].lof.p_text}).", ""]
+                  f"{first.chi2:.1f} to {last.chi2:.1f} (p {inv.steps[0][0].lof.p_text()} → "
+                  f"{inv.steps[-1][0].lof.p_text()}).", ""]
     final = inv.steps[-1][0]
     if final.fresh is not None:
         lines += [f"The final model judged {final.fresh.summary()} (its calibration's runs "

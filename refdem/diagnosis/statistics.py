@@ -289,7 +289,6 @@ class LackOfFit:
     def testable(self) -> bool:
         return self.dof >= 1
 
-    @property
     def p_text(self) -> str:
         """The p-value as a report should print it: "< 5e-05" at a bootstrap's floor."""
         if self.p_floor > 0 and self.p_value <= self.p_floor * (1 + 1e-9):
@@ -303,7 +302,7 @@ class LackOfFit:
     def summary(self) -> str:
         if not self.testable:
             return f"chi2 = {self.chi2:.3g} on {self.n_points} points, {self.n_free} free parameters: {self.note}"
-        return (f"chi2 = {self.chi2:.3g}, dof = {self.dof}, p {p_phrase(self.p_text)}, "
+        return (f"chi2 = {self.chi2:.3g}, dof = {self.dof}, p {p_phrase(self.p_text())}, "
                 f"RMS z = {self.rms_z:.3g}")
 
 
@@ -1578,9 +1577,11 @@ class DiagnosisTable:
         w = max([len("effect")] + [len(x) for x in df["effect"]])
         lines.append(f"{'effect':<{w}}  {'stat':>8}  {'p':>8}  {'p_adj':>8}  {'share':>6}  {'absorb':>6}  verdict")
         lines.append("-" * (w + 60))
+        scores = {e.effect: e for e in self.scores}
         for _, row in df.iterrows():
-            lines.append(f"{row.effect:<{w}}  {row.statistic:8.3g}  {row.p_value:8.2g}  "
-                         f"{row.p_adjusted:8.2g}  {row.explained_share:6.2f}  "
+            e = scores[row.effect]
+            lines.append(f"{row.effect:<{w}}  {row.statistic:8.3g}  {e.p_text():>8}  "
+                         f"{e.p_adjusted_text():>8}  {row.explained_share:6.2f}  "
                          f"{row.absorbed_fraction:6.2f}  {row.verdict}")
             lines.append(f"{'':<{w}}  {row.meaning}")
         return "\n".join(lines)
