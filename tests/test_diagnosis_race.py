@@ -119,9 +119,9 @@ def test_the_race_stops_the_losing_refit_and_keeps_the_decision(tmp_path, monkey
     assert free["outrun"] == 0 and raced["outrun"] == 1 and raced["refits"] == free["refits"] == 2
     assert raced["chi2_final"] == free["chi2_final"]          # the winner's refit, unchanged
     assert raced["dem_runs"] < 0.9 * free["dem_runs"]
-    # what `refdem plan` charges a raced-out contender (plan.raced_out_models): wall friction,
+    # what `refdem plan` charges a raced-out contender (plan.raced_out_batches): wall friction,
     # seeded by the diagnosis, runs its start, one accepted trial and the Jacobian there
-    from refdem.diagnosis.plan import raced_out_models
+    from refdem.diagnosis.plan import raced_out_batches
 
     (inv,) = investigations
     (out,) = [t for t in inv.trials if t.comparison.fit.stopped_because.startswith("outrun")]
@@ -129,4 +129,4 @@ def test_the_race_stops_the_losing_refit_and_keeps_the_decision(tmp_path, monkey
     assert out.effect == "wall_friction" and len(fit.history) == 2     # start, one trial
     runs_per_model = (len({p.run_key() for p in inv.steps[0][0].measurements})
                       * len(raced["model_seeds"].split()))
-    assert out.runs == raced_out_models(len(fit.names), seeded=True) * runs_per_model
+    assert out.runs == sum(raced_out_batches(len(fit.names), seeded=True)) * runs_per_model

@@ -127,11 +127,6 @@ def raced_out_batches(k: int, *, seeded: bool = True) -> list[int]:
     return [1, 1, k] if seeded else [1, k]
 
 
-def raced_out_models(k: int, *, seeded: bool = True) -> int:
-    """``sum(raced_out_batches(k, seeded=seeded))``: 2 + k seeded, 1 + k not."""
-    return sum(raced_out_batches(k, seeded=seeded))
-
-
 @dataclass
 class StageCost:
     """One stage of the loop: its batches of models (each batch run at once), runs, and with

@@ -111,10 +111,8 @@ def diagnosis_markdown(diag) -> str:
                      if diag.suggestions else "."), ""]
     lines += ["| effect | statistic | p | p (Holm) | share of χ² | absorbed | estimate | verdict | meaning |",
               "|---|---|---|---|---|---|---|---|---|"]
-    scores = {sc.effect: sc for sc in diag.scores}
-    for _, r in diag.table().iterrows():
-        sc = scores[r.effect]
-        lines.append(f"| {r.effect} | {r.statistic:.3g} | {sc.p_text()} | {sc.p_adjusted_text()} | "
+    for _, r in diag.printed_table().iterrows():
+        lines.append(f"| {r.effect} | {r.statistic:.3g} | {r.p_value} | {r.p_adjusted} | "
                      f"{r.explained_share:.2f} | {r.absorbed_fraction:.2f} | {r.estimate} | "
                      f"{r.verdict} | {MEANING[r.verdict]} |")
     lines += ["",

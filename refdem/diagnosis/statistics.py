@@ -291,9 +291,7 @@ class LackOfFit:
 
     def p_text(self) -> str:
         """The p-value as a report should print it: "< 5e-05" at a bootstrap's floor."""
-        if self.p_floor > 0 and self.p_value <= self.p_floor * (1 + 1e-9):
-            return f"< {self.p_floor:.2g}"
-        return f"{self.p_value:.3g}"
+        return f"< {self.p_floor:.2g}" if p_at_floor(self.p_value, self.p_floor) else f"{self.p_value:.3g}"
 
     def passed(self, alpha: float = 0.05) -> bool:
         """True when the test does not reject the model at level ``alpha`` (and can be done)."""
@@ -470,6 +468,11 @@ def lack_of_fit(residual, sigma, n_free: int, *, noise: NoiseModel | None = None
     return LackOfFit(chi2, dof, p, rms, z, r.size, n_free, note, p_floor=1.0 / (1 + n_sim))
 
 
+def p_at_floor(p: float, floor: float) -> bool:
+    """True when a bootstrap p-value is its floor 1/(1 + N) (no draw as large): a bound."""
+    return floor > 0 and p <= floor * (1 + 1e-9)
+
+
 def p_phrase(p_text: str) -> str:
     """"= 0.038" or "< 5e-05": a p-value after its sign."""
     return p_text if p_text.startswith("<") else f"= {p_text}"
@@ -615,7 +618,7 @@ class EffectScore:
     @property
     def at_floor(self) -> bool:
         """True when the bootstrap saw no draw as large: the p-values are bounds."""
-        return self.p_floor > 0 and self.p_value <= self.p_floor * (1 + 1e-9)
+        return p_at_floor(self.p_value, self.p_floor)
 
     def p_text(self) -> str:
         return f"< {self.p_floor:.2g}" if self.at_floor else f"{self.p_value:.3g}"
