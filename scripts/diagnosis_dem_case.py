@@ -34,6 +34,12 @@ stopped call resumes).  Cases:
 * wall_friction / cohesion: soil-steel mu_s 0.3, or SJKR 4e4, in the lifted cylinder at
   d = 10 mm, Dc = 50, 65, 80 mm (both angles) -- the first DEM cases, which these data cannot
   reveal (docs/diagnosis/dem_wall_friction, dem_cohesion).
+
+`--next-tests`: where the model fits, the diagnosis also names the test that would see what
+these measurements could miss (refdem.diagnosis.candidates.blind_spot_tests; DEM runs at the
+candidate points).  `--add-next CASE_DIR`: the laboratory also measures the points of
+CASE_DIR/step0/diagnose/next_measurements.csv (what a user does with that file), and the loop
+runs on the measurements with them (docs/diagnosis/dem_wall_friction/next_test).
 """
 from __future__ import annotations
 
@@ -134,9 +140,19 @@ class _InLiggghtsConventions(ModelSpec):
         return ContactModel.liggghts(rolling=ch["rolling"], cohesion=ch["cohesion"])
 
 
-def laboratory(case: str, store, executor: str, workers: int | None) -> Measurements:
-    """The hidden-effect measurements of ``case``: mean, sample std and n = 5 per point."""
+def next_points(case_dir: Path) -> list:
+    """The (experiment, conditions, observable) rows of a case folder's
+    step0/diagnose/next_measurements.csv: the points its diagnosis said to measure next."""
+    todo = pd.read_csv(Path(case_dir) / "step0" / "diagnose" / "next_measurements.csv")
+    filled = todo.assign(value=0.0, std=1.0, n=len(LAB_SEEDS))     # placeholders, to parse the rows
+    return [(q.experiment, dict(q.conditions), q.observable) for q in Measurements.from_frame(filled)]
+
+
+def laboratory(case: str, store, executor: str, workers: int | None, extra=()) -> Measurements:
+    """The hidden-effect measurements of ``case`` (and of the ``extra`` points): mean,
+    sample std and n = 5 per point."""
     name, values, lab_points, _ = CASES[case]
+    lab_points = list(lab_points) + [q for q in extra if q not in lab_points]
     base = ModelSpec.from_toml(ROOT / "docs" / "diagnosis" / "tutorial_model.toml")
     truth = base
     if name is not None:
@@ -157,7 +173,7 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
          max_steps: int, refit_max_iterations: int | None = None, replay: Path | None = None,
          noise_tol: float | None = None, max_iterations: int | None = None,
          measurements_from: Path | None = None, close_z: float | None = None,
-         race_z: float | None = None):
+         race_z: float | None = None, next_tests: bool = False, add_next: Path | None = None):
     """Run ``case`` into ``out``; returns the Investigation.  ``replay``: a case folder made
     before (its measurements.csv is read, no laboratory run) whose runs are all in the store:
     the model's Predictor then refuses to compute (``store_only``), so the loop takes seconds
@@ -170,19 +186,25 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
     if replay is not None or measurements_from is not None:
         meas = Measurements.from_csv(Path(replay or measurements_from) / "measurements.csv")
     else:
-        meas = laboratory(case, store, executor, workers)
+        meas = laboratory(case, store, executor, workers,
+                          extra=next_points(add_next) if add_next is not None else ())
     keep = {(e, tuple(sorted(c.items())), o) for e, c, o in given}
+    if add_next is not None:
+        keep |= {(e, tuple(sorted(c.items())), o) for e, c, o in next_points(add_next)}
     meas = Measurements(p for p in meas if (p.experiment, p.conditions, p.observable) in keep)
     meas.to_csv(out / "measurements.csv")
     t_lab = time.perf_counter() - t0
     with Predictor(meas, backend="numba", seeds=MODEL_SEEDS, store=store, store_only=replay is not None,
                    executor=executor, workers=workers) as pred:
         # candidates=[]: no search for a separating test (its candidate runs, a lifted cylinder
-        # at Dc = 120 mm or a drum at 10 rpm and d = 6 mm, cost 1-2 min each)
+        # at Dc = 120 mm or a drum at 10 rpm and d = 6 mm, cost 1-2 min each), unless asked
+        # where to measure next
         inv = investigate(meas, base, predictor=pred, max_steps=max_steps, max_rejections=PATIENCE,
-                          candidates=[], max_iterations=max_iterations or MAX_ITERATIONS,
+                          candidates=None if next_tests else [],
+                          max_iterations=max_iterations or MAX_ITERATIONS,
                           refit_jacobian="broyden", refit_max_iterations=refit_max_iterations,
-                          noise_tol=noise_tol, close_z=close_z, race_z=race_z)
+                          noise_tol=noise_tol, close_z=close_z, race_z=race_z,
+                          next_tests=next_tests)
         runs = dict(pred.runs_used)
         keys = sorted(pred.keys_used)
         wall_by_label = dict(pred.wall_used)
@@ -196,7 +218,8 @@ def main(case: str, out: Path, executor: str, workers: int | None, store_path: P
     summary = {"case": case, "hidden": name, "truth": values, "runs": runs, "wall_s": wall,
                "laboratory_s": t_lab, "wall_by_label_s": wall_by_label, "executor": executor,
                "workers": workers, "stopped": inv.stopped_because, "noise_tol": noise_tol, "close_z": close_z,
-               "race_z": race_z,
+               "race_z": race_z, "next_tests": next_tests,
+               "added_next_from": str(add_next) if add_next is not None else None,
                "max_iterations": max_iterations or MAX_ITERATIONS,
                "loop_runs_by_experiment": run_time(store, keys)}
     # a second call, or a replay, computes nothing: keep the first call's cost (the
@@ -323,10 +346,17 @@ if __name__ == "__main__":
     ap.add_argument("--export", nargs="+", default=None, metavar="CASE_DIR",
                     help="instead of running: copy the runs these case folders used from "
                          "--store into the new store --out (the tutorial's shipped store)")
+    ap.add_argument("--next-tests", action="store_true",
+                    help="where the model fits, name the test that would see what these "
+                         "measurements could miss (DEM runs at the candidate points)")
+    ap.add_argument("--add-next", default=None, metavar="CASE_DIR",
+                    help="the laboratory also measures CASE_DIR/step0/diagnose/next_measurements.csv's "
+                         "points, and the loop runs with them")
     a = ap.parse_args()
     if a.export:
         print(export(a.export, Path(a.store), Path(a.out)), "runs exported to", a.out)
         raise SystemExit(0)
     main(a.case, Path(a.out), a.executor, a.workers, Path(a.store) if a.store else None, a.max_steps,
          a.refit_max_iterations, Path(a.replay) if a.replay else None, a.noise_tol, a.max_iterations,
-         Path(a.measurements_from) if a.measurements_from else None, a.close_z, a.race_z)
+         Path(a.measurements_from) if a.measurements_from else None, a.close_z, a.race_z,
+         a.next_tests, Path(a.add_next) if a.add_next else None)

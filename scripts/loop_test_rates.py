@@ -7,6 +7,7 @@
     python scripts/loop_test_rates.py rival_resolved  [--sets 11] [--cohesion 2e4]
     python scripts/loop_test_rates.py polydispersity  [--sets 11] [--cohesion 0.4]   (the spread)
     python scripts/loop_test_rates.py jacobian        [--sets 11]   (tests/test_diagnosis_jacobian.py)
+    python scripts/loop_test_rates.py next_test       [--sets 11] [--cohesion 0.3]  (the wall's μ_s)
 
 tests/test_diagnosis_loop.py checks the diagnosis loop on one noise draw (laboratory seeds
 1–5, model seeds 1001–1003).  A claim that holds for that draw but only for half of the others
@@ -172,9 +173,38 @@ def jacobian(tmp: Path, c: float) -> dict:
             "χ², auto − finite differences": float(final["auto"].lof.chi2 - final["finite-difference"].lof.chi2)}
 
 
+def next_test(tmp: Path, mu: float) -> dict:
+    """test_a_model_that_fits_is_told_where_to_measure_next: funnel ×3 and drum ×2 with a
+    smoother wall (soil–steel μ_s ``mu``) hidden; where the model fits, wall friction's best
+    next test and, as a control, the candidate where it would show least, each measured alone."""
+    from refdem.diagnosis import statistics
+    from refdem.diagnosis.candidates import _candidate_sensitivities, default_candidates
+
+    truth = T.smooth_wall(mu)
+    meas, cmp, diag = T.fits_with_hidden(tmp, T.FUNNEL + T.DRUM, truth)
+    if diag is None:
+        return {"the model fits (p > 0.05)": False}
+    row = diag.next_tests[diag.next_tests.effect == "wall_friction"].sort_values("separation").iloc[-1]
+    best = diag.next_test_points["wall_friction"]
+    cands = default_candidates(cmp.measurements)
+    cand, n = _candidate_sensitivities(diag, ["wall_friction"], cands, T.predictor_for(meas, tmp),
+                                       unseen=set(diag.unseen))
+    pr = next(p for p in diag.probes if p.effect.name == "wall_friction")
+    amp = [row["size"] - row["null"] if nm == row.parameter else 0.0 for nm in pr.names]
+    worst_label = statistics.separating_point("wall_friction", None, cand, amplitude=amp).table.label.iloc[-1]
+    worst = next(p for p in cands if p.label() == worst_label)
+    out = {"the model fits (p > 0.05)": True, "best test is a lifted cylinder": best.experiment == "StandinCylinder",
+           "predicted separation, best": float(row.separation)}
+    for name, pt in (("best", best), ("least-separating", worst)):
+        cmp2 = T.compare_with(meas, pt, truth, tmp / name)
+        out[f"measured at the {name} test: no longer fits"] = cmp2.lof.p_value < 0.05
+    return out
+
+
 SCENARIOS = {"jacobian": (jacobian, 2.0e4), "hidden_cohesion": (hidden_cohesion, 2.0e4), "absorbed": (absorbed, 3.0e4),
              "rival_resolved": (rival_resolved, 2.0e4), "polydispersity": (polydispersity, 0.4),
-             "wall_friction": (wall_friction, 0.0), "negative": (negative, 0.0)}
+             "wall_friction": (wall_friction, 0.0), "negative": (negative, 0.0),
+             "next_test": (next_test, 0.3)}
 
 
 def _show(v) -> str:
@@ -187,7 +217,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sets", type=int, default=11, help="seed sets, the test's own first (default 11)")
     ap.add_argument("--cohesion", type=float, default=None,
                     help="SJKR energy density hidden, J/m³ (polydispersity: the relative radius "
-                         "spread; default: the test's)")
+                         "spread; next_test: the wall's μ_s; default: the test's)")
     ap.add_argument("--drum-speeds", default=None,
                     help="polydispersity: the drum's rpm, comma-separated (default 5,10,20,30)")
     a = ap.parse_args(argv)
@@ -209,6 +239,7 @@ def main(argv=None) -> int:
         for n, v in r.items():
             held.setdefault(n, []).append(v)
     what = (f", radius spread {c:g}" if a.scenario == "polydispersity" else
+            f", the wall's μ_s {c:g}" if a.scenario == "next_test" else
             f", cohesion {c:g} J/m³" if c else "")
     print(f"\n{a.scenario}{what}, {a.sets} seed sets (set 0: the test's seeds)")
     for n, v in held.items():

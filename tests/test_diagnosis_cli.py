@@ -107,3 +107,22 @@ def test_compare_judged_at_fresh_seeds(tmp_path, capsys):
     assert "at fresh seeds [2001, 2002]" in capsys.readouterr().out
     with pytest.raises(InvalidParameterError, match="none of the calibration's"):
         main(_args("compare", tmp_path / "g", store, "--fresh-seeds", "1003,2001"))
+
+
+def test_diagnose_says_where_to_measure_next_when_the_model_fits(tmp_path, capsys):
+    """``refdem diagnose --next-tests`` on data the model fits (a smoother wall hidden in the
+    funnel and the drum, tests/test_diagnosis_loop.py): next_tests.csv, and wall friction's
+    row pointing at a lifted cylinder; ``--no-suggest`` leaves no candidate to run."""
+    from test_diagnosis_loop import DRUM, FUNNEL, smooth_wall, synthetic
+
+    csv = tmp_path / "meas.csv"
+    synthetic(FUNNEL + DRUM, smooth_wall()).to_csv(csv)
+    common = ["--store", str(tmp_path / "runs.sqlite"), "--backend", "numpy", "--executor", "serial",
+              "--modules", "refdem.diagnosis.standins"]
+    assert main(["diagnose", str(csv), "--out", str(tmp_path / "d"), "--next-tests", *common]) == 0
+    t = pd.read_csv(tmp_path / "d" / "next_tests.csv")
+    wall = t[t.effect == "wall_friction"].sort_values("separation").iloc[-1]
+    assert wall.best_test.startswith("StandinCylinder")
+    assert "## Where to measure next" in (tmp_path / "d" / "report.md").read_text()
+    assert main(["diagnose", str(csv), "--out", str(tmp_path / "e"), "--next-tests", "--no-suggest", *common]) == 0
+    assert pd.read_csv(tmp_path / "e" / "next_tests.csv").empty

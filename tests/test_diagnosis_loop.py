@@ -318,6 +318,89 @@ def test_hidden_wall_friction(tmp_path):
     assert diag.verdicts["wall_friction"] == LIKELY
 
 
+def smooth_wall(mu=0.3):
+    """The baseline with a smoother wall: soil–steel μ_s ``mu`` instead of the paper's 0.8."""
+    return base_spec().with_values({"soil_wall.friction": mu})
+
+
+def fits_with_hidden(tmp_path, points, truth):
+    """(measurements, comparison, diagnosis with next_tests) of ``truth``'s laboratory at
+    ``points``, the baseline calibrated to it; the diagnosis is None where the model does
+    not fit (then there is no blind spot to ask about)."""
+    meas = synthetic(points, truth)
+    pred = predictor_for(meas, tmp_path)
+    cmp = compare(meas, base_spec(), predictor=pred, progress=None)
+    if cmp.lof.p_value <= 0.05:
+        return meas, cmp, None
+    return meas, cmp, diagnose(cmp, predictor=pred, progress=None, look_from_start=False,
+                               next_tests=True)
+
+
+def compare_with(meas, point, truth, tmp_path):
+    """The comparison after ``point`` is measured too (the same laboratory seeds, ``truth``)."""
+    rows = [(p.experiment, dict(p.conditions), p.observable) for p in meas]
+    meas2 = synthetic(rows + [(point.experiment, dict(point.conditions), point.observable)], truth)
+    return compare(meas2, base_spec(), predictor=predictor_for(meas2, tmp_path), progress=None)
+
+
+def test_a_model_that_fits_is_told_where_to_measure_next(tmp_path):
+    """A passing lack-of-fit test is only as strong as the measurements: a smoother wall
+    (soil–steel μ_s 0.3 instead of 0.8) hidden in the funnel and the drum fits — neither test
+    sees the wall's friction.  With ``next_tests`` the diagnosis names, per effect parameter,
+    the candidate where the largest size these points could miss (or one step, where none
+    within bounds would show) differs most from what the base parameters can mimic; measured
+    there (the same laboratory), the model no longer fits.
+
+    Over 11 seed sets (``python scripts/loop_test_rates.py next_test --sets 11``, 25 Dec 2026)
+    the model fits in 11; in all 11 wall friction's best next test (a lifted cylinder),
+    measured, makes it fail, and the candidate where it would show least does so in 0."""
+    meas, cmp, diag = fits_with_hidden(tmp_path, FUNNEL + DRUM, smooth_wall())
+    assert cmp.lof.p_value > 0.05 and diag.nothing_missing
+    t = diag.next_tests
+    tested = {pr.effect.name: pr.names for pr in diag.probes}
+    # one row per tested parameter, each with a candidate that was not measured
+    assert sorted(zip(t.effect, t.parameter)) == sorted((e, nm) for e, names in tested.items() for nm in names)
+    assert not set(t.best_test) & {p.label() for p in meas}
+    sizes = diag.detectable_table().set_index(["effect", "parameter"])
+    for r in t.itertuples():
+        d = sizes.loc[(r.effect, r.parameter)]
+        if r.size_is == "largest missed":
+            assert r.size == pytest.approx(d.smallest_revealed)
+        else:
+            assert r.size == pytest.approx(r.null + next(pr.steps[r.parameter] for pr in diag.probes
+                                                        if pr.effect.name == r.effect))
+        assert not r.separation < r.second_separation
+    rows = t[t.effect == "wall_friction"]
+    best = diag.next_test_points["wall_friction"]
+    assert best.label() == rows.sort_values("separation").best_test.iloc[-1]
+    assert best.experiment == "StandinCylinder" and rows.separation.max() > 2.0
+    written = diag.write(tmp_path / "diag")
+    assert pd.read_csv(written / "next_tests.csv").shape == t.shape
+    todo = pd.read_csv(written / "next_measurements.csv")
+    assert best in [q.as_point() for q in Measurements.from_frame(todo.assign(value=1.0, std=0.1, n=5))]
+    assert "## Where to measure next" in (written / "report.md").read_text()
+    cmp2 = compare_with(meas, best, smooth_wall(), tmp_path / "2")
+    assert cmp2.lof.p_value < 0.05
+    # the loop, asked for it, says the same where it stops at "nothing missing"
+    pred = predictor_for(meas, tmp_path / "inv")
+    inv = investigate(meas, base_spec(), predictor=pred, max_steps=1, progress=None, next_tests=True)
+    assert inv.stopped_because.endswith("nothing missing")
+    # its runs, counted as `refdem plan` bounds them: the base point, its free Jacobian and
+    # every probe model at each candidate condition
+    from refdem.diagnosis.candidates import default_candidates
+    from refdem.diagnosis.plan import plan_loop
+
+    cmp0 = inv.steps[0][0]
+    n_cond = len({c.run_key() for c in default_candidates(meas)})
+    n_probe = sum(len(pr.specs) for pr in inv.steps[0][1].probes)
+    k_free = len([nm for nm in cmp0.fit.names if nm not in cmp0.fit.at_bound])
+    assert pred.runs_used["suggestions"] == (1 + k_free + n_probe) * n_cond * len(SEEDS_MODEL)
+    assert pred.runs_used["suggestions"] <= plan_loop(meas, base_spec(), seeds=SEEDS_MODEL).next_tests_runs
+    assert inv.steps[0][1].next_test_points["wall_friction"] == best
+    report = (inv.write(tmp_path / "inv_out") / "report.md").read_text()
+    assert f"wall_friction — {best.label()}" in report
+
+
 def test_second_compare_costs_no_runs(tmp_path):
     meas = synthetic(CYLINDER[:3], base_spec())
     pred = predictor_for(meas, tmp_path)

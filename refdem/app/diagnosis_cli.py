@@ -68,6 +68,14 @@ def _race_z(p) -> None:
                         "(default 2; a negative value: never race)")
 
 
+def _next_tests(p) -> None:
+    p.add_argument("--next-tests", action="store_true",
+                   help="when the calibrated model fits, name for each effect the test where a "
+                        "new measurement would see the largest size of it these measurements "
+                        "could have missed (DEM runs at up to 12 candidate conditions; "
+                        "`refdem plan` prices them; not with --no-suggest)")
+
+
 def add_subparser(sub) -> None:
     p = sub.add_parser("compare", help="calibrate the model to measurements and compare point by point")
     _common(p)
@@ -80,6 +88,7 @@ def add_subparser(sub) -> None:
     _common(p)
     p.add_argument("--effects", default="", help="comma-separated effects (default: all registered)")
     p.add_argument("--no-suggest", action="store_true", help="do not look for a separating test")
+    _next_tests(p)
     p.set_defaults(func=_cmd_diagnose)
     p = sub.add_parser("investigate", help="compare, diagnose, add the missing effect, repeat")
     _common(p)
@@ -102,6 +111,7 @@ def add_subparser(sub) -> None:
                         "behind the leader, --close-z)")
     _close_z(p)
     _race_z(p)
+    _next_tests(p)
     p.set_defaults(func=_cmd_investigate)
     p = sub.add_parser("add", help="add one effect to the model, recalibrate and compare")
     p.add_argument("effect", help="effect name (see `refdem effects`)")
@@ -216,7 +226,8 @@ def _cmd_diagnose(args) -> int:
     meas, spec, predictor = _setup(args)
     cmp = compare(meas, spec, predictor=predictor, method=args.method, jacobian=_jac(args),
                   max_rejections=args.patience, noise_tol=args.noise_tol)
-    diag = diagnose(cmp, predictor=predictor, effects=_effects(args), suggest=not args.no_suggest)
+    diag = diagnose(cmp, predictor=predictor, effects=_effects(args), suggest=not args.no_suggest,
+                    candidates=[] if args.no_suggest else None, next_tests=args.next_tests)
     out = Path(args.out)
     cmp.write(out / "compare")
     diag.write(out)
@@ -238,7 +249,7 @@ def _cmd_investigate(args) -> int:
                       refit_max_iterations=args.refit_max_iterations,
                       candidates=[] if args.no_suggest else None,
                       fresh_seeds=_seeds(args.fresh_seeds), noise_tol=args.noise_tol,
-                      close_z=args.close_z, race_z=args.race_z)
+                      close_z=args.close_z, race_z=args.race_z, next_tests=args.next_tests)
     out = inv.write(args.out)
     print(inv.history().to_string(index=False))
     print(f"stopped because {inv.stopped_because}")
@@ -334,7 +345,7 @@ def _cmd_study(args) -> int:
                               backend=args.backend, executor=args.executor, workers=args.workers,
                               jacobian=args.jacobian, model_seeds=args.model_seeds,
                               fresh=args.fresh, noise_tol=args.noise_tol,
-                              close_z=args.close_z, race_z=args.race_z)
+                              close_z=args.close_z, race_z=args.race_z, next_tests=args.next_tests)
     print(summary.to_string(index=False))
     return 0
 

@@ -15,6 +15,7 @@ done with the second effect's columns added to J.
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
 #: the conditions each test is usually run at (issue 14 item 5's fingerprint table), and the
 #: family it belongs to: candidates are drawn only from the families of the measured tests (the
@@ -95,15 +96,7 @@ def suggest_tests(diag, undecided, candidates, predictor, progress=print) -> tup
     a twin fingerprint, or a rival that fits these data about as well — beyond that effect
     too): ({effect: sentence}, {effect: the candidate Point}) (see the module docstring)."""
     from refdem.diagnosis import statistics
-    from refdem.diagnosis.diagnose import fingerprints as _fp
-    from refdem.diagnosis.fit import linearise, pooled_tau
 
-    cmp = diag.comparison
-    names = [nm for nm in cmp.fit.names if nm not in cmp.fit.at_bound]   # as in cmp.jacobian_free
-    seeds = cmp.prediction.seeds
-    pc = sibling(predictor, candidates)
-    base_c, J_c, _ = linearise(None, cmp.spec, pc, names, seeds=seeds,
-                               rel_step=None, steps=cmp.fit.steps)
     wanted = set(undecided)
     partners = {}
     for e in undecided:
@@ -118,23 +111,7 @@ def suggest_tests(diag, undecided, candidates, predictor, progress=print) -> tup
             # these data about as well (rival_explanations): separate it from the closest one
             partners[e] = min(rivals, key=lambda r: diag.refit_aic.get(r, np.inf))
             wanted.add(partners[e])
-    probes = [p for p in diag.probes if p.effect.name in wanted]
-
-    S_c = _fp(diag.comparison, probes, pc, seeds=seeds, base=base_c)
-    m = base_c.per_seed.shape[0]
-    tau_c = pooled_tau(candidates, base_c.per_seed)
-    sigma_c = np.maximum(tau_c * np.sqrt(1.0 / max(m, 1) + 1.0 / NEW_REPLICATES), 1e-12)
-    by_name = {s.effect: s for s in diag.scores}
-    n = len(cmp.sigma)
-    labels = [p.label() for p in cmp.measurements] + [p.label() for p in candidates]
-    cand = statistics.Candidates(
-        labels=tuple(labels), sigma=np.concatenate([cmp.sigma, sigma_c]),
-        J_base=np.vstack([cmp.jacobian_free.reshape(n, -1), J_c.reshape(len(candidates), -1)]),
-        # EffectScore.fingerprint is whitened (S / σ): back to measurement units for the rows measured
-        sensitivities={e: np.vstack([np.asarray(by_name[e].fingerprint, float).reshape(n, -1)
-                                     * cmp.sigma[:, None],
-                                     S_c[e].reshape(len(candidates), -1)]) for e in S_c},
-        measured=np.r_[np.ones(n, bool), np.zeros(len(candidates), bool)])
+    cand, n = _candidate_sensitivities(diag, wanted, candidates, predictor)
     out, points = {}, {}
     for e in undecided:
         pr = next(p for p in diag.probes if p.effect.name == e)
@@ -150,3 +127,100 @@ def suggest_tests(diag, undecided, candidates, predictor, progress=print) -> tup
         if progress:
             progress(f"suggestion for {e}: {out[e]}")
     return out, points
+
+
+#: columns of Diagnosis.next_tests (next_tests.csv)
+NEXT_TEST_COLUMNS = ["step", "effect", "parameter", "null", "size", "size_is", "best_test",
+                     "separation", "second_test", "second_separation"]
+
+
+def blind_spot_tests(diag, effects, candidates, predictor, progress=print) -> pd.DataFrame:
+    """Where to measure next when the model fits: for each parameter of each effect in
+    ``effects``, the candidate point where a new measurement would see the largest size of it
+    these measurements could have missed (one row per parameter; :data:`NEXT_TEST_COLUMNS`).
+
+    A passing lack-of-fit test says only that nothing large enough to show is missing
+    (:meth:`~refdem.diagnosis.diagnose.Diagnosis.detectable_table` gives the sizes).  The
+    effect moved alone by that size (``size_is`` "largest missed": its score test's
+    threshold at power 0.8) — or, where no size within its bounds would show here, by one
+    fingerprint step (``size_is`` "one step") — changes the model at each candidate by
+    (s_c − J_c β)·Δ beyond what the base parameters can mimic on the measured points (the
+    module docstring, eq. (11) of :func:`~refdem.diagnosis.statistics.separating_point`);
+    ``separation`` is that in standard errors of a new measurement there
+    (:data:`NEW_REPLICATES` replicates), ``best_test`` the candidate where it is largest.
+    An effect whose fingerprint is below its own noise at the measured points
+    (``diag.unseen``) is read as zero there: nothing of it is mimicked, and its separation is
+    what it alone would do at the candidate.  Costs (1 + free base parameters + the effects'
+    parameters) × candidates × the comparison's seeds DEM runs (the store keeps them)."""
+    from refdem.diagnosis import statistics
+
+    wanted = [e for e in effects if any(p.effect.name == e for p in diag.probes)]
+    if not wanted or not candidates:
+        return pd.DataFrame(columns=NEXT_TEST_COLUMNS)
+    cand, n = _candidate_sensitivities(diag, wanted, candidates, predictor,
+                                       unseen=set(diag.unseen))
+    sizes = diag.detectable_table().set_index(["effect", "parameter"])
+    rows = []
+    for e in wanted:
+        pr = next(p for p in diag.probes if p.effect.name == e)
+        for j, nm in enumerate(pr.names):
+            r = sizes.loc[(e, nm)]
+            if bool(r.seen) and bool(r.within_bounds) and np.isfinite(r.smallest_revealed):
+                shift, size_is = float(r.smallest_revealed - r["null"]), "largest missed"
+            else:
+                shift, size_is = float(pr.steps[nm]), "one step"
+            amp = np.zeros(len(pr.names))
+            amp[j] = shift
+            sep = statistics.separating_point(e, None, cand, amplitude=amp)
+            t = sep.table
+            rows.append({"step": diag.step, "effect": e, "parameter": nm, "null": pr.nulls[nm],
+                         "size": pr.nulls[nm] + shift, "size_is": size_is,
+                         "best_test": t.label.iloc[0], "separation": float(t.separation.iloc[0]),
+                         "second_test": t.label.iloc[1] if len(t) > 1 else "",
+                         "second_separation": float(t.separation.iloc[1]) if len(t) > 1 else np.nan})
+            if progress:
+                progress(f"next test for {e} ({nm} = {pr.nulls[nm] + shift:.4g}, {size_is}): "
+                         f"{t.label.iloc[0]}, {float(t.separation.iloc[0]):.1f} standard errors")
+    return pd.DataFrame(rows, columns=NEXT_TEST_COLUMNS)
+
+
+def _candidate_sensitivities(diag, wanted, candidates, predictor, *, unseen=()):
+    """(statistics.Candidates, n measured): the base parameters' Jacobian and the ``wanted``
+    effects' sensitivities at the measured points (the diagnosis's, no run) and at the
+    ``candidates`` (CRN runs there, the comparison's seeds), with each candidate's noise for a
+    new measurement of :data:`NEW_REPLICATES` replicates.  The effects in ``unseen`` (their
+    fingerprint below its own noise at the measured points) are read as zero there: what the
+    measurements say of them is that they did nothing visible, so nothing of theirs is mimicked."""
+    from refdem.diagnosis import statistics
+    from refdem.diagnosis.diagnose import fingerprints as _fp
+    from refdem.diagnosis.fit import linearise, pooled_tau
+
+    cmp = diag.comparison
+    names = [nm for nm in cmp.fit.names if nm not in cmp.fit.at_bound]   # as in cmp.jacobian_free
+    seeds = cmp.prediction.seeds
+    pc = sibling(predictor, candidates)
+    base_c, J_c, _ = linearise(None, cmp.spec, pc, names, seeds=seeds,
+                               rel_step=None, steps=cmp.fit.steps)
+    probes = [p for p in diag.probes if p.effect.name in set(wanted)]
+    S_c = _fp(diag.comparison, probes, pc, seeds=seeds, base=base_c)
+    m = base_c.per_seed.shape[0]
+    tau_c = pooled_tau(candidates, base_c.per_seed)
+    sigma_c = np.maximum(tau_c * np.sqrt(1.0 / max(m, 1) + 1.0 / NEW_REPLICATES), 1e-12)
+    by_name = {s.effect: s for s in diag.scores}
+    n = len(cmp.sigma)
+
+    def measured_rows(e):
+        k = S_c[e].shape[1]
+        if e in unseen or e not in by_name:
+            return np.zeros((n, k))
+        # EffectScore.fingerprint is whitened (S / σ): back to measurement units
+        return np.asarray(by_name[e].fingerprint, float).reshape(n, -1) * cmp.sigma[:, None]
+
+    labels = [p.label() for p in cmp.measurements] + [p.label() for p in candidates]
+    cand = statistics.Candidates(
+        labels=tuple(labels), sigma=np.concatenate([cmp.sigma, sigma_c]),
+        J_base=np.vstack([cmp.jacobian_free.reshape(n, -1), J_c.reshape(len(candidates), -1)]),
+        sensitivities={e: np.vstack([measured_rows(e), S_c[e].reshape(len(candidates), -1)])
+                       for e in S_c},
+        measured=np.r_[np.ones(n, bool), np.zeros(len(candidates), bool)])
+    return cand, n

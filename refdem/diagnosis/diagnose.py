@@ -301,6 +301,12 @@ class Diagnosis:
     #: effects called "cannot tell" because their bounded refits fit these data about equally
     #: well (rival_explanations), the best first; empty when one effect fits clearly best
     rivals: list = field(default_factory=list)
+    #: where to measure next when the model fits (candidates.blind_spot_tests; one row per
+    #: effect parameter: the candidate that would see the largest size these measurements
+    #: could have missed), or None when not asked for (``diagnose(next_tests=True)``)
+    next_tests: pd.DataFrame | None = None
+    #: effect -> the Point of its best row in ``next_tests``
+    next_test_points: dict = field(default_factory=dict)
 
     @property
     def nothing_missing(self) -> bool:
@@ -454,15 +460,18 @@ class Diagnosis:
         the rows, once measured, append to the user's MEAS.csv as they are."""
         from refdem.diagnosis.measurements import tidy_table
 
-        return tidy_table(dict.fromkeys(self.suggested_points.values()))
+        return tidy_table(dict.fromkeys([*self.suggested_points.values(),
+                                         *self.next_test_points.values()]))
 
     def write(self, out) -> Path:
         from refdem.diagnosis import plots, report
 
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        if self.suggested_points:
+        if self.suggested_points or self.next_test_points:
             self.next_measurements().to_csv(out / "next_measurements.csv", index=False)
+        if self.next_tests is not None:
+            self.next_tests.to_csv(out / "next_tests.csv", index=False)
         self.table().to_csv(out / "diagnosis.csv", index=False)
         self.detectable_table().to_csv(out / "detectable_effects.csv", index=False)
         self.similarity.to_csv(out / "similarity.csv")
@@ -625,7 +634,7 @@ def second_look(comparison, diag, *, predictor, effects, alpha: float = 0.05,
 
 def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: bool = True,
              alpha: float = 0.05, progress=print, step: int = 0,
-             look_from_start: bool = True) -> Diagnosis:
+             look_from_start: bool = True, next_tests: bool = False) -> Diagnosis:
     """Score every effect (default: all registered) against ``comparison``'s residuals.
 
     ``candidates``: points (tests and conditions, :class:`~refdem.diagnosis.measurements.Point`)
@@ -633,6 +642,9 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
     :func:`refdem.diagnosis.candidates.default_candidates` of the measurements.
     ``look_from_start``: when the model does not fit, give the effects left "cannot tell" a
     :class:`SecondLook` from ``comparison.start`` (the values the user calibrated from).
+    ``next_tests``: when the model fits, also find for every effect the candidate that would
+    see the largest size of it these measurements could have missed
+    (:func:`refdem.diagnosis.candidates.blind_spot_tests`: DEM runs at the candidates).
     """
     from refdem.diagnosis.effects import EFFECTS
 
@@ -714,5 +726,16 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
         if cands:
             diag.suggestions, diag.suggested_points = suggest_tests(diag, undecided, cands, predictor,
                                                                     progress=progress)
+    if next_tests and comparison.lof.p_value > alpha:
+        # "nothing missing" is only as strong as the measurements: where would a new one see
+        # what these could have missed?
+        from refdem.diagnosis.candidates import blind_spot_tests, default_candidates
+
+        cands = default_candidates(comparison.measurements) if candidates is None else list(candidates)
+        diag.next_tests = blind_spot_tests(diag, [pr.effect.name for pr in probes], cands,
+                                           predictor, progress=progress)
+        by_label = {c.label(): c for c in cands}
+        for e, rows in diag.next_tests.groupby("effect", sort=False):
+            diag.next_test_points[e] = by_label[rows.loc[rows.separation.idxmax(), "best_test"]]
     diag.runs = predictor.runs_needed_total() - runs0
     return diag

@@ -170,7 +170,8 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
                 max_rejections: int | None = None, refit_jacobian: str | None = None,
                 max_contenders: int = 2, refit_max_iterations: int | None = None,
                 fresh_seeds=None, noise_tol: float | None = None,
-                close_z: float | None = None, race_z: float | None = None) -> Investigation:
+                close_z: float | None = None, race_z: float | None = None,
+                next_tests: bool = False) -> Investigation:
     """Run the loop from ``spec`` (default: the paper's model) on ``measurements``.
     ``jacobian``: how the calibrations update their Jacobian (:func:`refdem.diagnosis.fit.fit`):
     ``"auto"`` — finite differences at every accepted step, a refit's search seeded with the
@@ -202,7 +203,11 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
     cannot change the step's decision (default :data:`RACE_Z`; a negative value: never).
     ``fresh_seeds``: judge the final model also at these seeds, none of the calibrations'
     (:func:`refdem.diagnosis.compare.judge_fresh`; one batch of runs): a check that it fits
-    because it fits, not because the search kept a lucky trial.  It decides nothing."""
+    because it fits, not because the search kept a lucky trial.  It decides nothing.
+    ``next_tests``: when the calibrated baseline fits at once, its diagnosis also says where
+    a new measurement would see what these could have missed
+    (:func:`refdem.diagnosis.candidates.blind_spot_tests`; ``candidates`` as for the
+    suggestions: DEM runs at up to 12 candidate conditions)."""
     from refdem.diagnosis.compare import compare, refresh
     from refdem.diagnosis.diagnose import RIVAL_DELTA_AIC, diagnose
     from refdem.diagnosis.effects import get_effect
@@ -239,7 +244,8 @@ def investigate(measurements, spec=None, *, predictor, max_steps: int = 3, metho
             # the baseline fits: still diagnosed, so that the report shows the scores and the
             # smallest shift each point could have revealed ("nothing missing" is a finding)
             diag = (diagnose(cmp, predictor=predictor, effects=effects or _all_effects(),
-                             suggest=False, alpha=alpha, progress=progress, step=k)
+                             suggest=False, alpha=alpha, progress=progress, step=k,
+                             candidates=candidates, next_tests=next_tests)
                     if k == 0 else None)
             inv.steps.append((cmp, diag, added_names[-1] if k else None))
             inv.stopped_because = "the lack-of-fit test passes: nothing missing"

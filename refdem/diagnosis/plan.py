@@ -163,6 +163,14 @@ class LoopPlan:
     def runs_per_model(self) -> int:
         return self.conditions * self.seeds
 
+    @property
+    def next_tests_runs(self) -> int:
+        """At most, the runs of "where to measure next" (``--next-tests``; taken only when the
+        calibrated model fits): the base point, its Jacobian and every tested effect parameter
+        at each candidate condition (:func:`refdem.diagnosis.candidates.blind_spot_tests`)."""
+        n_probe = sum(m for _, _, m in self.probes)
+        return (1 + len(self.free) + n_probe) * self.candidate_conditions * self.seeds
+
     def totals(self) -> list[tuple]:
         """(scenario name, runs, core-seconds or None, wall hours on ``workers`` or None)."""
         out = []
@@ -208,6 +216,10 @@ class LoopPlan:
             t = "" if cs is None else (f", {cs / 3600:.1f} core-h, about {wall:.1f} h on "
                                        f"{self.workers} worker{'s' * (self.workers != 1)}")
             lines.append(f"{name:>8s}: {runs:6d} runs{t}")
+        if self.candidate_conditions:
+            lines.append(f"where to measure next (--next-tests; only when the calibrated model fits): "
+                         f"at most {self.next_tests_runs} runs at {self.candidate_conditions} "
+                         "candidate conditions")
         lines.append("A rerun on the same store computes only what is missing; --noise-tol 0.5 makes "
                      "the short scenarios likely on DEM data (docs/diagnosis/study.md); --no-suggest "
                      "leaves out the searches for a separating test.")

@@ -184,6 +184,7 @@ def diagnosis_markdown(diag) -> str:
             lines += ["`next_measurements.csv` lists these points as rows of a measurements table "
                       "with value, std and n left empty: measured and filled in, they append to "
                       "the measurements file as they are.", ""]
+    lines += _next_tests_section(diag)
     lines += ["## Similarity of the effects' projected fingerprints (|cos|)", "",
               md_table(diag.similarity.round(3)), "",
               "Close to 1: the two effects push the measured points the same way (beyond the "
@@ -192,6 +193,32 @@ def diagnosis_markdown(diag) -> str:
     for pr in diag.probes:
         lines.append(f"* {pr.effect.name}: {pr.effect.physics}")
     return "\n".join(lines) + "\n"
+
+
+def _next_tests_section(diag) -> list:
+    """Where a new measurement would see what these could have missed (diag.next_tests)."""
+    t = diag.next_tests
+    if t is None:
+        return []
+    from refdem.diagnosis.candidates import NEW_REPLICATES
+
+    lines = ["## Where to measure next", "",
+             "The model fits, so whatever is missing is smaller than these measurements can "
+             "show.  For each effect parameter moved alone by the size its score test would "
+             "just reveal here (\"largest missed\", power 0.8), or by one fingerprint step "
+             "where no size within its bounds would show (\"one step\"): the candidate test "
+             "where it would differ most from what the base parameters can mimic on the "
+             f"measured points, in standard errors of a new measurement there ({NEW_REPLICATES} "
+             "replicates; > 3: that one measurement would show it).", ""]
+    if t.empty:
+        return lines + ["No candidate test (no unmeasured condition of the measured tests' family).", ""]
+    lines += ["| effect | parameter | size | best test | separation | next best | separation |",
+              "|---|---|---|---|---:|---|---:|"]
+    for r in t.itertuples():
+        lines.append(f"| {r.effect} | {r.parameter} | {r.size:.4g} ({r.size_is}) | {r.best_test} | "
+                     f"{r.separation:.1f} | {r.second_test} | {r.second_separation:.1f} |")
+    return lines + ["", "Also in `next_tests.csv`; each effect's best test is a row of "
+                    "`next_measurements.csv`.", ""]
 
 
 def _detectable_effects_section(diag) -> list:
@@ -250,6 +277,16 @@ def investigation_markdown(inv) -> str:
                   f"({100 * (1 - last.rms_z / first.rms_z):.0f} % lower); χ² from "
                   f"{first.chi2:.1f} to {last.chi2:.1f} (p {inv.steps[0][0].lof.p_text()} → "
                   f"{inv.steps[-1][0].lof.p_text()}).", ""]
+    d0 = inv.steps[0][1]
+    if d0 is not None and d0.next_tests is not None and not d0.next_tests.empty:
+        # the model fitted at once: where a new measurement would see what these could miss
+        best = (d0.next_tests.sort_values("separation", ascending=False)
+                .drop_duplicates("effect").sort_values("separation", ascending=False))
+        lines += ["Where to measure next (each effect at the largest size these measurements "
+                  "could have missed, or one step; standard errors of a new measurement there): "
+                  + "; ".join(f"{r.effect} — {r.best_test} ({r.separation:.1f})" for r in best.itertuples())
+                  + ".  `step0/diagnose/report.md` has the table, `step0/diagnose/next_measurements.csv` "
+                  "the rows to fill in.", ""]
     final = inv.steps[-1][0]
     if final.fresh is not None:
         lines += [f"The final model judged {final.fresh.summary()} (its calibration's runs "
