@@ -187,9 +187,11 @@ def next_test(tmp: Path, mu: float) -> dict:
     row = diag.next_tests[diag.next_tests.effect == "wall_friction"].sort_values("separation").iloc[-1]
     best = diag.next_test_points["wall_friction"]
     cands = default_candidates(cmp.measurements)
-    cand, n = _candidate_sensitivities(diag, ["wall_friction"], cands, T.predictor_for(meas, tmp),
-                                       unseen=set(diag.unseen))
-    pr = next(p for p in diag.probes if p.effect.name == "wall_friction")
+    from refdem.diagnosis.diagnose import probes_for
+
+    pr = next(p for p in probes_for(cmp.spec, [get_effect("wall_friction")]))
+    cand, n, _ = _candidate_sensitivities(diag, ["wall_friction"], cands, T.predictor_for(meas, tmp),
+                                       probes=[pr])
     amp = [row["size"] - row["null"] if nm == row.parameter else 0.0 for nm in pr.names]
     worst_label = statistics.separating_point("wall_friction", None, cand, amplitude=amp).table.label.iloc[-1]
     worst = next(p for p in cands if p.label() == worst_label)

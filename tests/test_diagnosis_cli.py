@@ -124,5 +124,6 @@ def test_diagnose_says_where_to_measure_next_when_the_model_fits(tmp_path, capsy
     wall = t[t.effect == "wall_friction"].sort_values("separation").iloc[-1]
     assert wall.best_test.startswith("StandinCylinder")
     assert "## Where to measure next" in (tmp_path / "d" / "report.md").read_text()
+    assert f"wall_friction (soil_wall.friction = {wall['size']:.4g}" in capsys.readouterr().out
     assert main(["diagnose", str(csv), "--out", str(tmp_path / "e"), "--next-tests", "--no-suggest", *common]) == 0
     assert pd.read_csv(tmp_path / "e" / "next_tests.csv").empty

@@ -357,8 +357,12 @@ def test_a_model_that_fits_is_told_where_to_measure_next(tmp_path):
     meas, cmp, diag = fits_with_hidden(tmp_path, FUNNEL + DRUM, smooth_wall())
     assert cmp.lof.p_value > 0.05 and diag.nothing_missing
     t = diag.next_tests
-    tested = {pr.effect.name: pr.names for pr in diag.probes}
-    # one row per tested parameter, each with a candidate that was not measured
+    from refdem.diagnosis.diagnose import probes_for
+    from refdem.diagnosis.effects import EFFECTS
+
+    tested = {pr.effect.name: pr.names for pr in probes_for(cmp.spec, list(EFFECTS.values()))}
+    # one row per tested parameter (those the noise screen dropped included: they are the
+    # blind spots), each with a candidate that was not measured
     assert sorted(zip(t.effect, t.parameter)) == sorted((e, nm) for e, names in tested.items() for nm in names)
     assert not set(t.best_test) & {p.label() for p in meas}
     sizes = diag.detectable_table().set_index(["effect", "parameter"])
@@ -367,7 +371,7 @@ def test_a_model_that_fits_is_told_where_to_measure_next(tmp_path):
         if r.size_is == "largest missed":
             assert r.size == pytest.approx(d.smallest_revealed)
         else:
-            assert r.size == pytest.approx(r.null + next(pr.steps[r.parameter] for pr in diag.probes
+            assert r.size == pytest.approx(r.null + next(pr.steps[r.parameter] for pr in probes_for(cmp.spec, list(EFFECTS.values()))
                                                         if pr.effect.name == r.effect))
         assert not r.separation < r.second_separation
     rows = t[t.effect == "wall_friction"]
@@ -392,7 +396,7 @@ def test_a_model_that_fits_is_told_where_to_measure_next(tmp_path):
 
     cmp0 = inv.steps[0][0]
     n_cond = len({c.run_key() for c in default_candidates(meas)})
-    n_probe = sum(len(pr.specs) for pr in inv.steps[0][1].probes)
+    n_probe = sum(len(pr.specs) for pr in probes_for(cmp0.spec, list(EFFECTS.values())))
     k_free = len([nm for nm in cmp0.fit.names if nm not in cmp0.fit.at_bound])
     assert pred.runs_used["suggestions"] == (1 + k_free + n_probe) * n_cond * len(SEEDS_MODEL)
     assert pred.runs_used["suggestions"] <= plan_loop(meas, base_spec(), seeds=SEEDS_MODEL).next_tests_runs

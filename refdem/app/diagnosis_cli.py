@@ -233,6 +233,7 @@ def _cmd_diagnose(args) -> int:
     diag.write(out)
     print(cmp.summary())
     print(diag.printed_table().to_string(index=False))
+    _print_next_tests(diag)
     print(f"report: {out / 'report.md'}")
     return 0
 
@@ -253,8 +254,22 @@ def _cmd_investigate(args) -> int:
     out = inv.write(args.out)
     print(inv.history().to_string(index=False))
     print(f"stopped because {inv.stopped_because}")
+    if inv.steps[0][1] is not None:
+        _print_next_tests(inv.steps[0][1])
     print(f"report: {out / 'report.md'}; final model: {out / 'MODEL.toml'}")
     return 0
+
+
+def _print_next_tests(diag) -> None:
+    """Where to measure next (``--next-tests``), one line per effect: its best row."""
+    t = diag.next_tests
+    if t is None or t.empty:
+        return
+    print("where to measure next (the largest size these measurements could miss, or one step; "
+          "standard errors of a new measurement):")
+    best = t.dropna(subset=["separation"]).sort_values("separation", ascending=False).drop_duplicates("effect")
+    for r in best.itertuples():
+        print(f"  {r.effect} ({r.parameter} = {r.size:.4g}, {r.size_is}): {r.best_test}, {r.separation:.1f}")
 
 
 def _say_plan(meas, spec, seeds, effects, args) -> None:

@@ -111,7 +111,7 @@ def suggest_tests(diag, undecided, candidates, predictor, progress=print) -> tup
             # these data about as well (rival_explanations): separate it from the closest one
             partners[e] = min(rivals, key=lambda r: diag.refit_aic.get(r, np.inf))
             wanted.add(partners[e])
-    cand, n = _candidate_sensitivities(diag, wanted, candidates, predictor)
+    cand, n, _ = _candidate_sensitivities(diag, wanted, candidates, predictor)
     out, points = {}, {}
     for e in undecided:
         pr = next(p for p in diag.probes if p.effect.name == e)
@@ -131,66 +131,91 @@ def suggest_tests(diag, undecided, candidates, predictor, progress=print) -> tup
 
 #: columns of Diagnosis.next_tests (next_tests.csv)
 NEXT_TEST_COLUMNS = ["step", "effect", "parameter", "null", "size", "size_is", "best_test",
-                     "separation", "second_test", "second_separation"]
+                     "separation", "second_test", "second_separation", "candidates_seen",
+                     "candidates"]
+#: a candidate counts only where the parameter's own finite difference there rises above its
+#: seed noise (diagnose.measurable at this level, as the measured points are screened)
+SEEN_ALPHA = 0.01
 
 
-def blind_spot_tests(diag, effects, candidates, predictor, progress=print) -> pd.DataFrame:
-    """Where to measure next when the model fits: for each parameter of each effect in
-    ``effects``, the candidate point where a new measurement would see the largest size of it
-    these measurements could have missed (one row per parameter; :data:`NEXT_TEST_COLUMNS`).
+def blind_spot_tests(diag, probes, candidates, predictor, progress=print) -> pd.DataFrame:
+    """Where to measure next when the model fits: for each parameter of each effect probed
+    (``probes``: the diagnosis's probes *before* its noise screen, so that a parameter the
+    measured points could not see at all gets its row), the candidate point where a new
+    measurement would see the largest size of it these measurements could have missed (one
+    row per parameter; :data:`NEXT_TEST_COLUMNS`).
 
     A passing lack-of-fit test says only that nothing large enough to show is missing
     (:meth:`~refdem.diagnosis.diagnose.Diagnosis.detectable_table` gives the sizes).  The
-    effect moved alone by that size (``size_is`` "largest missed": its score test's
-    threshold at power 0.8) — or, where no size within its bounds would show here, by one
-    fingerprint step (``size_is`` "one step") — changes the model at each candidate by
-    (s_c − J_c β)·Δ beyond what the base parameters can mimic on the measured points (the
-    module docstring, eq. (11) of :func:`~refdem.diagnosis.statistics.separating_point`);
-    ``separation`` is that in standard errors of a new measurement there
-    (:data:`NEW_REPLICATES` replicates), ``best_test`` the candidate where it is largest.
-    An effect whose fingerprint is below its own noise at the measured points
-    (``diag.unseen``) is read as zero there: nothing of it is mimicked, and its separation is
-    what it alone would do at the candidate.  Costs (1 + free base parameters + the effects'
-    parameters) × candidates × the comparison's seeds DEM runs (the store keeps them)."""
+    parameter moved alone by that size (``size_is`` "largest missed": its score test's
+    threshold at power 0.8) — or, where no size within its bounds would show here or its
+    fingerprint on the measured points was below its own noise, by one fingerprint step
+    (``size_is`` "one step") — changes the model at each candidate by (s_c − J_c β)·Δ beyond
+    what the base parameters can mimic on the measured points (the module docstring, eq. (11)
+    of :func:`~refdem.diagnosis.statistics.separating_point`); ``separation`` is that in
+    standard errors of a new measurement there (:data:`NEW_REPLICATES` replicates),
+    ``best_test`` the candidate where it is largest among those where the parameter's own
+    finite difference rises above its seed noise (:func:`~refdem.diagnosis.diagnose.measurable`
+    at :data:`SEEN_ALPHA`, as the measured points are screened; ``candidates_seen`` of
+    ``candidates`` pass): with three seeds a candidate where the model jumps between two
+    kinds of heap (the 10 mm funnel at a low rolling friction: 15° or 30° from seed to seed)
+    shows a large difference and a small spread by chance, and is no suggestion.  None
+    passing: ``best_test`` empty, ``separation`` NaN.  A fingerprint below its noise on the
+    measured points is read as zero there: nothing of it is mimicked, and its separation is
+    what it alone would do at the candidate.  Costs (1 + free base parameters + the probes'
+    models) × candidate conditions × the comparison's seeds DEM runs (the store keeps them)."""
     from refdem.diagnosis import statistics
+    from refdem.diagnosis.diagnose import measurable
 
-    wanted = [e for e in effects if any(p.effect.name == e for p in diag.probes)]
-    if not wanted or not candidates:
+    probes = [pr for pr in probes if pr.effect.name not in diag.no_value]
+    if not probes or not candidates:
         return pd.DataFrame(columns=NEXT_TEST_COLUMNS)
-    cand, n = _candidate_sensitivities(diag, wanted, candidates, predictor,
-                                       unseen=set(diag.unseen))
+    cand, n, err = _candidate_sensitivities(diag, [pr.effect.name for pr in probes], candidates,
+                                            predictor, probes=probes)
+    m = len(diag.comparison.prediction.seeds)
+    labels = [c.label() for c in candidates]
     sizes = diag.detectable_table().set_index(["effect", "parameter"])
     rows = []
-    for e in wanted:
-        pr = next(p for p in diag.probes if p.effect.name == e)
+    for pr in probes:
+        e = pr.effect.name
         for j, nm in enumerate(pr.names):
-            r = sizes.loc[(e, nm)]
-            if bool(r.seen) and bool(r.within_bounds) and np.isfinite(r.smallest_revealed):
+            r = sizes.loc[(e, nm)] if (e, nm) in sizes.index else None
+            if (r is not None and bool(r.seen) and bool(r.within_bounds)
+                    and np.isfinite(r.smallest_revealed)):
                 shift, size_is = float(r.smallest_revealed - r["null"]), "largest missed"
             else:
                 shift, size_is = float(pr.steps[nm]), "one step"
             amp = np.zeros(len(pr.names))
             amp[j] = shift
-            sep = statistics.separating_point(e, None, cand, amplitude=amp)
-            t = sep.table
+            t = statistics.separating_point(e, None, cand, amplitude=amp).table
+            s_c = cand.sensitivities[e][n:, j]
+            seen = {labels[i] for i in range(len(candidates))
+                    if measurable(s_c[i:i + 1], err[e][i:i + 1, j], m, alpha=SEEN_ALPHA)[0]}
+            t = t[t.label.isin(seen)]
             rows.append({"step": diag.step, "effect": e, "parameter": nm, "null": pr.nulls[nm],
                          "size": pr.nulls[nm] + shift, "size_is": size_is,
-                         "best_test": t.label.iloc[0], "separation": float(t.separation.iloc[0]),
+                         "best_test": t.label.iloc[0] if len(t) else "",
+                         "separation": float(t.separation.iloc[0]) if len(t) else np.nan,
                          "second_test": t.label.iloc[1] if len(t) > 1 else "",
-                         "second_separation": float(t.separation.iloc[1]) if len(t) > 1 else np.nan})
+                         "second_separation": float(t.separation.iloc[1]) if len(t) > 1 else np.nan,
+                         "candidates_seen": len(seen), "candidates": len(candidates)})
             if progress:
-                progress(f"next test for {e} ({nm} = {pr.nulls[nm] + shift:.4g}, {size_is}): "
-                         f"{t.label.iloc[0]}, {float(t.separation.iloc[0]):.1f} standard errors")
+                where = (f"{t.label.iloc[0]}, {float(t.separation.iloc[0]):.1f} standard errors"
+                         if len(t) else "no candidate sees it above its own noise")
+                progress(f"next test for {e} ({nm} = {pr.nulls[nm] + shift:.4g}, {size_is}): {where}")
     return pd.DataFrame(rows, columns=NEXT_TEST_COLUMNS)
 
 
-def _candidate_sensitivities(diag, wanted, candidates, predictor, *, unseen=()):
-    """(statistics.Candidates, n measured): the base parameters' Jacobian and the ``wanted``
+def _candidate_sensitivities(diag, wanted, candidates, predictor, *, probes=None):
+    """(statistics.Candidates, n measured, {effect: (candidates, k) standard errors of its
+    sensitivities there, from the per-seed differences}): the base parameters' Jacobian and the ``wanted``
     effects' sensitivities at the measured points (the diagnosis's, no run) and at the
     ``candidates`` (CRN runs there, the comparison's seeds), with each candidate's noise for a
-    new measurement of :data:`NEW_REPLICATES` replicates.  The effects in ``unseen`` (their
-    fingerprint below its own noise at the measured points) are read as zero there: what the
-    measurements say of them is that they did nothing visible, so nothing of theirs is mimicked."""
+    new measurement of :data:`NEW_REPLICATES` replicates.  ``probes``: the probes to evaluate
+    at the candidates (default the diagnosis's, screened); a parameter whose fingerprint the
+    diagnosis screened out as noise at the measured points (or an effect it could not score)
+    is read as zero there: what the measurements say of it is that it did nothing visible,
+    so nothing of it is mimicked."""
     from refdem.diagnosis import statistics
     from refdem.diagnosis.diagnose import fingerprints as _fp
     from refdem.diagnosis.fit import linearise, pooled_tau
@@ -201,26 +226,34 @@ def _candidate_sensitivities(diag, wanted, candidates, predictor, *, unseen=()):
     pc = sibling(predictor, candidates)
     base_c, J_c, _ = linearise(None, cmp.spec, pc, names, seeds=seeds,
                                rel_step=None, steps=cmp.fit.steps)
-    probes = [p for p in diag.probes if p.effect.name in set(wanted)]
-    S_c = _fp(diag.comparison, probes, pc, seeds=seeds, base=base_c)
+    probes = [p for p in (diag.probes if probes is None else probes) if p.effect.name in set(wanted)]
+    S_c, S_err_c = _fp(diag.comparison, probes, pc, seeds=seeds, base=base_c, with_errors=True)
     m = base_c.per_seed.shape[0]
     tau_c = pooled_tau(candidates, base_c.per_seed)
     sigma_c = np.maximum(tau_c * np.sqrt(1.0 / max(m, 1) + 1.0 / NEW_REPLICATES), 1e-12)
     by_name = {s.effect: s for s in diag.scores}
+    scored = {pr.effect.name: list(pr.names) for pr in diag.probes}
     n = len(cmp.sigma)
 
-    def measured_rows(e):
-        k = S_c[e].shape[1]
-        if e in unseen or e not in by_name:
-            return np.zeros((n, k))
-        # EffectScore.fingerprint is whitened (S / σ): back to measurement units
-        return np.asarray(by_name[e].fingerprint, float).reshape(n, -1) * cmp.sigma[:, None]
+    def measured_rows(pr):
+        e = pr.effect.name
+        out = np.zeros((n, len(pr.names)))
+        if e in diag.unseen or e not in by_name:
+            return out
+        # EffectScore.fingerprint is whitened (S / σ) over the columns the screen kept: back
+        # to measurement units, each in its place
+        fp = np.asarray(by_name[e].fingerprint, float).reshape(n, -1) * cmp.sigma[:, None]
+        for j, nm in enumerate(pr.names):
+            if nm in scored.get(e, []):
+                out[:, j] = fp[:, scored[e].index(nm)]
+        return out
 
     labels = [p.label() for p in cmp.measurements] + [p.label() for p in candidates]
     cand = statistics.Candidates(
         labels=tuple(labels), sigma=np.concatenate([cmp.sigma, sigma_c]),
         J_base=np.vstack([cmp.jacobian_free.reshape(n, -1), J_c.reshape(len(candidates), -1)]),
-        sensitivities={e: np.vstack([measured_rows(e), S_c[e].reshape(len(candidates), -1)])
-                       for e in S_c},
+        sensitivities={pr.effect.name: np.vstack([measured_rows(pr),
+                                                  S_c[pr.effect.name].reshape(len(candidates), -1)])
+                       for pr in probes},
         measured=np.r_[np.ones(n, bool), np.zeros(len(candidates), bool)])
-    return cand, n
+    return cand, n, {e: np.asarray(v, float).reshape(len(candidates), -1) for e, v in S_err_c.items()}

@@ -652,6 +652,7 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
     runs0 = predictor.runs_needed_total()
     predictor.label = "sensitivities"
     probes = probes_for(comparison.spec, effects)
+    all_probes = probes          # before the noise screen drops columns (blind_spot_tests)
     if progress:
         progress(f"diagnosis: {len(probes)} effects, "
                  f"{sum(len(p.specs) for p in probes)} perturbed models × {len(comparison.measurements)} points")
@@ -732,10 +733,9 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
         from refdem.diagnosis.candidates import blind_spot_tests, default_candidates
 
         cands = default_candidates(comparison.measurements) if candidates is None else list(candidates)
-        diag.next_tests = blind_spot_tests(diag, [pr.effect.name for pr in probes], cands,
-                                           predictor, progress=progress)
+        diag.next_tests = blind_spot_tests(diag, all_probes, cands, predictor, progress=progress)
         by_label = {c.label(): c for c in cands}
-        for e, rows in diag.next_tests.groupby("effect", sort=False):
+        for e, rows in diag.next_tests.dropna(subset=["separation"]).groupby("effect", sort=False):
             diag.next_test_points[e] = by_label[rows.loc[rows.separation.idxmax(), "best_test"]]
     diag.runs = predictor.runs_needed_total() - runs0
     return diag

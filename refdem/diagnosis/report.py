@@ -209,14 +209,21 @@ def _next_tests_section(diag) -> list:
              "where no size within its bounds would show (\"one step\"): the candidate test "
              "where it would differ most from what the base parameters can mimic on the "
              f"measured points, in standard errors of a new measurement there ({NEW_REPLICATES} "
-             "replicates; > 3: that one measurement would show it).", ""]
+             "replicates; > 3: that one measurement would show it).  Only candidates where the "
+             "parameter's own finite difference rises above its seed noise count (\"seen at\": "
+             "how many did); \"—\": none did, at these seeds.", ""]
     if t.empty:
         return lines + ["No candidate test (no unmeasured condition of the measured tests' family).", ""]
-    lines += ["| effect | parameter | size | best test | separation | next best | separation |",
-              "|---|---|---|---|---:|---|---:|"]
+    lines += ["| effect | parameter | size | best test | separation | next best | separation | seen at |",
+              "|---|---|---|---|---:|---|---:|---:|"]
+
+    def num(x):
+        return "—" if not np.isfinite(x) else f"{x:.1f}"
+
     for r in t.itertuples():
-        lines.append(f"| {r.effect} | {r.parameter} | {r.size:.4g} ({r.size_is}) | {r.best_test} | "
-                     f"{r.separation:.1f} | {r.second_test} | {r.second_separation:.1f} |")
+        lines.append(f"| {r.effect} | {r.parameter} | {r.size:.4g} ({r.size_is}) | {r.best_test or '—'} | "
+                     f"{num(r.separation)} | {r.second_test or '—'} | {num(r.second_separation)} | "
+                     f"{r.candidates_seen} of {r.candidates} |")
     return lines + ["", "Also in `next_tests.csv`; each effect's best test is a row of "
                     "`next_measurements.csv`.", ""]
 
@@ -280,11 +287,13 @@ def investigation_markdown(inv) -> str:
     d0 = inv.steps[0][1]
     if d0 is not None and d0.next_tests is not None and not d0.next_tests.empty:
         # the model fitted at once: where a new measurement would see what these could miss
-        best = (d0.next_tests.sort_values("separation", ascending=False)
-                .drop_duplicates("effect").sort_values("separation", ascending=False))
+        best = (d0.next_tests.dropna(subset=["separation"]).sort_values("separation", ascending=False)
+                .drop_duplicates("effect"))
+        blind = [e for e in dict.fromkeys(d0.next_tests.effect) if e not in set(best.effect)]
         lines += ["Where to measure next (each effect at the largest size these measurements "
                   "could have missed, or one step; standard errors of a new measurement there): "
                   + "; ".join(f"{r.effect} — {r.best_test} ({r.separation:.1f})" for r in best.itertuples())
+                  + (f"; seen above its noise at no candidate: {', '.join(blind)}" if blind else "")
                   + ".  `step0/diagnose/report.md` has the table, `step0/diagnose/next_measurements.csv` "
                   "the rows to fill in.", ""]
     final = inv.steps[-1][0]
