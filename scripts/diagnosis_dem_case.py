@@ -143,9 +143,10 @@ class _InLiggghtsConventions(ModelSpec):
 def next_points(case_dir: Path) -> list:
     """The (experiment, conditions, observable) rows of a case folder's
     step0/diagnose/next_measurements.csv: the points its diagnosis said to measure next."""
-    todo = pd.read_csv(Path(case_dir) / "step0" / "diagnose" / "next_measurements.csv")
-    filled = todo.assign(value=0.0, std=1.0, n=len(LAB_SEEDS))     # placeholders, to parse the rows
-    return [(q.experiment, dict(q.conditions), q.observable) for q in Measurements.from_frame(filled)]
+    from refdem.diagnosis.measurements import points_table
+
+    todo = points_table(Path(case_dir) / "step0" / "diagnose" / "next_measurements.csv")
+    return [(q.experiment, dict(q.conditions), q.observable) for q in todo]
 
 
 def laboratory(case: str, store, executor: str, workers: int | None, extra=()) -> Measurements:

@@ -127,3 +127,13 @@ def test_diagnose_says_where_to_measure_next_when_the_model_fits(tmp_path, capsy
     assert f"wall_friction (soil_wall.friction = {wall['size']:.4g}" in capsys.readouterr().out
     assert main(["diagnose", str(csv), "--out", str(tmp_path / "e"), "--next-tests", "--no-suggest", *common]) == 0
     assert pd.read_csv(tmp_path / "e" / "next_tests.csv").empty
+    # candidates of the user's choosing, in next_measurements.csv's form: only the drum, at a
+    # speed not measured — then every best test is that point
+    todo = pd.read_csv(tmp_path / "d" / "next_measurements.csv").iloc[:0]
+    cands = pd.concat([todo, pd.DataFrame([{"experiment": "StandinDrum", "particle_diameter": 0.008,
+                                            "rpm": 20.0, "observable": "dynamic_angle_deg", "unit": "deg"}])])
+    cands.to_csv(tmp_path / "cands.csv", index=False)
+    assert main(["diagnose", str(csv), "--out", str(tmp_path / "f"), "--next-tests",
+                 "--candidates", str(tmp_path / "cands.csv"), *common]) == 0
+    t = pd.read_csv(tmp_path / "f" / "next_tests.csv")
+    assert set(t.best_test.dropna()) <= {"StandinDrum d=8 mm 20 rpm: dynamic_angle_deg"} and (t.candidates == 1).all()

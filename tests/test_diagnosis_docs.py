@@ -406,3 +406,40 @@ def test_a_hidden_size_spread_is_found_once_the_drum_is_measured(tmp_path):
     assert inv.stopped_because.startswith("the lack-of-fit test passes")
     h = inv.history()
     assert h.dem_runs.iloc[-1] == len(json.loads((folder / "keys.json").read_text()))
+
+
+def test_a_fit_on_the_dem_says_where_to_measure_next_and_what_no_test_here_would_see(tmp_path):
+    """docs/diagnosis/dem_wall_friction/next_test/README.md, made 25 Dec 2026 on numba: a
+    smoother wall (soil–steel mu_s 0.3) hidden in the lifted cylinder at d = 10 mm.  Measured:
+    the model fits (chi2 2.48 on 4 dof); with --next-tests the soil–steel mu_s is seen above
+    its noise at none of the six candidates at 10 mm (so no test is offered for it), the
+    wall's rolling friction at the 120 mm cylinder (4.6 standard errors), the soil–steel
+    cohesion at the funnel (9.0); the three suggested points measured, the model still fits
+    (chi2 19.2 on 7 dof, p 0.062) and the one candidate left sees nothing."""
+    import shutil
+
+    import pandas as pd
+
+    folder = ROOT / "docs" / "diagnosis" / "dem_wall_friction" / "next_test"
+    shutil.copy(folder / "runs.sqlite", tmp_path / "runs.sqlite")
+    mod = _dem_case()
+    inv = mod.main("wall_friction", tmp_path / "first", "serial", None, tmp_path / "runs.sqlite", 1,
+                   replay=folder / "first", next_tests=True)
+    cmp0, diag0, _ = inv.steps[0]
+    assert len(inv.steps) == 1 and cmp0.lof.p_value > 0.05 and diag0.nothing_missing
+    t = diag0.next_tests.set_index("parameter")
+    assert t.loc["soil_wall.friction", "candidates_seen"] == 0 and t.loc["soil_wall.friction", "best_test"] == ""
+    assert "wall_friction" in diag0.next_test_points          # through its rolling-friction row
+    assert t.loc["soil_wall.rolling_friction", "best_test"] == "LiftedCylinder d=10 mm Dc=120 mm: angle_fit_deg"
+    assert t.loc["soil_wall.cohesion_energy_density", "best_test"] == "FunnelRepose d=10 mm: angle_fit_deg"
+    assert t.loc["soil_wall.cohesion_energy_density", "size_is"] == "largest missed"
+    shipped = pd.read_csv(folder / "first" / "step0" / "diagnose" / "next_tests.csv")
+    assert np.allclose(shipped.separation, diag0.next_tests.separation, equal_nan=True)
+    # the suggested points, measured by the same laboratory: the loop on nine points
+    inv2 = mod.main("wall_friction", tmp_path / "next", "serial", None, tmp_path / "runs.sqlite", 1,
+                    replay=folder / "measured_next", next_tests=True, add_next=folder / "first")
+    cmp1, diag1, _ = inv2.steps[0]
+    assert len(cmp1.measurements) == len(cmp0.measurements) + len(diag0.next_measurements())
+    assert 0.05 < cmp1.lof.p_value < 0.1 and cmp1.lof.chi2 > 5 * cmp0.lof.chi2
+    assert (diag1.next_tests.candidates_seen == 0).all()
+    assert inv2.history().dem_runs.iloc[-1] == len(json.loads((folder / "measured_next" / "keys.json").read_text()))

@@ -74,6 +74,20 @@ def _next_tests(p) -> None:
                         "new measurement would see the largest size of it these measurements "
                         "could have missed (DEM runs at up to 12 candidate conditions; "
                         "`refdem plan` prices them; not with --no-suggest)")
+    p.add_argument("--candidates", default=None, metavar="CSV",
+                   help="the candidate tests for the suggestions and --next-tests: a tidy table "
+                        "with value, std and n empty (as next_measurements.csv); default: the "
+                        "measured tests' standard conditions at the measured particle sizes")
+
+
+def _candidates(args):
+    """The candidate points the options ask for: none with --no-suggest, the table of
+    --candidates, else None (refdem.diagnosis.candidates.default_candidates)."""
+    from refdem.diagnosis.measurements import points_table
+
+    if args.no_suggest:
+        return []
+    return points_table(args.candidates) if args.candidates else None
 
 
 def add_subparser(sub) -> None:
@@ -227,7 +241,7 @@ def _cmd_diagnose(args) -> int:
     cmp = compare(meas, spec, predictor=predictor, method=args.method, jacobian=_jac(args),
                   max_rejections=args.patience, noise_tol=args.noise_tol)
     diag = diagnose(cmp, predictor=predictor, effects=_effects(args), suggest=not args.no_suggest,
-                    candidates=[] if args.no_suggest else None, next_tests=args.next_tests)
+                    candidates=_candidates(args), next_tests=args.next_tests)
     out = Path(args.out)
     cmp.write(out / "compare")
     diag.write(out)
@@ -248,7 +262,7 @@ def _cmd_investigate(args) -> int:
                       max_rejections=args.patience, max_iterations=args.max_iterations,
                       refit_jacobian=args.refit_jacobian, max_contenders=args.max_contenders,
                       refit_max_iterations=args.refit_max_iterations,
-                      candidates=[] if args.no_suggest else None,
+                      candidates=_candidates(args),
                       fresh_seeds=_seeds(args.fresh_seeds), noise_tol=args.noise_tol,
                       close_z=args.close_z, race_z=args.race_z, next_tests=args.next_tests)
     out = inv.write(args.out)

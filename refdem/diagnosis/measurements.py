@@ -203,6 +203,19 @@ def tidy_table(points: Iterable[Point]) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["experiment", *conds, "observable", "value", "std", "n", "unit"])
 
 
+def points_table(table) -> list:
+    """The :class:`Point` of each row of a tidy table (a DataFrame or a CSV path) whose
+    ``value``, ``std`` and ``n`` may be empty — a ``next_measurements.csv``, or candidate
+    tests written by hand for ``--candidates``.  Each row is validated as a measurement is
+    (experiment, condition columns, observable, unit), with placeholders where it has no
+    numbers."""
+    frame = table if isinstance(table, pd.DataFrame) else pd.read_csv(table)
+    frame = frame.copy()
+    for col, fill in (("value", 0.0), ("std", 1.0), ("n", 2)):
+        frame[col] = frame[col].fillna(fill) if col in frame else fill
+    return [q.as_point() for q in Measurements.from_frame(frame)]
+
+
 class Measurements(Sequence):
     """An immutable, validated sequence of :class:`MeasuredPoint`.
 
