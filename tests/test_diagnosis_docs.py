@@ -57,6 +57,13 @@ def test_tutorial_finds_the_hidden_cohesion(tmp_path):
     for f in ("1_compare/parity.png", "1_compare/residuals.png", "2_diagnose/fingerprints.png",
               "2_diagnose/report.md", "history/history.png", "history/history.csv"):
         assert (tmp_path / f).stat().st_size > 0, f
+    # step 8: the model with cohesion fits, and each remaining effect is given a test to look at
+    assert s["after_fit"] and set(s["next_tests"]) <= {"polydispersity", "wall_friction", "rolling_law", "restitution"}
+    from refdem.diagnosis import Measurements
+
+    measured = {q.label() for q in Measurements.from_csv(ROOT / "docs" / "diagnosis" / "tutorial_measurements.csv")}
+    assert s["next_tests"] and not set(s["next_tests"].values()) & measured
+    assert "## Where to measure next" in (tmp_path / "4_diagnose_after" / "report.md").read_text()
 
 
 def test_tutorial_data_is_what_its_script_makes(tmp_path, monkeypatch):

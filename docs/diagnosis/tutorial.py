@@ -111,7 +111,25 @@ def main(out: Path, backend: str = "numpy", executor: str = "serial") -> dict:
     say(f"\n## 7. The truth: the measurements were made with {truth['effect']} "
         f"({truth['values']}); the refit found "
         + ", ".join(f"{k} = {v:.4g}" for k, v in cmp2.spec.values().items() if k in truth["values"]))
+    say("\n## 8. It fits now.  What could it still be missing, and where would you look?")
+    # a passing test says only that nothing large enough to show is missing: how large each
+    # remaining effect could be and go unseen, and which unmeasured test would see it best
+    # (DEM runs at the candidate tests: here the stand-ins' drum and other sizes)
+    rest = [get_effect(e) for e in EFFECTS if e != top]
+    diag2 = diagnose(cmp2, predictor=predictor, effects=rest, progress=None, suggest=False,
+                     next_tests=True)
+    diag2.write(out / "4_diagnose_after")
+    nt = diag2.next_tests
+    say(nt[["effect", "parameter", "size", "size_is", "best_test", "separation"]]
+        .round({"size": 4, "separation": 1}).to_string(index=False))
+    say("Each row: the parameter moved alone by the largest size these points could miss ('largest "
+        "missed') — or by one step where no size within its bounds would show — and the test "
+        "where a new measurement of five replicates would see it by that many standard errors "
+        "beyond what recalibrating the frictions can mimic.  4_diagnose_after/next_measurements.csv "
+        "has those tests as rows to fill in and append to the measurements.")
     summary = {"top": top, "verdict": diag.verdicts[top], "truth": truth["effect"],
+               "after_fit": bool(diag2.nothing_missing),
+               "next_tests": {e: pt.label() for e, pt in diag2.next_test_points.items()},
                "p_before": float(cmp.lof.p_value), "p_after": float(cmp2.lof.p_value),
                "rms_z_before": float(cmp.lof.rms_z), "rms_z_after": float(cmp2.lof.rms_z),
                "runs": {k: int(v) for k, v in predictor.runs_used.items()},
