@@ -59,6 +59,7 @@ def test_tutorial_finds_the_hidden_cohesion(tmp_path):
         assert (tmp_path / f).stat().st_size > 0, f
     # step 8: the model with cohesion fits, and each remaining effect is given a test to look at
     assert s["after_fit"] and set(s["next_tests"]) <= {"polydispersity", "wall_friction", "rolling_law", "restitution"}
+    import refdem.diagnosis.standins  # noqa: F401 - the tutorial data are stand-in tests
     from refdem.diagnosis import Measurements
 
     measured = {q.label() for q in Measurements.from_csv(ROOT / "docs" / "diagnosis" / "tutorial_measurements.csv")}
