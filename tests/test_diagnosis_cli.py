@@ -137,3 +137,11 @@ def test_diagnose_says_where_to_measure_next_when_the_model_fits(tmp_path, capsy
                  "--candidates", str(tmp_path / "cands.csv"), *common]) == 0
     t = pd.read_csv(tmp_path / "f" / "next_tests.csv")
     assert set(t.best_test.dropna()) <= {"StandinDrum d=8 mm 20 rpm: dynamic_angle_deg"} and (t.candidates == 1).all()
+
+
+def test_diagnosis_study_command_runs_one_draw(tmp_path, capsys):
+    """``refdem diagnosis-study``: one draw of the stand-ins' negative control, end to end
+    through the command line (its options reach run_study)."""
+    assert main(["diagnosis-study", "--world", "standin", "--draws", "1", "--cases", "negative control",
+                 "--out", str(tmp_path / "study")]) == 0
+    assert "negative control" in capsys.readouterr().out

@@ -374,7 +374,7 @@ def _cmd_study(args) -> int:
                               backend=args.backend, executor=args.executor, workers=args.workers,
                               jacobian=args.jacobian, model_seeds=args.model_seeds,
                               fresh=args.fresh, noise_tol=args.noise_tol,
-                              close_z=args.close_z, race_z=args.race_z, next_tests=args.next_tests)
+                              close_z=args.close_z, race_z=args.race_z)
     print(summary.to_string(index=False))
     return 0
 
