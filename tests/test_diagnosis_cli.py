@@ -145,3 +145,23 @@ def test_diagnosis_study_command_runs_one_draw(tmp_path, capsys):
     assert main(["diagnosis-study", "--world", "standin", "--draws", "1", "--cases", "negative control",
                  "--out", str(tmp_path / "study")]) == 0
     assert "negative control" in capsys.readouterr().out
+
+
+def test_noise_tol_auto_is_on_for_dem_tests_and_off_for_the_stand_ins(capsys):
+    """``--noise-tol`` defaults to auto: 0.5 where every measured test is a DEM test (the
+    DEM negative controls' p-values are uniform with it), off where a closed-form stand-in is
+    measured (it makes their test anti-conservative); "off" and a number are taken as given."""
+    import pytest
+
+    import refdem.diagnosis.standins  # noqa: F401
+    from refdem.app.diagnosis_cli import DEM_NOISE_TOL, _tol_value, noise_tol_for
+    from refdem.diagnosis import Measurements
+
+    dem = Measurements.from_csv(ROOT / "docs" / "diagnosis" / "dem_three_tests" / "measurements.csv")
+    standin = Measurements.from_csv(DATA)
+    assert noise_tol_for("auto", dem) == DEM_NOISE_TOL == 0.5
+    assert noise_tol_for("auto", standin) is None
+    assert noise_tol_for("off", dem) is None and noise_tol_for(0.25, standin) == 0.25
+    assert _tol_value("OFF") == "off" and _tol_value("0.3") == 0.3
+    with pytest.raises(Exception, match="'auto' or 'off'"):
+        _tol_value("half")

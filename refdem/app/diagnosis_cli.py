@@ -11,6 +11,8 @@ so a second command on the same measurements and model computes nothing again.
 """
 from __future__ import annotations
 
+import argparse
+
 import importlib
 import sys
 from pathlib import Path
@@ -37,7 +39,7 @@ def _common(p) -> None:
     p.add_argument("--patience", type=int, default=None, metavar="N",
                    help="stop a calibration after N rejected trials in a row whose step promises "
                         "less than the seed noise of the comparison (fewer DEM runs; default: off)")
-    _noise_tol(p)
+    _noise_tol(p, auto=True)
     p.add_argument("--jacobian", default="auto", choices=JACOBIAN_CHOICES,
                    help="gauss-newton's Jacobian after an accepted step: new finite differences "
                         "or Broyden's update (fewer DEM runs); auto (default): finite "
@@ -46,11 +48,45 @@ def _common(p) -> None:
                    help="comma-separated modules to import first (your own experiments or effects)")
 
 
-def _noise_tol(p) -> None:
-    p.add_argument("--noise-tol", type=float, default=None, metavar="F",
+#: ``--noise-tol auto`` on DEM measurements: measured on the DEM negative controls, the
+#: lack-of-fit p-values become uniform with it (they piled towards 1) and the first
+#: calibration takes 57 % fewer runs; on the closed-form stand-ins it makes the test
+#: anti-conservative, so auto leaves it off there (docs/diagnosis/study.md, "Stop within the noise")
+DEM_NOISE_TOL = 0.5
+
+
+def _tol_value(text: str):
+    """``--noise-tol``'s value: a number >= 0, "off", or "auto" (resolved by :func:`noise_tol_for`)."""
+    t = str(text).strip().lower()
+    if t in ("auto", "off"):
+        return t
+    try:
+        return float(t)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--noise-tol takes a number >= 0, 'auto' or 'off'; got {text!r}")
+
+
+def noise_tol_for(value, measurements):
+    """The noise_tol a command runs with: "auto" is :data:`DEM_NOISE_TOL` when every measured
+    test is a DEM test and off (None) when any is a closed-form stand-in (``CLOSED_FORM``);
+    "off" is None; a number is itself."""
+    from refdem.experiments import EXPERIMENTS
+
+    if value is None or value == "off":
+        return None
+    if value == "auto":
+        closed = any(getattr(EXPERIMENTS.get(p.experiment), "CLOSED_FORM", False) for p in measurements)
+        return None if closed else DEM_NOISE_TOL
+    return float(value)
+
+
+def _noise_tol(p, auto: bool = False) -> None:
+    p.add_argument("--noise-tol", type=_tol_value, default="auto" if auto else None, metavar="F",
                    help="stop a calibration when its next step promises less than F times the "
                         "seed noise of the comparison that would judge it (fewer DEM runs, and no "
-                        "choosing among trials the noise cannot tell apart; default: off)")
+                        "choosing among trials the noise cannot tell apart; "
+                        + (f"default auto: {DEM_NOISE_TOL:g} on DEM measurements, off on the "
+                           "closed-form stand-ins; 'off' switches it off)" if auto else "default: off)"))
 
 
 def _close_z(p) -> None:
@@ -196,6 +232,13 @@ def _setup(args):
     from refdem.diagnosis.predict import Predictor
 
     meas, spec = _inputs(args)
+    if hasattr(args, "noise_tol"):
+        asked = args.noise_tol
+        args.noise_tol = noise_tol_for(asked, meas)
+        if asked == "auto":
+            print(f"noise-tol: {args.noise_tol if args.noise_tol is not None else 'off'} "
+                  f"(auto: {'closed-form stand-ins' if args.noise_tol is None else 'DEM measurements'}; "
+                  "--noise-tol sets it)", flush=True)
     seeds = _seeds(args.seeds) or ()
     predictor = Predictor(meas, backend=args.backend, seeds=seeds, store=args.store,
                           executor=args.executor, workers=args.workers, progress=True,
@@ -359,6 +402,14 @@ def _case_names(text: str, valid: list) -> list:
     return out
 
 
+def _study_noise_tol(args):
+    """The study's --noise-tol: off unless given; "auto" is :data:`DEM_NOISE_TOL` in the DEM world."""
+    tol = args.noise_tol
+    if tol == "auto":
+        return DEM_NOISE_TOL if args.world == "dem" else None
+    return None if tol in (None, "off") else float(tol)
+
+
 def _cmd_study(args) -> int:
     from refdem.diagnosis import study
 
@@ -373,7 +424,7 @@ def _cmd_study(args) -> int:
     summary = study.run_study(args.out, world=args.world, draws=args.draws, cases=cases,
                               backend=args.backend, executor=args.executor, workers=args.workers,
                               jacobian=args.jacobian, model_seeds=args.model_seeds,
-                              fresh=args.fresh, noise_tol=args.noise_tol,
+                              fresh=args.fresh, noise_tol=_study_noise_tol(args),
                               close_z=args.close_z, race_z=args.race_z)
     print(summary.to_string(index=False))
     return 0

@@ -101,6 +101,9 @@ class _Formula:
     a last-bit difference moves it by round-off, and the noise is already drawn from the
     rounded arguments (:func:`_rng`)."""
 
+    #: a closed-form stand-in, not a DEM test (the command line's ``--noise-tol auto`` reads it)
+    CLOSED_FORM = True
+
     def run(self, backend="numpy", seed=0, progress=None):
         return self.run_as_given(backend, seed, progress)
 
