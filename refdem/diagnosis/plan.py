@@ -220,8 +220,9 @@ class LoopPlan:
             lines.append(f"where to measure next (--next-tests; only when the calibrated model fits): "
                          f"at most {self.next_tests_runs} runs at {self.candidate_conditions} "
                          "candidate conditions")
-        lines.append("A rerun on the same store computes only what is missing; --noise-tol 0.5 makes "
-                     "the short scenarios likely on DEM data (docs/diagnosis/study.md); --no-suggest "
+        lines.append("A rerun on the same store computes only what is missing; the commands' "
+                     "--noise-tol auto (0.5 on DEM tests) makes the short scenarios likely on DEM "
+                     "data (docs/diagnosis/study.md); --no-suggest "
                      "leaves out the searches for a separating test.")
         return "\n".join(lines)
 
