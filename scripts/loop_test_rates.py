@@ -184,7 +184,8 @@ def next_test(tmp: Path, mu: float) -> dict:
     meas, cmp, diag = T.fits_with_hidden(tmp, T.FUNNEL + T.DRUM, truth)
     if diag is None:
         return {"the model fits (p > 0.05)": False}
-    row = diag.next_tests[diag.next_tests.effect == "wall_friction"].sort_values("separation").iloc[-1]
+    rows = diag.next_tests[diag.next_tests.effect == "wall_friction"]
+    row = rows.loc[rows.separation.idxmax()]
     best = diag.next_test_points["wall_friction"]
     cands = default_candidates(cmp.measurements)
     from refdem.diagnosis.diagnose import probes_for

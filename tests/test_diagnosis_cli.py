@@ -121,12 +121,15 @@ def test_diagnose_says_where_to_measure_next_when_the_model_fits(tmp_path, capsy
               "--modules", "refdem.diagnosis.standins"]
     assert main(["diagnose", str(csv), "--out", str(tmp_path / "d"), "--next-tests", *common]) == 0
     t = pd.read_csv(tmp_path / "d" / "next_tests.csv")
-    wall = t[t.effect == "wall_friction"].sort_values("separation").iloc[-1]
+    rows = t[t.effect == "wall_friction"]
+    wall = rows.loc[rows.separation.idxmax()]
     assert wall.best_test.startswith("StandinCylinder")
     assert "## Where to measure next" in (tmp_path / "d" / "report.md").read_text()
     assert f"wall_friction (soil_wall.friction = {wall['size']:.4g}" in capsys.readouterr().out
-    assert main(["diagnose", str(csv), "--out", str(tmp_path / "e"), "--next-tests", "--no-suggest", *common]) == 0
-    assert pd.read_csv(tmp_path / "e" / "next_tests.csv").empty
+    import pytest
+
+    with pytest.raises(SystemExit, match="--next-tests needs candidate tests"):
+        main(["diagnose", str(csv), "--out", str(tmp_path / "e"), "--next-tests", "--no-suggest", *common])
     # candidates of the user's choosing, in next_measurements.csv's form: only the drum, at a
     # speed not measured — then every best test is that point
     todo = pd.read_csv(tmp_path / "d" / "next_measurements.csv").iloc[:0]
@@ -136,7 +139,7 @@ def test_diagnose_says_where_to_measure_next_when_the_model_fits(tmp_path, capsy
     assert main(["diagnose", str(csv), "--out", str(tmp_path / "f"), "--next-tests",
                  "--candidates", str(tmp_path / "cands.csv"), *common]) == 0
     t = pd.read_csv(tmp_path / "f" / "next_tests.csv")
-    assert set(t.best_test.dropna()) <= {"StandinDrum d=8 mm 20 rpm: dynamic_angle_deg"} and (t.candidates == 1).all()
+    assert set(t.best_test.dropna()) == {"StandinDrum d=8 mm 20 rpm: dynamic_angle_deg"} and (t.candidates == 1).all()
 
 
 def test_diagnosis_study_command_runs_one_draw(tmp_path, capsys):
@@ -163,5 +166,6 @@ def test_noise_tol_auto_is_on_for_dem_tests_and_off_for_the_stand_ins(capsys):
     assert noise_tol_for("auto", standin) is None
     assert noise_tol_for("off", dem) is None and noise_tol_for(0.25, standin) == 0.25
     assert _tol_value("OFF") == "off" and _tol_value("0.3") == 0.3
-    with pytest.raises(Exception, match="'auto' or 'off'"):
-        _tol_value("half")
+    for bad in ("half", "-0.5", "nan", "inf"):
+        with pytest.raises(Exception, match="'auto' or 'off'"):
+            _tol_value(bad)

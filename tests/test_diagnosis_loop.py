@@ -373,10 +373,11 @@ def test_a_model_that_fits_is_told_where_to_measure_next(tmp_path):
         else:
             assert r.size == pytest.approx(r.null + next(pr.steps[r.parameter] for pr in probes_for(cmp.spec, list(EFFECTS.values()))
                                                         if pr.effect.name == r.effect))
-        assert not r.separation < r.second_separation
+        # a row without a candidate that sees it names none
+        assert (r.candidates_seen == 0) == (r.best_test == "")
     rows = t[t.effect == "wall_friction"]
     best = diag.next_test_points["wall_friction"]
-    assert best.label() == rows.sort_values("separation").best_test.iloc[-1]
+    assert best.label() == rows.loc[rows.separation.idxmax(), "best_test"]
     assert best.experiment == "StandinCylinder" and rows.separation.max() > 2.0
     written = diag.write(tmp_path / "diag")
     assert pd.read_csv(written / "next_tests.csv").shape == t.shape

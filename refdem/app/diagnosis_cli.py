@@ -61,9 +61,12 @@ def _tol_value(text: str):
     if t in ("auto", "off"):
         return t
     try:
-        return float(t)
+        v = float(t)
     except ValueError:
+        v = float("nan")
+    if not (v >= 0 and v != float("inf")):
         raise argparse.ArgumentTypeError(f"--noise-tol takes a number >= 0, 'auto' or 'off'; got {text!r}")
+    return v
 
 
 def noise_tol_for(value, measurements):
@@ -122,6 +125,9 @@ def _candidates(args):
     from refdem.diagnosis.measurements import points_table
 
     if args.no_suggest:
+        if getattr(args, "next_tests", False):
+            raise SystemExit("--next-tests needs candidate tests, and --no-suggest leaves none: "
+                             "use one or the other (--candidates CSV gives your own)")
         return []
     return points_table(args.candidates) if args.candidates else None
 

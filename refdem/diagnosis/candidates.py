@@ -162,18 +162,22 @@ def blind_spot_tests(diag, probes, candidates, predictor, progress=print) -> pd.
     shows a large difference and a small spread by chance, and is no suggestion.  None
     passing: ``best_test`` empty, ``separation`` NaN.  A fingerprint below its noise on the
     measured points is read as zero there: nothing of it is mimicked, and its separation is
-    what it alone would do at the candidate.  Costs (1 + free base parameters + the probes'
-    models) × candidate conditions × the comparison's seeds DEM runs (the store keeps them)."""
+    what it alone would do at the candidate.  A candidate whose runs gave no value is seen by
+    nothing; the candidates are taken once each, the measured points left out.  An effect's
+    best test (``Diagnosis.next_test_points``) is that of its row with the largest separation,
+    whatever each row's size.  Costs (1 + free base parameters + the probes' models) ×
+    candidate conditions × the comparison's seeds DEM runs (the store keeps them)."""
     from refdem.diagnosis import statistics
     from refdem.diagnosis.diagnose import measurable
 
     probes = [pr for pr in probes if pr.effect.name not in diag.no_value]
+    measured = {q.as_point() for q in diag.comparison.measurements}
+    candidates = [c for c in dict.fromkeys(candidates) if c not in measured]
     if not probes or not candidates:
         return pd.DataFrame(columns=NEXT_TEST_COLUMNS)
     cand, n, err = _candidate_sensitivities(diag, [pr.effect.name for pr in probes], candidates,
                                             predictor, probes=probes)
     m = len(diag.comparison.prediction.seeds)
-    labels = [c.label() for c in candidates]
     sizes = diag.detectable_table().set_index(["effect", "parameter"])
     rows = []
     for pr in probes:
@@ -183,15 +187,18 @@ def blind_spot_tests(diag, probes, candidates, predictor, progress=print) -> pd.
             if (r is not None and bool(r.seen) and bool(r.within_bounds)
                     and np.isfinite(r.smallest_revealed)):
                 shift, size_is = float(r.smallest_revealed - r["null"]), "largest missed"
+                if r.two_sided and r.smallest_revealed > r.high:
+                    shift = -float(r.departure)       # the side that lies within its bounds
             else:
                 shift, size_is = float(pr.steps[nm]), "one step"
             amp = np.zeros(len(pr.names))
             amp[j] = shift
-            t = statistics.separating_point(e, None, cand, amplitude=amp).table
+            sep = statistics.separating_point(e, None, cand, amplitude=amp)
             s_c = cand.sensitivities[e][n:, j]
-            seen = {labels[i] for i in range(len(candidates))
-                    if measurable(s_c[i:i + 1], err[e][i:i + 1, j], m, alpha=SEEN_ALPHA)[0]}
-            t = t[t.label.isin(seen)]
+            seen = [i for i in range(len(candidates))
+                    if measurable(s_c[i:i + 1], err[e][i:i + 1, j], m, alpha=SEEN_ALPHA)[0]]
+            # the table's rows (best first), kept where the candidate sees it
+            t = sep.table[np.isin(sep.order - n, seen)]
             rows.append({"step": diag.step, "effect": e, "parameter": nm, "null": pr.nulls[nm],
                          "size": pr.nulls[nm] + shift, "size_is": size_is,
                          "best_test": t.label.iloc[0] if len(t) else "",
@@ -231,6 +238,21 @@ def _candidate_sensitivities(diag, wanted, candidates, predictor, *, probes=None
     m = base_c.per_seed.shape[0]
     tau_c = pooled_tau(candidates, base_c.per_seed)
     sigma_c = np.maximum(tau_c * np.sqrt(1.0 / max(m, 1) + 1.0 / NEW_REPLICATES), 1e-12)
+    # a candidate whose runs gave no value (a failed run, no heap to fit a line to) cannot be
+    # judged: its noise is made huge and its differences zero, so that it separates nothing and
+    # is seen by nothing, and the other candidates are judged as before
+    J_c = np.asarray(J_c, float).reshape(len(candidates), -1)
+    bad = ~np.isfinite(sigma_c) | ~np.isfinite(J_c).all(axis=1)
+    S_err_c = {e: np.asarray(v, float).reshape(len(candidates), -1).copy() for e, v in S_err_c.items()}
+    S_c = {e: np.asarray(v, float).reshape(len(candidates), -1).copy() for e, v in S_c.items()}
+    for e in S_c:
+        bad_e = ~np.isfinite(S_c[e]) | ~np.isfinite(S_err_c[e])
+        S_c[e][bad_e] = 0.0
+        S_err_c[e][bad_e] = np.inf
+        S_c[e][bad] = 0.0
+        S_err_c[e][bad] = np.inf
+    sigma_c = np.where(bad, 1e300, sigma_c)
+    J_c = np.where(bad[:, None], 0.0, J_c)
     by_name = {s.effect: s for s in diag.scores}
     scored = {pr.effect.name: list(pr.names) for pr in diag.probes}
     n = len(cmp.sigma)
@@ -251,9 +273,8 @@ def _candidate_sensitivities(diag, wanted, candidates, predictor, *, probes=None
     labels = [p.label() for p in cmp.measurements] + [p.label() for p in candidates]
     cand = statistics.Candidates(
         labels=tuple(labels), sigma=np.concatenate([cmp.sigma, sigma_c]),
-        J_base=np.vstack([cmp.jacobian_free.reshape(n, -1), J_c.reshape(len(candidates), -1)]),
-        sensitivities={pr.effect.name: np.vstack([measured_rows(pr),
-                                                  S_c[pr.effect.name].reshape(len(candidates), -1)])
+        J_base=np.vstack([cmp.jacobian_free.reshape(n, -1), J_c]),
+        sensitivities={pr.effect.name: np.vstack([measured_rows(pr), S_c[pr.effect.name]])
                        for pr in probes},
         measured=np.r_[np.ones(n, bool), np.zeros(len(candidates), bool)])
-    return cand, n, {e: np.asarray(v, float).reshape(len(candidates), -1) for e, v in S_err_c.items()}
+    return cand, n, S_err_c

@@ -1348,7 +1348,8 @@ class Separation:
 
     table: one row per unmeasured candidate, best first: label, separation (|d|, the
     difference in units of the candidate's sigma), difference (signed, measurement units),
-    sigma.  ``best`` is the first label."""
+    sigma.  ``best`` is the first label; ``order`` the candidates' indices (into the
+    :class:`Candidates`' rows) in the table's order."""
 
     effect_a: str
     effect_b: str | None
@@ -1356,6 +1357,7 @@ class Separation:
     best_index: int
     table: pd.DataFrame
     mimic: dict
+    order: np.ndarray | None = None
 
 
 def separating_point(name_a: str, name_b: str | None, candidates: Candidates, *,
@@ -1422,7 +1424,8 @@ def separating_point(name_a: str, name_b: str | None, candidates: Candidates, *,
     mimic = {"base": coef[:p]}
     if name_b is not None:
         mimic[name_b] = coef[p:]
-    return Separation(name_a, name_b, candidates.labels[order[0]], int(order[0]), table, mimic)
+    return Separation(name_a, name_b, candidates.labels[order[0]], int(order[0]), table, mimic,
+                      order=np.asarray(order, int))
 
 
 # --------------------------------------------------------------------------- the table
