@@ -488,3 +488,37 @@ def test_the_refit_frees_a_parameter_the_diagnosis_left_fixed_where_it_acts_at_t
     J2 = np.zeros((len(meas), len(both.free_names())))
     again = look_at_refit_start(both, J2, eff, pred, progress=None)
     assert again[2] == [] and again[1] is J2 and sum(pred.runs_used.values()) == runs
+
+
+def test_a_candidate_without_a_value_is_seen_by_nothing(tmp_path, monkeypatch):
+    """A candidate whose runs gave no value (a failed run, no heap to fit a line to: nan in
+    its sensitivities) is left out of the next tests — seen by nothing, best for nothing —
+    and the other candidates are judged as before (it used to abort the diagnosis)."""
+    import sys
+
+    from refdem.diagnosis.candidates import blind_spot_tests, default_candidates
+    from refdem.diagnosis.diagnose import probes_for
+    from refdem.diagnosis.effects import EFFECTS
+
+    meas, cmp, diag = fits_with_hidden(tmp_path, FUNNEL + DRUM, smooth_wall())
+    cands = default_candidates(meas)
+    probes = probes_for(cmp.spec, list(EFFECTS.values()))
+    pred = predictor_for(meas, tmp_path)
+    before = blind_spot_tests(diag, probes, cands, pred, progress=None)
+    lost = before.best_test[before.separation.idxmax()]
+    i_lost = [c.label() for c in cands].index(lost)
+    dg = sys.modules["refdem.diagnosis.diagnose"]   # (the package's `diagnose` is the function)
+    real = dg.fingerprints
+
+    def with_a_hole(*a, **k):
+        out = real(*a, **k)
+        S, err = out if k.get("with_errors") else (out, None)
+        S = {e: v.copy() for e, v in S.items()}
+        for v in S.values():
+            v[i_lost] = np.nan
+        return (S, err) if err is not None else S
+
+    monkeypatch.setattr(dg, "fingerprints", with_a_hole)
+    after = blind_spot_tests(diag, probes, cands, pred, progress=None)
+    assert lost not in set(after.best_test) and lost not in set(after.second_test)
+    assert (after.candidates_seen <= before.candidates_seen).all() and after.separation.notna().any()
