@@ -330,7 +330,7 @@ def _print_next_tests(diag) -> None:
         return
     print("where to measure next (the largest size these measurements could miss, or one step; "
           "standard errors of a new measurement):")
-    best = t.dropna(subset=["separation"]).sort_values("separation", ascending=False).drop_duplicates("effect")
+    best = diag.best_next_tests()
     for r in best.itertuples():
         print(f"  {r.effect} ({r.parameter} = {r.size:.4g}, {r.size_is}): {r.best_test}, {r.separation:.1f}")
 

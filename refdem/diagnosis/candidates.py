@@ -246,11 +246,9 @@ def _candidate_sensitivities(diag, wanted, candidates, predictor, *, probes=None
     S_err_c = {e: np.asarray(v, float).reshape(len(candidates), -1).copy() for e, v in S_err_c.items()}
     S_c = {e: np.asarray(v, float).reshape(len(candidates), -1).copy() for e, v in S_c.items()}
     for e in S_c:
-        bad_e = ~np.isfinite(S_c[e]) | ~np.isfinite(S_err_c[e])
+        bad_e = ~np.isfinite(S_c[e]) | ~np.isfinite(S_err_c[e]) | bad[:, None]
         S_c[e][bad_e] = 0.0
         S_err_c[e][bad_e] = np.inf
-        S_c[e][bad] = 0.0
-        S_err_c[e][bad] = np.inf
     sigma_c = np.where(bad, 1e300, sigma_c)
     J_c = np.where(bad[:, None], 0.0, J_c)
     by_name = {s.effect: s for s in diag.scores}

@@ -454,6 +454,15 @@ class Diagnosis:
                                            "departure", "two_sided", "low", "high", "within_bounds",
                                            "fingerprint_step", "seen"])
 
+    def best_next_tests(self) -> pd.DataFrame:
+        """Each effect's best row of :attr:`next_tests` (the largest separation among its
+        parameters' rows, the first on a tie), the best effect first; rows with no candidate
+        that sees them left out; empty when no next tests were asked for."""
+        if self.next_tests is None:
+            return pd.DataFrame()
+        return (self.next_tests.dropna(subset=["separation"])
+                .sort_values("separation", ascending=False, kind="stable").drop_duplicates("effect"))
+
     def next_measurements(self) -> pd.DataFrame:
         """The suggested points (:attr:`suggested_points`, each once) as a measurements table to
         fill in (:func:`~refdem.diagnosis.measurements.tidy_table`: value, std and n empty), so
@@ -735,7 +744,7 @@ def diagnose(comparison, *, predictor, effects=None, candidates=None, suggest: b
         cands = default_candidates(comparison.measurements) if candidates is None else list(candidates)
         diag.next_tests = blind_spot_tests(diag, all_probes, cands, predictor, progress=progress)
         by_label = {c.label(): c for c in cands}
-        for e, rows in diag.next_tests.dropna(subset=["separation"]).groupby("effect", sort=False):
-            diag.next_test_points[e] = by_label[rows.loc[rows.separation.idxmax(), "best_test"]]
+        diag.next_test_points = {r.effect: by_label[r.best_test]
+                                 for r in diag.best_next_tests().itertuples()}
     diag.runs = predictor.runs_needed_total() - runs0
     return diag

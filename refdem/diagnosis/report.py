@@ -287,8 +287,7 @@ def investigation_markdown(inv) -> str:
     d0 = inv.steps[0][1]
     if d0 is not None and d0.next_tests is not None and not d0.next_tests.empty:
         # the model fitted at once: where a new measurement would see what these could miss
-        best = (d0.next_tests.dropna(subset=["separation"]).sort_values("separation", ascending=False)
-                .drop_duplicates("effect"))
+        best = d0.best_next_tests()
         blind = [e for e in dict.fromkeys(d0.next_tests.effect) if e not in set(best.effect)]
         lines += ["Where to measure next (each effect at the largest size these measurements "
                   "could have missed, or one step; standard errors of a new measurement there): "
